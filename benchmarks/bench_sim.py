@@ -1,0 +1,70 @@
+"""Simulator speed: physics steps per second, milliseconds per stereo frame, real-time factor.
+
+Run: ``.venv/bin/python benchmarks/bench_sim.py`` (or ``make bench``). Prints figures; asserts nothing.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import mujoco
+import numpy as np
+
+import dualservo.sim  # noqa: F401  (picks the OpenGL platform before mujoco loads)
+from dualservo.robot import Command
+from dualservo.settings import load_settings
+from dualservo.sim import SimBackend
+from dualservo.sim.rendering import Renderer
+
+
+def main(seconds: float = 5.0, frames: int = 200) -> None:
+    backend = SimBackend(load_settings())
+    model, data = backend.model, backend.data
+    print(f"model: nq={model.nq} nv={model.nv} nbody={model.nbody} ngeom={model.ngeom} "
+          f"timestep={model.opt.timestep * 1e3:.1f} ms")
+
+    steps = int(seconds / model.opt.timestep)
+    start = time.perf_counter()
+    for _ in range(steps):
+        mujoco.mj_step(model, data)
+    elapsed = time.perf_counter() - start
+    print(f"physics alone: {steps / elapsed:,.0f} steps/s ({elapsed / steps * 1e6:.0f} us/step, "
+          f"{data.ncon} contacts at the end)")
+
+    camera = backend.profile.cameras["left"]
+    renderer = Renderer(model, camera.width, camera.height)
+    renderer.render(data, camera.device)  # warm up
+    times = []
+    for _ in range(frames):
+        t0 = time.perf_counter()
+        for side in ("left", "right"):
+            renderer.render(data, backend.profile.cameras[side].device)
+        times.append(time.perf_counter() - t0)
+    renderer.close()
+    ms = np.array(times) * 1e3
+    print(f"stereo frame {camera.width}x{camera.height} (both eyes): median {np.median(ms):.2f} ms, "
+          f"p90 {np.percentile(ms, 90):.2f} ms")
+
+    backend.reset()
+    hold = Command.zero(backend.profile)
+    ticks = int(seconds / backend.control_period)
+    render_before = backend.stats.render_seconds
+    start = time.perf_counter()
+    for _ in range(ticks):
+        backend.send(hold)
+        backend.step()
+    elapsed = time.perf_counter() - start
+    rendering = backend.stats.render_seconds - render_before
+    print(f"backend (physics {backend.settings.sim.physics_rate_hz:.0f} Hz + stereo "
+          f"{backend.settings.sim.camera_rate_hz:.0f} Hz, image noise): real-time factor "
+          f"{seconds / elapsed:.1f}x ({rendering / elapsed:.0%} of the time rendering)")
+    backend.close()
+
+
+if __name__ == "__main__":
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--seconds", type=float, default=5.0, help="simulated seconds per measurement")
+    parser.add_argument("--frames", type=int, default=200, help="stereo frames to time")
+    args = parser.parse_args()
+    main(args.seconds, args.frames)

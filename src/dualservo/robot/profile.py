@@ -1,0 +1,223 @@
+"""What the controller knows about a robot besides its description file.
+
+A profile names which joints form the platform, the hip, the head and each
+arm, which frames of the description are the TCPs, hand markers, wrist
+force/torque sensors and cameras, the camera intrinsics and the velocity
+limits. Nothing in the controller names a joint of a particular robot: it asks
+the profile. Another dual-arm robot with an active head is described by its
+own MJCF file and profile.
+"""
+
+from __future__ import annotations
+
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+
+from dualservo import config
+from dualservo.errors import ModelError, SettingsError, unknown_choice
+
+Side = Literal["left", "right"]
+SIDES: tuple[Side, Side] = ("left", "right")
+
+ROBOTS_DIR = Path(__file__).resolve().parent.parent / "model" / "robots"
+
+
+@dataclass(frozen=True, slots=True)
+class PlatformProfile:
+    joints: tuple[str, str, str]  # x, y, yaw
+    max_speed: float = 0.5  # [m/s]
+    max_yaw_rate_deg: float = 30.0  # [deg/s]
+
+    @property
+    def max_twist(self) -> np.ndarray:
+        """(3,) limits of (vx [m/s], vy [m/s], wz [rad/s])."""
+        return np.array([self.max_speed, self.max_speed, np.radians(self.max_yaw_rate_deg)])
+
+
+@dataclass(frozen=True, slots=True)
+class HipProfile:
+    joints: tuple[str, ...]
+    max_velocity_deg: float = 20.0  # [deg/s]
+
+
+@dataclass(frozen=True, slots=True)
+class HeadProfile:
+    """The head's joints, and which of them play the gaze roles of IV-A."""
+
+    joints: tuple[str, ...]
+    neck_pitch: str
+    neck_yaw: str
+    eye_tilt: str
+    eye_pan_left: str
+    eye_pan_right: str
+    max_velocity_deg: tuple[float, ...]  # [deg/s], one per joint
+
+    def __post_init__(self) -> None:
+        if len(self.max_velocity_deg) != len(self.joints):
+            raise ValueError("max_velocity_deg needs one value per head joint")
+        roles = (self.neck_pitch, self.neck_yaw, self.eye_tilt, self.eye_pan_left, self.eye_pan_right)
+        for role in roles:
+            if role not in self.joints:
+                raise ValueError(f"gaze joint {role!r} is not one of the head joints")
+
+
+@dataclass(frozen=True, slots=True)
+class ArmProfile:
+    """One arm: its 7 (or n) joints, its frames and its hand."""
+
+    joints: tuple[str, ...]
+    tcp_frame: str
+    marker_frame: str
+    ft_frame: str
+    hand_joints: tuple[str, ...]
+    hand_open_deg: tuple[float, ...]
+    hand_closed_deg: tuple[float, ...]
+    max_velocity_deg: float = 60.0  # [deg/s]
+
+    def __post_init__(self) -> None:
+        n = len(self.hand_joints)
+        if len(self.hand_open_deg) != n or len(self.hand_closed_deg) != n:
+            raise ValueError("hand_open_deg and hand_closed_deg need one value per hand joint")
+
+
+@dataclass(frozen=True, slots=True)
+class CameraProfile:
+    """One eye's camera: its frame (OpenCV axes: x right, y down, z forward) and intrinsics."""
+
+    frame: str
+    device: str  # the backend's name for the camera
+    width: int
+    height: int
+    fx: float  # [px]
+    fy: float  # [px]
+    cx: float  # [px], pixel centres at integer coordinates (OpenCV)
+    cy: float  # [px]
+
+    def __post_init__(self) -> None:
+        if self.width <= 0 or self.height <= 0 or self.fx <= 0 or self.fy <= 0:
+            raise ValueError("camera width, height, fx and fy must be positive")
+
+    @property
+    def K(self) -> np.ndarray:
+        """(3, 3) intrinsic matrix."""
+        return np.array([[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]])
+
+
+@dataclass(frozen=True, slots=True)
+class RobotProfile:
+    name: str
+    description: str  # MJCF file, relative to the profile
+    base_frame: str
+    platform: PlatformProfile
+    hip: HipProfile
+    head: HeadProfile
+    arms: dict[str, ArmProfile]
+    cameras: dict[str, CameraProfile]
+    postures: dict[str, dict[str, float]] = field(default_factory=dict)  # [deg]
+    root: str = ""  # folder of the profile file, set by load_profile
+    # All joints of the description, in its order (the order of every joint vector).
+    joint_names: tuple[str, ...] = field(init=False, default=())
+
+    def __post_init__(self) -> None:
+        for table in ("arms", "cameras"):
+            keys = set(getattr(self, table))
+            if keys != set(SIDES):
+                raise ValueError(f"{table} needs exactly the tables 'left' and 'right', got {sorted(keys)}")
+        if self.root:
+            object.__setattr__(self, "joint_names", _description_joints(self.description_path))
+
+    @property
+    def description_path(self) -> Path:
+        return Path(self.root) / self.description
+
+    @property
+    def nq(self) -> int:
+        return len(self.joint_names)
+
+    def index(self, joints: tuple[str, ...] | list[str]) -> np.ndarray:
+        """Positions of ``joints`` in a joint vector of the description's order."""
+        order = {name: i for i, name in enumerate(self.joint_names)}
+        try:
+            return np.array([order[j] for j in joints], dtype=np.intp)
+        except KeyError as e:
+            raise ModelError(unknown_choice("joint", str(e.args[0]), order)) from None
+
+    def posture(self, name: str) -> np.ndarray:
+        """A named posture as a joint vector [rad]; joints it does not name are zero."""
+        if name not in self.postures:
+            raise SettingsError(unknown_choice("posture", name, self.postures))
+        q = np.zeros(self.nq)
+        angles = self.postures[name]
+        q[self.index(list(angles))] = np.radians(list(angles.values()))
+        return q
+
+    def arm_max_velocity(self, side: Side) -> np.ndarray:
+        """(n,) joint velocity limits of one arm [rad/s]."""
+        arm = self.arms[side]
+        return np.full(len(arm.joints), np.radians(arm.max_velocity_deg))
+
+    @property
+    def head_max_velocity(self) -> np.ndarray:
+        return np.radians(np.asarray(self.head.max_velocity_deg))
+
+    @property
+    def hip_max_velocity(self) -> np.ndarray:
+        return np.full(len(self.hip.joints), np.radians(self.hip.max_velocity_deg))
+
+
+def load_profile(name_or_path: str | Path) -> RobotProfile:
+    """Load a profile by robot name (a folder under ``model/robots``) or by file path."""
+    path = Path(name_or_path)
+    if path.suffix != ".toml":
+        path = ROBOTS_DIR / str(name_or_path) / "profile.toml"
+        if not path.exists():
+            known = [p.name for p in ROBOTS_DIR.iterdir() if (p / "profile.toml").exists()]
+            raise SettingsError(unknown_choice("robot", str(name_or_path), known))
+    data = config.load_toml(path)
+    data["root"] = str(path.parent)
+    description = path.parent / str(data.get("description", ""))
+    if "description" in data and not description.is_file():
+        raise SettingsError(f"{path}: description: no such file {description}")
+    profile = config.build(RobotProfile, data, source=str(path))
+    _check_names(profile, path)
+    return profile
+
+
+def _description_joints(path: Path) -> tuple[str, ...]:
+    try:
+        root = ET.parse(path).getroot()
+    except (OSError, ET.ParseError) as e:
+        raise ModelError(f"{path}: cannot read the robot description: {e}") from None
+    worldbody = root.find("worldbody")
+    if worldbody is None:
+        raise ModelError(f"{path}: the robot description has no <worldbody>")
+    names = []
+    for joint in worldbody.iter("joint"):
+        name = joint.get("name")
+        if not name:
+            raise ModelError(f"{path}: every joint of the robot description needs a name")
+        names.append(name)
+    return tuple(names)
+
+
+def _check_names(profile: RobotProfile, path: Path) -> None:
+    """Every joint the profile names exists in the description."""
+    groups: list[tuple[str, tuple[str, ...]]] = [
+        ("platform.joints", profile.platform.joints),
+        ("hip.joints", profile.hip.joints),
+        ("head.joints", profile.head.joints),
+    ]
+    for side in SIDES:
+        groups.append((f"arms.{side}.joints", profile.arms[side].joints))
+        groups.append((f"arms.{side}.hand_joints", profile.arms[side].hand_joints))
+    for posture, angles in profile.postures.items():
+        groups.append((f"postures.{posture}", tuple(angles)))
+    known = set(profile.joint_names)
+    for where, joints in groups:
+        for joint in joints:
+            if joint not in known:
+                raise SettingsError(f"{path}: {where}: {unknown_choice('joint', joint, known)}")

@@ -1,0 +1,146 @@
+"""The plain values that cross the robot boundary (ARCHITECTURE.md).
+
+Sensors flow from the backend to the controller; commands flow back. Every
+value is immutable: arrays are copied and made read-only on construction.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import numpy as np
+
+from dualservo.errors import CommandError
+from dualservo.robot.profile import SIDES, RobotProfile, Side
+
+
+def frozen_array(values: object, shape: tuple[int, ...] | None = None, name: str = "array") -> np.ndarray:
+    """A read-only float copy of ``values``, optionally checked against ``shape``."""
+    array = np.array(values, dtype=float)
+    if shape is not None and array.shape != shape:
+        raise ValueError(f"{name} must have shape {shape}, got {array.shape}")
+    array.setflags(write=False)
+    return array
+
+
+@dataclass(frozen=True, slots=True)
+class Wrench:
+    """A wrist force/torque reading in the sensor's frame."""
+
+    force: np.ndarray  # (3,) [N]
+    torque: np.ndarray  # (3,) [N m]
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "force", frozen_array(self.force, (3,), "force"))
+        object.__setattr__(self, "torque", frozen_array(self.torque, (3,), "torque"))
+
+    @property
+    def vector(self) -> np.ndarray:
+        """(6,) force then torque."""
+        return np.concatenate([self.force, self.torque])
+
+
+@dataclass(frozen=True, slots=True)
+class StereoFrame:
+    """One stereo pair with the joint readings at the moment it was captured.
+
+    The camera poses at capture time follow from ``q_capture`` through the
+    nominal head-eye model; the frame itself reaches the controller later
+    (camera latency), so the current encoders would place it wrongly.
+    """
+
+    left: np.ndarray  # (H, W, 3) uint8 RGB
+    right: np.ndarray  # (H, W, 3) uint8 RGB
+    capture_time: float  # [s]
+    q_capture: np.ndarray  # (nq,) encoder readings at capture time [rad, m]
+    sequence: int  # counts frames from 0
+
+    def __post_init__(self) -> None:
+        for name in ("left", "right"):
+            image = np.asarray(getattr(self, name))
+            if image.flags.writeable or image.base is not None:
+                image = image.copy()
+                image.setflags(write=False)
+            object.__setattr__(self, name, image)
+        object.__setattr__(self, "q_capture", frozen_array(self.q_capture, name="q_capture"))
+
+    def image(self, side: Side) -> np.ndarray:
+        return self.left if side == "left" else self.right
+
+
+@dataclass(frozen=True, slots=True)
+class SensorReading:
+    """Everything the controller may know at one instant."""
+
+    time: float  # [s]
+    q: np.ndarray  # (nq,) encoder readings in the description's joint order [rad, m]
+    wrenches: Mapping[Side, Wrench]
+    stereo: StereoFrame | None  # the newest delivered frame; None before the first
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "q", frozen_array(self.q, name="q"))
+
+
+@dataclass(frozen=True, slots=True)
+class Command:
+    """What the controller asks of the robot for the next control period.
+
+    Joint velocities are in each group's joint order from the profile. The
+    platform twist is expressed in the platform frame P. Hand closure runs
+    from 0 (open) to 1 (closed): the hand closes until its fingers meet an
+    object, then squeezes with its limited force.
+    """
+
+    arms: Mapping[Side, np.ndarray]  # {side: (n_arm,)} [rad/s]
+    head: np.ndarray  # (n_head,) [rad/s]
+    hip: np.ndarray  # (n_hip,) [rad/s]
+    platform_twist: np.ndarray  # (3,) vx, vy [m/s], wz [rad/s]
+    hands: Mapping[Side, float]  # closure in [0, 1]
+
+    def __post_init__(self) -> None:
+        if set(self.arms) != set(SIDES) or set(self.hands) != set(SIDES):
+            raise CommandError("a command needs arm velocities and a hand closure for 'left' and 'right'")
+        arms = {side: self._finite(self.arms[side], f"arms.{side}") for side in SIDES}
+        object.__setattr__(self, "arms", arms)
+        object.__setattr__(self, "head", self._finite(self.head, "head"))
+        object.__setattr__(self, "hip", self._finite(self.hip, "hip"))
+        object.__setattr__(self, "platform_twist", self._finite(self.platform_twist, "platform_twist"))
+        hands = {}
+        for side in SIDES:
+            closure = float(self.hands[side])
+            if not 0.0 <= closure <= 1.0:
+                raise CommandError(f"hands.{side}: closure must lie in [0, 1], got {closure}")
+            hands[side] = closure
+        object.__setattr__(self, "hands", hands)
+
+    @staticmethod
+    def _finite(values: object, name: str) -> np.ndarray:
+        array = frozen_array(values, name=name)
+        if array.ndim != 1 or not np.all(np.isfinite(array)):
+            raise CommandError(f"{name}: velocities must be a finite vector, got {array}")
+        return array
+
+    @classmethod
+    def zero(cls, profile: RobotProfile, hands: Mapping[Side, float] | None = None) -> Command:
+        """Stand still (and keep the hands as given, open by default)."""
+        return cls(
+            arms={side: np.zeros(len(profile.arms[side].joints)) for side in SIDES},
+            head=np.zeros(len(profile.head.joints)),
+            hip=np.zeros(len(profile.hip.joints)),
+            platform_twist=np.zeros(3),
+            hands=dict(hands) if hands is not None else {"left": 0.0, "right": 0.0},
+        )
+
+    def check_shapes(self, profile: RobotProfile) -> None:
+        """Raise :class:`CommandError` unless every group matches the profile."""
+        expected = {
+            "head": (self.head, len(profile.head.joints)),
+            "hip": (self.hip, len(profile.hip.joints)),
+            "platform_twist": (self.platform_twist, 3),
+        }
+        for side in SIDES:
+            expected[f"arms.{side}"] = (self.arms[side], len(profile.arms[side].joints))
+        for name, (array, n) in expected.items():
+            if array.shape != (n,):
+                raise CommandError(f"{name}: expected {n} values, got {array.shape[0]}")

@@ -1,0 +1,43 @@
+"""The settings of a dualservo run, loaded from TOML and validated.
+
+A settings file only needs the values it changes; everything else keeps the
+defaults of the dataclasses. Example::
+
+    seed = 3
+    [sim.gap]
+    preset = "large"
+    [scene.objects.wok]
+    position = [0.65, 0.02]
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from dualservo import config
+from dualservo.objects import ObjectCatalog
+from dualservo.sim.settings import SceneSettings, SimSettings
+
+
+@dataclass(frozen=True, slots=True)
+class Settings:
+    seed: int = 0
+    robot: str = "armar3"  # a robot folder under model/robots, or a profile.toml path
+    objects: ObjectCatalog = field(default_factory=ObjectCatalog)
+    sim: SimSettings = field(default_factory=SimSettings)
+    scene: SceneSettings = field(default_factory=SceneSettings)
+
+    def __post_init__(self) -> None:
+        if self.seed < 0:
+            raise ValueError("seed must not be negative")
+
+
+def load_settings(path: Path | str | None = None, overrides: Mapping[str, Any] | None = None) -> Settings:
+    """Defaults, then the file at ``path``, then dotted-key ``overrides`` (e.g. ``{"sim.gap.preset": "off"}``)."""
+    data: dict[str, Any] = config.load_toml(Path(path)) if path is not None else {}
+    if overrides:
+        data = config.merge(data, overrides)
+    return config.build(Settings, data, source=str(path) if path is not None else "settings")

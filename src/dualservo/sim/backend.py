@@ -1,0 +1,294 @@
+"""The simulated robot behind the robot boundary.
+
+:class:`SimBackend` gives what a real ARMAR-III gives: encoder readings,
+wrist wrenches, delayed stereo frames with the encoder readings at capture,
+and time; it takes joint velocities, a platform twist and hand closures.
+
+How the true robot moves (all hidden from the controller):
+
+* Each arm, hip and head joint has a motor whose position is the integral of
+  the commanded velocity, clipped to the joint limits. The encoder reads the
+  motor. The link follows through a position servo of finite stiffness, so
+  under load it sags away from what the encoder says; the true angle also
+  differs by a fixed offset (sim/gap.py).
+* The platform integrates the commanded twist with slip; odometry integrates
+  it without.
+* Fingers are force-limited servos; their encoders read the link.
+* Cameras capture at their own rate; each frame arrives after a latency,
+  carrying the encoder readings of its capture time.
+"""
+
+from __future__ import annotations
+
+import time as wallclock
+from collections import deque
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from dualservo.robot.profile import SIDES, RobotProfile, Side, load_profile
+from dualservo.robot.types import Command, SensorReading, StereoFrame, Wrench
+from dualservo.settings import Settings
+from dualservo.sim.gap import GapSample, apply_gap, draw_gap, gap_parameters
+from dualservo.sim.rendering import ImageNoise, Renderer
+from dualservo.sim.world import World, build_world
+
+
+@dataclass(slots=True)
+class SimStats:
+    """Counters for evaluation: what the robot's own limits had to catch."""
+
+    physics_steps: int = 0
+    frames_captured: int = 0
+    velocity_clips: int = 0  # commands beyond the velocity limits, clipped by the robot
+    render_seconds: float = 0.0  # wall time spent rendering eye images [s]
+
+
+@dataclass(slots=True)
+class _PendingFrame:
+    deliver_at: float
+    frame: StereoFrame
+
+
+@dataclass(slots=True)
+class _Streams:
+    """Independent seeded random streams, so that one does not shift another."""
+
+    encoder: np.random.Generator
+    wrench: np.random.Generator
+    image: np.random.Generator
+
+    @classmethod
+    def spawn(cls, seed_sequence: np.random.SeedSequence) -> _Streams:
+        encoder, wrench, image = (np.random.default_rng(s) for s in seed_sequence.spawn(3))
+        return cls(encoder, wrench, image)
+
+
+class SimBackend:
+    """The MuJoCo humanoid in its kitchen, as a :class:`~dualservo.robot.RobotBackend`."""
+
+    def __init__(self, settings: Settings, profile: RobotProfile | None = None) -> None:
+        self.settings = settings
+        self._profile = profile if profile is not None else load_profile(settings.robot)
+        world_seed, gap_seed, stream_seed = np.random.SeedSequence(settings.seed).spawn(3)
+        self.world: World = build_world(settings, self._profile, np.random.default_rng(world_seed))
+        self.model = self.world.model
+        parameters = gap_parameters(settings.sim.gap)
+        self.gap: GapSample = draw_gap(parameters, self.model, self._profile, np.random.default_rng(gap_seed))
+        apply_gap(self.gap, self.model, self._profile)
+        self.data = mujoco.MjData(self.model)
+        self._streams = _Streams.spawn(stream_seed)
+        self._index_robot()
+        self.stats = SimStats()
+        self._renderer: Renderer | None = None
+        camera = self._profile.cameras["left"]
+        self._noise = ImageNoise(parameters.image_noise, (camera.height, camera.width, 3), self._streams.image)
+        self.reset()
+
+    # --- the robot boundary -------------------------------------------------------------
+
+    @property
+    def profile(self) -> RobotProfile:
+        return self._profile
+
+    @property
+    def control_period(self) -> float:
+        return 1.0 / self.settings.sim.control_rate_hz
+
+    @property
+    def time(self) -> float:
+        return float(self.data.time)
+
+    def read(self) -> SensorReading:
+        return SensorReading(
+            time=self.time,
+            q=self._encoders(),
+            wrenches={side: self._wrench(side) for side in SIDES},
+            stereo=self._latest_frame,
+        )
+
+    def send(self, command: Command) -> None:
+        command.check_shapes(self._profile)
+        qd = np.zeros(self._profile.nq)
+        for side in SIDES:
+            qd[self._arm_index[side]] = command.arms[side]
+        qd[self._head_index] = command.head
+        qd[self._hip_index] = command.hip
+        limited = np.clip(qd, -self._qd_max, self._qd_max)
+        twist = np.clip(command.platform_twist, -self._profile.platform.max_twist, self._profile.platform.max_twist)
+        if np.any(limited != qd) or np.any(twist != command.platform_twist):
+            self.stats.velocity_clips += 1
+        self._qd = limited
+        self._twist = twist
+        for side in SIDES:
+            self._closure[side] = command.hands[side]
+
+    def step(self) -> None:
+        for _ in range(self._substeps):
+            self._drive(self.model.opt.timestep)
+            mujoco.mj_step(self.model, self.data)
+            self.stats.physics_steps += 1
+            self._cameras()
+
+    # --- setup --------------------------------------------------------------------------
+
+    def reset(self) -> None:
+        """Back to the start: robot in its starting posture, objects in place, then settle."""
+        mujoco.mj_resetData(self.model, self.data)
+        profile = self._profile
+        self._motor = profile.posture(self.settings.scene.robot.posture)
+        self._motor = np.clip(self._motor, self._lower, self._upper)
+        self._qd = np.zeros(profile.nq)
+        self._twist = np.zeros(3)
+        self._closure: dict[Side, float] = {side: 0.0 for side in SIDES}
+        self._odometry = np.zeros(3)
+        self._platform_ref = self.world.robot_start.copy()
+        self.data.qpos[self._qpos[self._servo]] = self._motor[self._servo] - self._offsets[self._servo]
+        self.data.qpos[self._qpos[self._platform_index]] = self._platform_ref
+        for side in SIDES:
+            self.data.qpos[self._qpos[self._hand_index[side]]] = self._hand_target(side)
+        mujoco.mj_forward(self.model, self.data)
+        for _ in range(int(round(self.settings.sim.settle_s * self.settings.sim.physics_rate_hz))):
+            self._drive(0.0)
+            mujoco.mj_step(self.model, self.data)
+        self.data.time = 0.0
+        mujoco.mj_forward(self.model, self.data)
+        self._pending: deque[_PendingFrame] = deque()
+        self._latest_frame: StereoFrame | None = None
+        self._next_capture = 0.0
+        self._sequence = 0
+        self._cameras()
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    def __enter__(self) -> SimBackend:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    # --- internals ----------------------------------------------------------------------
+
+    def _index_robot(self) -> None:
+        profile, model = self._profile, self.model
+        joint_ids = []
+        for name in profile.joint_names:
+            joint_ids.append(model.joint(name).id)
+        joint_ids_arr = np.array(joint_ids)
+        self._qpos = model.jnt_qposadr[joint_ids_arr]
+        self._dof = model.jnt_dofadr[joint_ids_arr]
+        self._lower = np.where(model.jnt_limited[joint_ids_arr] > 0, model.jnt_range[joint_ids_arr, 0], -np.inf)
+        self._upper = np.where(model.jnt_limited[joint_ids_arr] > 0, model.jnt_range[joint_ids_arr, 1], np.inf)
+        actuator_of_joint = {
+            int(model.actuator_trnid[a, 0]): a
+            for a in range(model.nu)
+            if model.actuator_trntype[a] == mujoco.mjtTrn.mjTRN_JOINT
+        }
+        self._actuator = np.array([actuator_of_joint[j] for j in joint_ids])
+        kp = model.actuator_gainprm[self._actuator, 0]
+        kv = -model.actuator_biasprm[self._actuator, 2]
+        self._feedforward = kv / kp  # [s] ctrl offset per unit velocity: kp * (kv/kp) * qd = kv * qd
+        self._arm_index = {side: profile.index(profile.arms[side].joints) for side in SIDES}
+        self._hand_index = {side: profile.index(profile.arms[side].hand_joints) for side in SIDES}
+        self._head_index = profile.index(profile.head.joints)
+        self._hip_index = profile.index(profile.hip.joints)
+        self._platform_index = profile.index(profile.platform.joints)
+        self._servo = np.concatenate([self._hip_index, self._head_index, *self._arm_index.values()])
+        self._qd_max = np.full(profile.nq, np.inf)
+        for side in SIDES:
+            self._qd_max[self._arm_index[side]] = profile.arm_max_velocity(side)
+        self._qd_max[self._head_index] = profile.head_max_velocity
+        self._qd_max[self._hip_index] = profile.hip_max_velocity
+        self._offsets = np.zeros(profile.nq)  # encoder - true angle
+        for joint, offset in self.gap.joint_offsets.items():
+            self._offsets[profile.index([joint])[0]] = offset
+        self._hand_open = {side: np.radians(profile.arms[side].hand_open_deg) for side in SIDES}
+        self._hand_closed = {side: np.radians(profile.arms[side].hand_closed_deg) for side in SIDES}
+        self._ft_sensors: dict[Side, tuple[int, int]] = {}
+        for side in SIDES:
+            site = model.site(profile.arms[side].ft_frame).id
+            found: dict[int, int] = {}
+            for s in range(model.nsensor):
+                if model.sensor_objtype[s] == mujoco.mjtObj.mjOBJ_SITE and model.sensor_objid[s] == site:
+                    found[int(model.sensor_type[s])] = int(model.sensor_adr[s])
+            self._ft_sensors[side] = (found[mujoco.mjtSensor.mjSENS_FORCE], found[mujoco.mjtSensor.mjSENS_TORQUE])
+        self._substeps = int(round(self.settings.sim.physics_rate_hz / self.settings.sim.control_rate_hz))
+
+    def _hand_target(self, side: Side) -> np.ndarray:
+        c = self._closure[side]
+        return self._hand_open[side] + c * (self._hand_closed[side] - self._hand_open[side])
+
+    def _drive(self, dt: float) -> None:
+        """Integrate the held command over ``dt`` into motor and platform references."""
+        ctrl = self.data.ctrl
+        motor = np.clip(self._motor + self._qd * dt, self._lower, self._upper)
+        qd = (motor - self._motor) / dt if dt > 0 else np.zeros_like(motor)
+        self._motor = motor
+        servo = self._servo
+        ctrl[self._actuator[servo]] = motor[servo] - self._offsets[servo] + self._feedforward[servo] * qd[servo]
+        # Platform: true motion slips against what odometry integrates.
+        twist = self._twist
+        slipped = twist * (1.0 + self.gap.platform_slip)
+        v_world = _rotate(self._platform_ref[2], slipped)
+        self._platform_ref += v_world * dt
+        self._odometry += _rotate(self._odometry[2], twist) * dt
+        platform = self._platform_index
+        ctrl[self._actuator[platform]] = self._platform_ref + self._feedforward[platform] * v_world
+        for side in SIDES:
+            ctrl[self._actuator[self._hand_index[side]]] = self._hand_target(side)
+
+    def _encoders(self) -> np.ndarray:
+        q = np.array(self.data.qpos[self._qpos])
+        q[self._servo] = self._motor[self._servo]
+        q[self._platform_index] = self._odometry
+        sigma = np.radians(self.gap.parameters.encoder_noise_deg)
+        if sigma > 0:
+            noisy = np.concatenate([self._servo, *self._hand_index.values()])
+            q[noisy] += self._streams.encoder.normal(0.0, sigma, noisy.size)
+        return q
+
+    def _wrench(self, side: Side) -> Wrench:
+        force_adr, torque_adr = self._ft_sensors[side]
+        force = np.array(self.data.sensordata[force_adr : force_adr + 3])
+        torque = np.array(self.data.sensordata[torque_adr : torque_adr + 3])
+        sigma = self.gap.parameters.ft_noise_n
+        if sigma > 0:
+            force += self._streams.wrench.normal(0.0, sigma, 3)
+            torque += self._streams.wrench.normal(0.0, sigma * 0.05, 3)
+        return Wrench(force, torque)
+
+    def _cameras(self) -> None:
+        """Capture when a camera period has passed; deliver frames whose latency is over."""
+        now = self.time
+        if now + 1e-9 >= self._next_capture:
+            self._capture(now)
+            self._next_capture += 1.0 / self.settings.sim.camera_rate_hz
+        while self._pending and self._pending[0].deliver_at <= now + 1e-9:
+            self._latest_frame = self._pending.popleft().frame
+
+    def _capture(self, now: float) -> None:
+        start = wallclock.perf_counter()
+        if self._renderer is None:
+            camera = self._profile.cameras["left"]
+            self._renderer = Renderer(self.model, camera.width, camera.height)
+        images = []
+        for side in SIDES:
+            image = self._noise.apply(self._renderer.render(self.data, self._profile.cameras[side].device))
+            image.setflags(write=False)  # handed over as is: StereoFrame need not copy it
+            images.append(image)
+        frame = StereoFrame(images[0], images[1], now, self._encoders(), self._sequence)
+        self._sequence += 1
+        self.stats.frames_captured += 1
+        self.stats.render_seconds += wallclock.perf_counter() - start
+        self._pending.append(_PendingFrame(now + self.gap.parameters.camera_latency_s, frame))
+
+
+def _rotate(yaw: float, twist: np.ndarray) -> np.ndarray:
+    """A planar twist in the platform frame, turned into world axes."""
+    c, s = np.cos(yaw), np.sin(yaw)
+    return np.array([c * twist[0] - s * twist[1], s * twist[0] + c * twist[1], twist[2]])
+

@@ -1,0 +1,113 @@
+"""MuJoCo bodies for the object models (wok, cup, carton), built with MjSpec.
+
+Each object is a free body whose frame is the model's frame O (base centre,
+z up). Geom names are ``<object>_<part>`` so that tests and metrics can find
+the parts (for example the wok's handles) in contacts.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import mujoco
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from dualservo.objects import CartonModel, CupModel, WokModel
+
+WORLD_CONTYPE = 1
+WORLD_CONAFFINITY = 3  # world geoms touch the world and the robot
+
+
+def _rgba(rgb: tuple[float, float, float]) -> list[float]:
+    return [*rgb, 1.0]
+
+
+def _quat(rotation: Rotation) -> np.ndarray:
+    return rotation.as_quat(scalar_first=True)
+
+
+def _add_geom(body: mujoco.MjsBody, name: str, **attributes: object) -> mujoco.MjsGeom:
+    geom = body.add_geom(name=name, contype=WORLD_CONTYPE, conaffinity=WORLD_CONAFFINITY)
+    for key, value in attributes.items():
+        setattr(geom, key, value)
+    return geom
+
+
+def wok_mesh(wok: WokModel, segments: int = 48) -> tuple[np.ndarray, np.ndarray]:
+    """Vertices (N, 3) and faces (M, 3) of a closed bowl shell of ``wok.wall`` with a flat bottom.
+
+    Rings, from the outside bottom round the rim to the inside bottom; faces wind
+    counter-clockwise seen from outside the shell.
+    """
+    profile = [  # (radius, height) along the shell's cross-section
+        (wok.bottom_radius, 0.0),
+        (wok.rim_radius, wok.depth),
+        (wok.rim_radius - wok.wall, wok.depth),
+        (wok.bottom_radius - wok.wall, wok.wall),
+    ]
+    phi = 2 * np.pi * np.arange(segments) / segments
+    rings = [np.c_[r * np.cos(phi), r * np.sin(phi), np.full(segments, z)] for r, z in profile]
+    centre_out, centre_in = np.array([[0.0, 0.0, 0.0]]), np.array([[0.0, 0.0, wok.wall]])
+    vertices = np.vstack([*rings, centre_out, centre_in])
+    c_out, c_in = 4 * segments, 4 * segments + 1
+    faces = []
+    for k in range(segments):
+        k1 = (k + 1) % segments
+        for ring in range(3):
+            a, b = ring * segments, (ring + 1) * segments
+            faces += [(a + k, a + k1, b + k1), (a + k, b + k1, b + k)]
+        faces.append((c_out, k1, k))  # outside bottom, seen from below
+        inner = 3 * segments
+        faces.append((c_in, inner + k, inner + k1))  # inside bottom, seen from above
+    return vertices, np.array(faces)
+
+
+def add_wok(spec: mujoco.MjSpec, body: mujoco.MjsBody, wok: WokModel, name: str = "wok") -> None:
+    """A bowl (one mesh; it collides as its convex hull) and two handles along y."""
+    vertices, faces = wok_mesh(wok)
+    spec.add_mesh(name=f"{name}_bowl", uservert=vertices.ravel().tolist(), userface=faces.ravel().tolist())
+    _add_geom(body, f"{name}_bowl", type=mujoco.mjtGeom.mjGEOM_MESH, meshname=f"{name}_bowl",
+              rgba=_rgba(wok.body_rgb), mass=wok.mass * 0.85)
+    # A thin steel lining, for looks only: without it the dark bowl reads as a dome from above.
+    lining = dataclasses.replace(wok, rim_radius=wok.rim_radius - 1.2 * wok.wall,
+                                 bottom_radius=wok.bottom_radius - 1.2 * wok.wall,
+                                 depth=wok.depth - 1.1 * wok.wall, wall=0.001)
+    vertices, faces = wok_mesh(lining)
+    vertices[:, 2] += 1.1 * wok.wall
+    spec.add_mesh(name=f"{name}_lining", uservert=vertices.ravel().tolist(), userface=faces.ravel().tolist())
+    body.add_geom(name=f"{name}_lining", type=mujoco.mjtGeom.mjGEOM_MESH, meshname=f"{name}_lining",
+                  rgba=[0.42, 0.42, 0.44, 1], contype=0, conaffinity=0, mass=0)
+    handle_mass = wok.mass * 0.15 / 2
+    for part, sign in (("left", 1.0), ("right", -1.0)):
+        y0 = sign * (wok.rim_radius - 0.01)
+        y1 = sign * (wok.rim_radius + wok.handle_length)
+        _add_geom(body, f"{name}_handle_{part}", type=mujoco.mjtGeom.mjGEOM_CAPSULE,
+                  fromto=[0, y0, wok.handle_height, 0, y1 - sign * wok.handle_radius, wok.handle_height],
+                  size=[wok.handle_radius, 0, 0], rgba=_rgba(wok.handle_rgb), mass=handle_mass,
+                  friction=[1.0, 0.01, 0.0001], condim=4)
+
+
+def add_cup(spec: mujoco.MjSpec, body: mujoco.MjsBody, cup: CupModel, name: str = "cup") -> None:
+    """A solid cylinder with a dark disc on top that reads as the opening."""
+    _add_geom(body, f"{name}_body", type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+              size=[cup.radius, cup.height / 2, 0], pos=[0, 0, cup.height / 2],
+              rgba=_rgba(cup.rgb), mass=cup.mass, condim=4)
+    body.add_geom(name=f"{name}_opening", type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+                  size=[cup.radius * 0.85, 0.001, 0], pos=[0, 0, cup.height + 0.0005],
+                  rgba=[0.05, 0.05, 0.08, 1], contype=0, conaffinity=0, mass=0)
+
+
+def add_carton(spec: mujoco.MjSpec, body: mujoco.MjsBody, carton: CartonModel, name: str = "carton") -> None:
+    """A square box with a pale gable top."""
+    half = carton.width / 2
+    body_height = carton.height * 0.9
+    _add_geom(body, f"{name}_body", type=mujoco.mjtGeom.mjGEOM_BOX,
+              size=[half, half, body_height / 2], pos=[0, 0, body_height / 2],
+              rgba=_rgba(carton.rgb), mass=carton.mass, condim=4)
+    gable = carton.height - body_height
+    top = Rotation.from_euler("x", 45, degrees=True)
+    side = gable / np.sqrt(2)
+    body.add_geom(name=f"{name}_top", type=mujoco.mjtGeom.mjGEOM_BOX, size=[half, side, side],
+                  pos=[0, 0, body_height], quat=_quat(top), rgba=_rgba(carton.top_rgb),
+                  contype=0, conaffinity=0, mass=0)

@@ -1,0 +1,64 @@
+"""Offscreen rendering of the eye cameras and of an overview camera.
+
+One :class:`mujoco.Renderer` per image size; both eyes share one. The eye
+images are what the controller gets; the overview is for people (videos).
+"""
+
+from __future__ import annotations
+
+import cv2
+import mujoco
+import numpy as np
+
+from dualservo.errors import DualservoError
+
+
+class Renderer:
+    """Renders named MuJoCo cameras at one image size."""
+
+    def __init__(self, model: mujoco.MjModel, width: int, height: int) -> None:
+        try:
+            self._renderer = mujoco.Renderer(model, height=height, width=width)
+        except Exception as e:  # no OpenGL context: say what to do about it
+            raise DualservoError(
+                f"cannot render offscreen ({e}); without a display MUJOCO_GL must be 'egl' before mujoco "
+                "is first imported (import dualservo.sim first, or export MUJOCO_GL=egl), and Mesa's EGL "
+                "must be installed (Debian: libegl1 libegl-mesa0 libgl1-mesa-dri)"
+            ) from None
+        self.width = width
+        self.height = height
+
+    def render(self, data: mujoco.MjData, camera: str) -> np.ndarray:
+        """(H, W, 3) uint8 RGB image of ``camera``."""
+        self._renderer.update_scene(data, camera=camera)
+        return self._renderer.render()
+
+    def close(self) -> None:
+        self._renderer.close()
+
+
+class ImageNoise:
+    """Seeded additive Gaussian pixel noise, cheap enough for every frame.
+
+    One noise field of twice the image size is drawn once; each frame adds a
+    window of it at a random offset, with saturating uint8 arithmetic.
+    """
+
+    def __init__(self, sigma: float, shape: tuple[int, int, int], rng: np.random.Generator) -> None:
+        self.sigma = sigma
+        self._rng = rng
+        self._plus: np.ndarray | None = None
+        self._minus: np.ndarray | None = None
+        if sigma > 0:
+            h, w, c = shape
+            noise = np.rint(rng.normal(0.0, sigma, (2 * h, 2 * w, c))).clip(-255, 255)
+            self._plus = np.maximum(noise, 0).astype(np.uint8)
+            self._minus = np.maximum(-noise, 0).astype(np.uint8)
+
+    def apply(self, image: np.ndarray) -> np.ndarray:
+        if self._plus is None or self._minus is None:
+            return image
+        h, w = image.shape[:2]
+        dy, dx = (int(v) for v in self._rng.integers(0, (h, w)))
+        out = cv2.subtract(image, self._minus[dy : dy + h, dx : dx + w])
+        return cv2.add(out, self._plus[dy : dy + h, dx : dx + w])

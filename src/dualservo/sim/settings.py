@@ -1,0 +1,115 @@
+"""Settings of the simulated robot and kitchen (read by the simulator only).
+
+The scene settings say where things truly are; the controller never reads
+them. Rates are settings, not constants in code.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Literal
+
+from dualservo.config import InvalidFieldError
+from dualservo.objects import ObjectCatalog
+
+GapPreset = Literal["off", "default", "large"]
+
+
+@dataclass(frozen=True, slots=True)
+class GapSettings:
+    """The reality gap: a preset, and optionally single values that override it.
+
+    Standard deviations of seeded random draws unless said otherwise.
+    """
+
+    preset: GapPreset = "default"
+    arm_joint_offset_deg: float | None = None  # encoder vs true arm angle
+    link_length_mm: float | None = None  # per axis, arm link offsets
+    marker_offset_mm: float | None = None  # per axis, hand marker mounting
+    stiffness_scale: float | None = None  # multiplies the arm servo stiffness (not random)
+    arm_gravity_compensation: float | None = None  # 0..1 of the arms' weight the servos cancel
+    encoder_noise_deg: float | None = None  # per reading
+    image_noise: float | None = None  # [grey levels] per pixel and channel
+    camera_latency_s: float | None = None  # capture to delivery (not random)
+    platform_slip: float | None = None  # relative error of platform motion against odometry
+    eye_offset_mm: float | None = None  # per axis, true camera centre vs description
+    eye_rotation_deg: float | None = None  # per axis, true camera orientation vs description
+    ft_noise_n: float | None = None  # wrist force noise [N] (torque: x 0.05 m)
+
+
+@dataclass(frozen=True, slots=True)
+class SimSettings:
+    physics_rate_hz: float = 500.0
+    control_rate_hz: float = 100.0
+    camera_rate_hz: float = 30.0
+    settle_s: float = 0.5  # physics run at reset so that sag and objects settle [s]
+    gap: GapSettings = field(default_factory=GapSettings)
+
+    def __post_init__(self) -> None:
+        if min(self.physics_rate_hz, self.control_rate_hz, self.camera_rate_hz) <= 0:
+            raise ValueError("rates must be positive")
+        ratio = self.physics_rate_hz / self.control_rate_hz
+        if abs(ratio - round(ratio)) > 1e-9 or ratio < 1:
+            raise InvalidFieldError("physics_rate_hz", "must be a whole multiple of control_rate_hz")
+        if self.settle_s < 0:
+            raise InvalidFieldError("settle_s", "must not be negative")
+
+
+@dataclass(frozen=True, slots=True)
+class Placement:
+    """Where an object stands on the counter, with a seeded uniform jitter."""
+
+    position: tuple[float, float]  # (x, y) in the kitchen frame [m]
+    yaw_deg: float = 0.0
+    position_jitter: tuple[float, float] = (0.0, 0.0)  # +- [m]
+    yaw_jitter_deg: float = 0.0  # +- [deg]
+
+    def __post_init__(self) -> None:
+        if min(self.position_jitter) < 0 or self.yaw_jitter_deg < 0:
+            raise ValueError("jitter ranges must not be negative")
+
+
+@dataclass(frozen=True, slots=True)
+class RobotStart:
+    """The robot's true starting pose in the kitchen and its starting posture."""
+
+    pose: tuple[float, float, float] = (0.0, 0.0, 0.0)  # x, y [m], yaw [deg]
+    pose_jitter: tuple[float, float, float] = (0.0, 0.0, 0.0)  # +- x, y [m], yaw [deg]
+    posture: str = "ready"
+
+
+@dataclass(frozen=True, slots=True)
+class CounterSettings:
+    """The sideboard the objects stand on (kitchen frame K, floor at z = 0)."""
+
+    height: float = 0.90  # [m] top surface
+    front_x: float = 0.40  # [m] front edge of the top
+    depth: float = 0.62  # [m]
+    width: float = 2.2  # [m]
+
+    def __post_init__(self) -> None:
+        if min(self.height, self.depth, self.width) <= 0:
+            raise ValueError("counter dimensions must be positive")
+
+
+def _default_objects() -> dict[str, Placement]:
+    return {
+        "wok": Placement(position=(0.62, 0.0)),
+        "cup": Placement(position=(0.83, 0.15)),
+        "carton": Placement(position=(0.83, -0.14)),
+    }
+
+
+@dataclass(frozen=True, slots=True)
+class SceneSettings:
+    counter: CounterSettings = field(default_factory=CounterSettings)
+    robot: RobotStart = field(default_factory=RobotStart)
+    objects: dict[str, Placement] = field(default_factory=_default_objects)
+    # Small magenta spheres at fixed world points (camera tests, calibration targets).
+    probes: tuple[tuple[float, float, float], ...] = ()
+
+    def __post_init__(self) -> None:
+        known = ObjectCatalog.names()
+        for name in self.objects:
+            if name not in known:
+                raise InvalidFieldError(f"objects.{name}", f"unknown object; valid choices: {', '.join(known)}")

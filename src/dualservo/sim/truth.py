@@ -1,0 +1,85 @@
+"""Ground truth of the simulated kitchen, for evaluation only.
+
+Metrics, plots and tests read true poses here; the control loop never does
+(it holds a :class:`~dualservo.robot.RobotBackend`, which has no truth).
+Poses are in the kitchen frame K unless a name says otherwise; camera frames
+use OpenCV axes (x right, y down, z forward), like the profile's camera frames.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import mujoco
+import numpy as np
+
+from dualservo.robot.profile import Side
+
+if TYPE_CHECKING:
+    from dualservo.sim.backend import SimBackend
+
+# MuJoCo cameras look along -z with y up; OpenCV cameras look along +z with y down.
+_MJ_TO_CV = np.diag([1.0, -1.0, -1.0])
+
+
+def _pose(position: np.ndarray, rotation: np.ndarray) -> np.ndarray:
+    T = np.eye(4)
+    T[:3, :3] = np.asarray(rotation).reshape(3, 3)
+    T[:3, 3] = position
+    return T
+
+
+class SimTruth:
+    """Read-only true state of a :class:`SimBackend`."""
+
+    def __init__(self, backend: SimBackend) -> None:
+        self._backend = backend
+
+    @property
+    def _data(self) -> mujoco.MjData:
+        return self._backend.data
+
+    def T_world_body(self, name: str) -> np.ndarray:
+        body = self._data.body(name)
+        return _pose(body.xpos, body.xmat)
+
+    def T_world_site(self, name: str) -> np.ndarray:
+        site = self._data.site(name)
+        return _pose(site.xpos, site.xmat)
+
+    def T_world_camera(self, side: Side) -> np.ndarray:
+        """The true pose of an eye camera as rendered, OpenCV axes."""
+        camera = self._data.cam(self._backend.profile.cameras[side].device)
+        return _pose(camera.xpos, camera.xmat.reshape(3, 3) @ _MJ_TO_CV)
+
+    def T_world_platform(self) -> np.ndarray:
+        return self.T_world_body(self._backend.profile.base_frame)
+
+    def T_platform(self, frame: str) -> np.ndarray:
+        """A site's pose relative to the true platform: T_P_frame."""
+        return np.linalg.inv(self.T_world_platform()) @ self.T_world_site(frame)
+
+    def T_world_tcp(self, side: Side) -> np.ndarray:
+        return self.T_world_site(self._backend.profile.arms[side].tcp_frame)
+
+    def marker_position(self, side: Side) -> np.ndarray:
+        """(3,) centre of the hand marker ball [m]."""
+        return np.array(self._data.site(self._backend.profile.arms[side].marker_frame).xpos)
+
+    def T_world_object(self, name: str) -> np.ndarray:
+        return self.T_world_body(name)
+
+    def q(self) -> np.ndarray:
+        """(nq,) true joint positions, description order (platform: true pose in K)."""
+        return np.array(self._data.qpos[self._backend._qpos])
+
+    def contacts(self, geom_a: str, geom_b: str) -> int:
+        """Number of active contacts between two named geoms."""
+        a = self._backend.model.geom(geom_a).id
+        b = self._backend.model.geom(geom_b).id
+        count = 0
+        for k in range(self._data.ncon):
+            pair = {int(self._data.contact.geom1[k]), int(self._data.contact.geom2[k])}
+            if pair == {a, b}:
+                count += 1
+        return count

@@ -1,0 +1,116 @@
+"""The robot boundary: what the backend gives and takes, at which rates."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from dualservo.errors import CommandError
+from dualservo.robot import SIDES, Command, RobotProfile
+from dualservo.sim import SimBackend, SimTruth
+from tests.conftest import OPEN_FLOOR, settings
+
+
+@pytest.fixture(scope="module")
+def backend(profile: RobotProfile) -> SimBackend:
+    return SimBackend(settings(seed=3), profile)
+
+
+def test_a_reading_has_encoders_wrenches_and_time(backend: SimBackend) -> None:
+    reading = backend.read()
+    assert reading.q.shape == (backend.profile.nq,)
+    assert not reading.q.flags.writeable
+    for side in SIDES:
+        assert reading.wrenches[side].vector.shape == (6,)
+    # The hand hangs from the wrist: the sensor carries its weight (about 0.65 kg of hand).
+    assert 4.0 < np.linalg.norm(reading.wrenches["left"].force) < 9.0
+
+
+def test_frames_arrive_at_the_camera_rate_after_the_latency(profile: RobotProfile) -> None:
+    sim = SimBackend(settings(seed=1), profile)
+    latency = sim.gap.parameters.camera_latency_s
+    captures, lags = set(), []
+    for _ in range(100):  # 1 s
+        sim.send(Command.zero(profile))
+        sim.step()
+        reading = sim.read()
+        if reading.stereo is not None:
+            captures.add(reading.stereo.capture_time)
+            lags.append(reading.time - reading.stereo.capture_time)
+    assert 29 <= len(captures) <= 31
+    assert min(lags) >= latency - 1e-9
+    assert max(lags) <= latency + 1.0 / 30 + sim.control_period + 1e-9
+    sim.close()
+
+
+def test_a_frame_carries_the_encoders_of_its_capture_time(profile: RobotProfile) -> None:
+    sim = SimBackend(settings(seed=2, **{"sim.gap.encoder_noise_deg": 0.0}), profile)
+    command = Command.zero(profile)
+    pan = profile.index([profile.head.eye_pan_left])[0]
+    head = np.zeros(len(profile.head.joints))
+    head[list(profile.head.joints).index(profile.head.eye_pan_left)] = 0.5  # [rad/s]
+    moving = Command(arms=command.arms, head=head, hip=command.hip, platform_twist=command.platform_twist,
+                     hands=command.hands)
+    history = {}
+    for _ in range(40):
+        sim.send(moving)
+        sim.step()
+        reading = sim.read()
+        history[round(reading.time, 6)] = reading.q[pan]
+        frame = reading.stereo
+    assert frame is not None
+    # The eye moved since capture; the frame's reading is the one from capture time.
+    assert abs(reading.q[pan] - frame.q_capture[pan]) > 0.01
+    recorded = [t for t in history if abs(t - frame.capture_time) < 0.006]
+    assert recorded
+    assert abs(history[recorded[0]] - frame.q_capture[pan]) < 0.5 * 0.011
+    sim.close()
+
+
+def test_bad_commands_never_reach_the_robot(profile: RobotProfile) -> None:
+    zero = Command.zero(profile)
+    with pytest.raises(CommandError, match="finite"):
+        Command(arms={"left": np.full(7, np.nan), "right": np.zeros(7)}, head=zero.head, hip=zero.hip,
+                platform_twist=zero.platform_twist, hands=zero.hands)
+    with pytest.raises(CommandError, match="closure"):
+        Command(arms=zero.arms, head=zero.head, hip=zero.hip, platform_twist=zero.platform_twist,
+                hands={"left": 2.0, "right": 0.0})
+    sim = SimBackend(settings(), profile)
+    with pytest.raises(CommandError, match="arms.left: expected 7 values"):
+        sim.send(Command(arms={"left": np.zeros(3), "right": np.zeros(7)}, head=zero.head, hip=zero.hip,
+                         platform_twist=zero.platform_twist, hands=zero.hands))
+    sim.close()
+
+
+def test_the_robot_clips_what_exceeds_its_velocity_limits(profile: RobotProfile) -> None:
+    sim = SimBackend(settings(**{"sim.gap.preset": "off", **OPEN_FLOOR}), profile)
+    zero = Command.zero(profile)
+    fast = Command(arms={"left": np.full(7, 10.0), "right": np.zeros(7)}, head=zero.head, hip=zero.hip,
+                   platform_twist=zero.platform_twist, hands=zero.hands)
+    index = profile.index(profile.arms["left"].joints)
+    before = sim.read().q[index]
+    sim.send(fast)
+    sim.step()
+    moved = np.abs(sim.read().q[index] - before)
+    limit = profile.arm_max_velocity("left") * sim.control_period
+    assert np.all(moved <= limit + 1e-12)
+    assert sim.stats.velocity_clips == 1
+    sim.close()
+
+
+def test_platform_odometry_drifts_from_truth_by_the_slip(profile: RobotProfile) -> None:
+    sim = SimBackend(settings(seed=5, **OPEN_FLOOR), profile)
+    truth = SimTruth(sim)
+    zero = Command.zero(profile)
+    drive = Command(arms=zero.arms, head=zero.head, hip=zero.hip, platform_twist=np.array([0.2, 0.0, 0.0]),
+                    hands=zero.hands)
+    start = truth.T_world_platform()[:3, 3]
+    for _ in range(200):  # 2 s at 0.2 m/s
+        sim.send(drive)
+        sim.step()
+    odometry = sim.read().q[profile.index(profile.platform.joints)]
+    travelled = truth.T_world_platform()[:3, 3] - start
+    assert abs(odometry[0] - 0.4) < 1e-9
+    expected = 0.4 * (1 + sim.gap.platform_slip[0])
+    assert abs(travelled[0] - expected) < 0.01  # servo lag of the heavy platform
+    sim.close()

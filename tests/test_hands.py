@@ -1,0 +1,109 @@
+"""Physical grasps: fingers close on objects through contacts and friction, no welds."""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from dualservo.model import NominalModel
+from dualservo.model.ik import solve_ik
+from dualservo.robot import Command, RobotProfile
+from dualservo.sim import SimBackend, SimTruth
+from dualservo.sim.operator import SimOperator
+from tests.conftest import settings
+
+SIDE = "right"
+
+
+def _hold(backend: SimBackend, command: Command, ticks: int) -> None:
+    for _ in range(ticks):
+        backend.send(command)
+        backend.step()
+
+
+def _touching(backend: SimBackend, geom: str) -> set[str]:
+    """Names of the bodies whose geoms touch ``geom`` now."""
+    model, data = backend.model, backend.data
+    target = model.geom(geom).id
+    bodies = set()
+    for k in range(data.ncon):
+        g1, g2 = int(data.contact.geom1[k]), int(data.contact.geom2[k])
+        if target in (g1, g2):
+            other = g2 if g1 == target else g1
+            bodies.add(model.body(model.geom_bodyid[other]).name)
+    return bodies
+
+
+def _reach(backend: SimBackend, nominal: NominalModel, T_world_tcp: np.ndarray) -> None:
+    """Put the right arm where nominal IK says the TCP reaches ``T_world_tcp`` (gap off: exactly)."""
+    profile = backend.profile
+    state = nominal.state(backend.read().q)
+    result = solve_ik(state, profile.arms[SIDE].tcp_frame, T_world_tcp, profile.index(profile.arms[SIDE].joints))
+    assert result.converged
+    SimOperator(backend).place_robot(result.q)
+
+
+def _lift_command(profile: RobotProfile) -> Command:
+    """Raise the right arm with the shoulder while the hand stays closed."""
+    arms = {"left": np.zeros(7), "right": np.array([-0.25, 0, 0, 0, 0, 0, 0])}
+    return Command(arms=arms, head=np.zeros(len(profile.head.joints)), hip=np.zeros(3),
+                   platform_twist=np.zeros(3), hands={"left": 0.0, "right": 1.0})
+
+
+def test_a_closed_hand_holds_the_wok_handle_from_both_sides(profile: RobotProfile, nominal: NominalModel) -> None:
+    backend = SimBackend(settings(**{"sim.gap.preset": "off"}), profile)
+    truth, operator = SimTruth(backend), SimOperator(backend)
+    T_tcp = np.eye(4)
+    T_tcp[:3, 3] = [0.52, -0.2, 0.97]  # hand level, pointing forward: fingers above, thumb below
+    _reach(backend, nominal, T_tcp)
+    T_wok = np.eye(4)
+    T_wok[:3, 3] = truth.T_world_tcp(SIDE)[:3, 3] - backend.settings.objects.wok.handle_centres_O[1]
+    operator.place_object("wok", T_wok)
+    _hold(backend, Command.zero(profile), 30)
+    assert _touching(backend, "wok_handle_right") & {"finger_a_r", "finger_a2_r", "thumb_r"} == set()
+    _hold(backend, Command.zero(profile, hands={"left": 0.0, "right": 1.0}), 60)
+    touching = _touching(backend, "wok_handle_right")
+    fingers_above = touching & {"finger_a_r", "finger_a2_r", "finger_b_r", "finger_b2_r"}
+    thumb_below = touching & {"thumb_r", "thumb_2_r"}
+    print(f"\nwok handle touched by {sorted(touching)}")
+    assert fingers_above and thumb_below
+    _hold(backend, _lift_command(profile), 80)
+    _hold(backend, Command.zero(profile, hands={"left": 0.0, "right": 1.0}), 50)
+    # One hand lifts one side of the wok (the far rim stays on the counter) and still holds the handle.
+    handle = truth.T_world_object("wok") @ np.r_[backend.settings.objects.wok.handle_centres_O[1], 1]
+    print(f"handle raised by {(handle[2] - T_tcp[2, 3]) * 1e3:.0f} mm")
+    assert handle[2] - T_tcp[2, 3] > 0.05
+    touching = _touching(backend, "wok_handle_right")
+    assert touching & {"finger_a_r", "finger_a2_r", "finger_b_r", "finger_b2_r"}
+    assert touching & {"thumb_r", "thumb_2_r"}
+    backend.close()
+
+
+def test_a_cup_grasped_and_lifted_moves_with_the_hand(profile: RobotProfile, nominal: NominalModel) -> None:
+    backend = SimBackend(settings(**{"sim.gap.preset": "off"}), profile)
+    truth, operator = SimTruth(backend), SimOperator(backend)
+    T_tcp = np.eye(4)
+    T_tcp[:3, :3] = Rotation.from_euler("x", -90, degrees=True).as_matrix()  # fingers left, thumb right
+    T_tcp[:3, 3] = [0.5, -0.18, 0.95]
+    _reach(backend, nominal, T_tcp)
+    T_away = np.eye(4)
+    T_away[:3, 3] = [0.75, 0.3, 0.9]
+    operator.place_object("wok", T_away)
+    T_cup = np.eye(4)
+    T_tcp_true = truth.T_world_tcp(SIDE)
+    T_cup[:3, 3] = T_tcp_true[:3, 3] + 0.02 * T_tcp_true[:3, 0]
+    T_cup[2, 3] = backend.settings.scene.counter.height
+    operator.place_object("cup", T_cup)
+    _hold(backend, Command.zero(profile, hands={"left": 0.0, "right": 1.0}), 60)
+    hand_to_cup = np.linalg.inv(truth.T_world_tcp(SIDE)) @ truth.T_world_object("cup")
+    start_z = truth.T_world_object("cup")[2, 3]
+    _hold(backend, _lift_command(profile), 80)
+    _hold(backend, Command.zero(profile, hands={"left": 0.0, "right": 1.0}), 100)
+    lifted = truth.T_world_object("cup")[2, 3] - start_z
+    moved = np.linalg.inv(truth.T_world_tcp(SIDE)) @ truth.T_world_object("cup")
+    slip = float(np.linalg.norm(moved[:3, 3] - hand_to_cup[:3, 3]))
+    print(f"\ncup lifted {lifted * 1e3:.0f} mm, slipped {slip * 1e3:.1f} mm in the hand")
+    assert lifted > 0.05
+    assert slip < 0.005
+    assert "world" not in _touching(backend, "cup_body")  # off the counter, held only by the hand
+    backend.close()
