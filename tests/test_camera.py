@@ -51,7 +51,7 @@ def test_projection_hits_the_rendered_probe(head: tuple[float, ...], profile: Ro
     worst, matched = 0.0, 0
     for side in SIDES:
         detected = _magenta_centroids(frame.image(side))
-        camera = cameras[side]
+        camera = cameras.camera(side)
         predicted = camera.project(np.array(PROBES))[camera.in_view(np.array(PROBES), margin=8)]
         # Probes whose images overlap another's merge into one blob; check only isolated ones.
         gaps = np.linalg.norm(predicted[:, None] - predicted[None], axis=2) + np.eye(len(predicted)) * 1e9

@@ -24,13 +24,17 @@ def _settings_options(command: Callable[..., Any]) -> Callable[..., Any]:
     return command
 
 
-def _load(settings_path: Path | None, seed: int | None, gap: str | None) -> Settings:
+def _overrides(seed: int | None, gap: str | None) -> dict[str, Any]:
     overrides: dict[str, Any] = {}
     if seed is not None:
         overrides["seed"] = seed
     if gap is not None:
         overrides["sim.gap.preset"] = gap
-    return load_settings(settings_path, overrides)
+    return overrides
+
+
+def _load(settings_path: Path | None, seed: int | None, gap: str | None) -> Settings:
+    return load_settings(settings_path, _overrides(seed, gap))
 
 
 @click.group()
@@ -66,6 +70,99 @@ def view(settings_path: Path | None, seed: int | None, gap: str | None) -> None:
     from dualservo.sim.snapshot import open_viewer
 
     open_viewer(_load(settings_path, seed, gap))
+
+
+@cli.command()
+@click.option("--out", type=click.Path(file_okay=False, path_type=Path), required=True,
+              help="Folder for debug.png.")
+@_settings_options
+def perceive(out: Path, settings_path: Path | None, seed: int | None, gap: str | None) -> None:
+    """Perceive the first stereo frame and draw what was seen (markers, objects, epipolar lines)."""
+    from dualservo.model import NominalModel
+    from dualservo.perception import Perception, load_head_eye
+    from dualservo.perception.debug import debug_image
+    from dualservo.sim import SimBackend
+    from dualservo.sim.snapshot import write_png
+
+    settings = _load(settings_path, seed, gap)
+    with SimBackend(settings) as backend:
+        nominal = NominalModel(backend.profile)
+        perception = Perception(nominal, settings.perception, settings.objects,
+                                load_head_eye(nominal, settings.perception.calibration))
+        while backend.read().stereo is None:
+            backend.step()
+        frame = backend.read().stereo
+        assert frame is not None
+        percept = perception.perceive(frame)
+    for k, marker in enumerate(percept.markers):
+        x, y, z = marker.position
+        click.echo(f"marker {k}: ({x:.3f}, {y:.3f}, {z:.3f}) m, reprojection {marker.reprojection_px:.2f} px")
+    for name, observation in percept.objects.items():
+        where = observation.T_world_object[:3, 3] if observation.T_world_object is not None else None
+        at = f"({where[0]:.3f}, {where[1]:.3f}, {where[2]:.3f}) m" if where is not None else "pose unknown"
+        images = "+".join(sorted(observation.images))
+        click.echo(f"{name}: {at}, seen in {images}, residual {observation.residual_px:.2f} px, "
+                   f"quality {observation.quality:.2f}")
+    click.echo(f"perception took {percept.seconds * 1e3:.1f} ms")
+    click.echo(f"wrote {write_png(out / 'debug.png', debug_image(frame, percept, settings.objects))}")
+
+
+@cli.group()
+def calibrate() -> None:
+    """Calibrate the robot (head-eye model)."""
+
+
+@calibrate.command("head")
+@click.option("--out", type=click.Path(dir_okay=False, path_type=Path), required=True,
+              help="Calibration file to write (TOML); point perception.calibration at it.")
+@click.option("--views", type=click.IntRange(min=6), default=24, show_default=True,
+              help="Head configurations to look at the board from.")
+@_settings_options
+def calibrate_head_command(out: Path, views: int, settings_path: Path | None, seed: int | None,
+                           gap: str | None) -> None:
+    """Head-eye calibration (paper II-C): look at a board from many gazes, fit the eyes' mountings."""
+    import numpy as np
+
+    from dualservo.calibration.run import calibrate_head
+    from dualservo.model import NominalModel
+    from dualservo.perception import HeadEyeModel
+    from dualservo.sim import SimBackend, SimTruth
+
+    settings = _load(settings_path, seed, gap)
+    if settings.scene.board is None:  # the calibration scene: a board in view, nothing else on the counter
+        overrides: dict[str, Any] = {"scene.board": {}, "scene.objects": {}}
+        settings = load_settings(settings_path, {**overrides, **_overrides(seed, gap)})
+    with SimBackend(settings) as backend:
+        nominal = NominalModel(backend.profile)
+        run = calibrate_head(backend, nominal, settings.objects.board, views, np.random.default_rng(settings.seed))
+        truth = SimTruth(backend)
+        report = _mounting_errors(truth, backend, HeadEyeModel(nominal), HeadEyeModel(nominal, run.result.calibration))
+    result = run.result
+    result.calibration.save(out)
+    click.echo(f"{result.views} views in {run.seconds_simulated:.1f} s of robot time")
+    click.echo(f"reprojection RMS: nominal model {result.rms_before_px:.3f} px, "
+               f"calibrated {result.rms_after_px:.3f} px")
+    click.echo(report)
+    click.echo(f"wrote {out}")
+
+
+def _mounting_errors(truth: Any, backend: Any, nominal_model: Any, calibrated: Any) -> str:
+    """Simulator truth (evaluation only): how far each model puts each camera on its eye link."""
+    import numpy as np
+    from scipy.spatial.transform import Rotation
+
+    lines = ["camera mounting error against simulator truth (position mm, rotation deg):"]
+    for side in ("left", "right"):
+        link = nominal_model.eyes[side].link_frame
+        T_true = np.linalg.inv(truth.T_world_body(link)) @ truth.T_world_camera(side)
+        cells = []
+        for label, model in (("nominal", nominal_model), ("calibrated", calibrated)):
+            T = model.eyes[side].T_link_camera
+            position = np.linalg.norm(T[:3, 3] - T_true[:3, 3]) * 1e3
+            rotation = np.degrees(np.linalg.norm(Rotation.from_matrix(T_true[:3, :3].T @ T[:3, :3]).as_rotvec()))
+            cells.append(f"{label} {position:.2f} / {rotation:.3f}")
+        lines.append(f"  {side}: " + ", ".join(cells))
+    return "\n".join(lines)
 
 
 def main() -> None:

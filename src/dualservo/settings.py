@@ -19,6 +19,7 @@ from typing import Any
 
 from dualservo import config
 from dualservo.objects import ObjectCatalog
+from dualservo.perception.settings import PerceptionSettings
 from dualservo.sim.settings import SceneSettings, SimSettings
 
 
@@ -27,6 +28,7 @@ class Settings:
     seed: int = 0
     robot: str = "armar3"  # a robot folder under model/robots, or a profile.toml path
     objects: ObjectCatalog = field(default_factory=ObjectCatalog)
+    perception: PerceptionSettings = field(default_factory=PerceptionSettings)
     sim: SimSettings = field(default_factory=SimSettings)
     scene: SceneSettings = field(default_factory=SceneSettings)
 

@@ -67,19 +67,62 @@ class CupModel:
 
 @dataclass(frozen=True, slots=True)
 class CartonModel:
-    """A juice carton: a box with a square base."""
+    """A juice carton: a box with a square base and a gable top, printed in one colour."""
 
     width: float = 0.07  # [m]
     height: float = 0.20  # [m]
     mass: float = 0.35  # [kg]
     rgb: tuple[float, float, float] = (1.00, 0.50, 0.05)
-    top_rgb: tuple[float, float, float] = (0.92, 0.92, 0.90)
 
     def __post_init__(self) -> None:
-        if min(self.width, self.height, self.mass) <= 0:
-            raise ValueError("carton dimensions and mass must be positive")
+        if min(self.width, self.height, self.mass) <= 0 or self.height <= self.width:
+            raise ValueError("carton dimensions and mass must be positive, and it must be taller than wide")
         _check_rgb(self.rgb, "rgb")
-        _check_rgb(self.top_rgb, "top_rgb")
+
+    @property
+    def body_height(self) -> float:
+        """Height of the box below its right-angled gable top [m]; the ridge runs along x at ``height``."""
+        return self.height - self.width / 2
+
+
+@dataclass(frozen=True, slots=True)
+class CalibrationBoard:
+    """A planar checkerboard for head-eye calibration (paper II-C).
+
+    Board frame B: origin at the board's centre, x along the ``columns``
+    squares, y along the ``rows``, z out of the printed face. The square at the
+    -x, -y corner is dark. With an odd and an even count the pattern has no
+    half-turn symmetry, so its corners can be numbered without ambiguity.
+    """
+
+    columns: int = 9  # squares along x
+    rows: int = 6  # squares along y
+    square: float = 0.03  # [m]
+    margin: float = 0.025  # [m] white border round the squares
+
+    def __post_init__(self) -> None:
+        if self.columns < 3 or self.rows < 3 or (self.columns + self.rows) % 2 == 0:
+            raise ValueError("need at least 3 x 3 squares, one count odd and the other even")
+        if self.square <= 0 or self.margin < 0:
+            raise ValueError("square must be positive and margin not negative")
+
+    @property
+    def pattern(self) -> tuple[int, int]:
+        """Inner corners (per row, rows), as OpenCV's chessboard functions count them."""
+        return (self.columns - 1, self.rows - 1)
+
+    @property
+    def corners_B(self) -> np.ndarray:
+        """(N, 3) inner corners in B, row by row from the -x, -y end [m]."""
+        nx, ny = self.pattern
+        x = (np.arange(nx) + 1 - self.columns / 2) * self.square
+        y = (np.arange(ny) + 1 - self.rows / 2) * self.square
+        return np.array([[xi, yj, 0.0] for yj in y for xi in x])
+
+    @property
+    def size(self) -> tuple[float, float]:
+        """Printed size with margins (x, y) [m]."""
+        return (self.columns * self.square + 2 * self.margin, self.rows * self.square + 2 * self.margin)
 
 
 @dataclass(frozen=True, slots=True)
@@ -89,6 +132,7 @@ class ObjectCatalog:
     wok: WokModel = field(default_factory=WokModel)
     cup: CupModel = field(default_factory=CupModel)
     carton: CartonModel = field(default_factory=CartonModel)
+    board: CalibrationBoard = field(default_factory=CalibrationBoard)
 
     @staticmethod
     def names() -> tuple[str, ...]:

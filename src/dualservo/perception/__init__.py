@@ -1,5 +1,25 @@
 """Perception with an active stereo head: cameras, markers, objects (paper II)."""
 
-from dualservo.perception.camera import PinholeCamera, camera_from_state, stereo_from_state
+from dualservo.perception.camera import PinholeCamera, StereoPair, camera_from_state, stereo_from_state
+from dualservo.perception.head_eye import HeadEyeCalibration, HeadEyeModel, load_head_eye
+from dualservo.perception.markers import MarkerCandidate, MarkerDetector
+from dualservo.perception.objects import ObjectObservation
+from dualservo.perception.perceiver import Percept, Perception
+from dualservo.perception.settings import ColourClass, PerceptionSettings
 
-__all__ = ["PinholeCamera", "camera_from_state", "stereo_from_state"]
+__all__ = [
+    "ColourClass",
+    "HeadEyeCalibration",
+    "HeadEyeModel",
+    "MarkerCandidate",
+    "MarkerDetector",
+    "ObjectObservation",
+    "Percept",
+    "Perception",
+    "PerceptionSettings",
+    "PinholeCamera",
+    "StereoPair",
+    "camera_from_state",
+    "load_head_eye",
+    "stereo_from_state",
+]

@@ -7,7 +7,7 @@ profile (or a calibration) and its pose from the encoder readings at capture.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
@@ -23,23 +23,18 @@ class PinholeCamera:
     width: int  # [px]
     height: int  # [px]
     T_world_camera: np.ndarray  # (4, 4) pose in the world W
+    T_camera_world: np.ndarray = field(init=False, repr=False)  # (4, 4) inverse pose, kept for speed
+    P: np.ndarray = field(init=False, repr=False)  # (3, 4) projection K [R | t] from world points to pixels
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "K", frozen_array(self.K, (3, 3), "K"))
         object.__setattr__(self, "T_world_camera", frozen_array(self.T_world_camera, (4, 4), "T_world_camera"))
-
-    @property
-    def T_camera_world(self) -> np.ndarray:
         R, t = self.T_world_camera[:3, :3], self.T_world_camera[:3, 3]
         T = np.eye(4)
         T[:3, :3] = R.T
         T[:3, 3] = -R.T @ t
-        return T
-
-    @property
-    def P(self) -> np.ndarray:
-        """(3, 4) projection matrix K [R | t] from world points to pixels."""
-        return self.K @ self.T_camera_world[:3, :]
+        object.__setattr__(self, "T_camera_world", frozen_array(T))
+        object.__setattr__(self, "P", frozen_array(self.K @ T[:3, :]))
 
     def to_camera(self, points_world: np.ndarray) -> np.ndarray:
         """(N, 3) points in camera coordinates [m]."""
@@ -47,11 +42,12 @@ class PinholeCamera:
         return np.atleast_2d(points_world) @ T[:3, :3].T + T[:3, 3]
 
     def project(self, points_world: np.ndarray) -> np.ndarray:
-        """(N, 2) pixel coordinates of world points (pixel centres at integers)."""
-        T = self.T_camera_world
-        rvec, _ = cv2.Rodrigues(T[:3, :3])
-        pixels, _ = cv2.projectPoints(np.atleast_2d(points_world).astype(float), rvec, T[:3, 3], self.K, None)
-        return pixels.reshape(-1, 2)
+        """(N, 2) pixel coordinates of world points (pixel centres at integers; no distortion)."""
+        x = self.to_camera(points_world)
+        uv = x[:, :2] / x[:, 2:3]
+        uv *= (self.K[0, 0], self.K[1, 1])
+        uv += (self.K[0, 2], self.K[1, 2])
+        return uv
 
     def in_view(self, points_world: np.ndarray, margin: float = 0.0) -> np.ndarray:
         """(N,) whether each point lies in front of the camera and inside the image."""
@@ -62,10 +58,63 @@ class PinholeCamera:
         return inside & (depth > 0)
 
 
+def skew(v: np.ndarray) -> np.ndarray:
+    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+
+
+@dataclass(frozen=True, slots=True)
+class StereoPair:
+    """Two cameras at one instant; the eyes may be verged, so the pair is generally not rectified."""
+
+    left: PinholeCamera
+    right: PinholeCamera
+    F: np.ndarray = field(init=False, repr=False)  # (3, 3) fundamental matrix: x_right^T F x_left = 0
+
+    def __post_init__(self) -> None:
+        T_right_left = self.right.T_camera_world @ self.left.T_world_camera
+        E = skew(T_right_left[:3, 3]) @ T_right_left[:3, :3]
+        F = np.linalg.inv(self.right.K).T @ E @ np.linalg.inv(self.left.K)
+        object.__setattr__(self, "F", frozen_array(F))
+
+    def camera(self, side: Side) -> PinholeCamera:
+        return self.left if side == "left" else self.right
+
+    def epipolar_distance(self, uv_left: np.ndarray, uv_right: np.ndarray) -> np.ndarray:
+        """(N,) symmetric distance [px] of pixel pairs from each other's epipolar lines."""
+        F = self.F
+        xl = np.c_[np.atleast_2d(uv_left), np.ones(len(np.atleast_2d(uv_left)))]
+        xr = np.c_[np.atleast_2d(uv_right), np.ones(len(np.atleast_2d(uv_right)))]
+        lines_right = xl @ F.T  # epipolar lines of left pixels in the right image
+        lines_left = xr @ F
+        algebraic = np.abs(np.sum(xr * lines_right, axis=1))
+        d_right = algebraic / np.hypot(lines_right[:, 0], lines_right[:, 1])
+        d_left = algebraic / np.hypot(lines_left[:, 0], lines_left[:, 1])
+        return np.maximum(d_left, d_right)
+
+    def epipolar_line(self, uv: np.ndarray, in_side: Side) -> np.ndarray:
+        """(3,) line (a, b, c), a u + b v + c = 0, in image ``in_side`` for a pixel of the other image."""
+        x = np.r_[uv, 1.0]
+        line = self.F @ x if in_side == "right" else self.F.T @ x
+        return line / np.hypot(line[0], line[1])
+
+    def triangulate(self, uv_left: np.ndarray, uv_right: np.ndarray) -> np.ndarray:
+        """(N, 3) world points from pixel pairs (linear triangulation, cv2.triangulatePoints)."""
+        left = np.atleast_2d(uv_left).astype(float).T
+        right = np.atleast_2d(uv_right).astype(float).T
+        homogeneous = cv2.triangulatePoints(self.left.P, self.right.P, left, right)
+        return (homogeneous[:3] / homogeneous[3]).T
+
+    def reprojection_error(self, points: np.ndarray, uv_left: np.ndarray, uv_right: np.ndarray) -> np.ndarray:
+        """(N,) larger of the two image distances [px] between projected points and pixels."""
+        e_left = np.linalg.norm(self.left.project(points) - np.atleast_2d(uv_left), axis=1)
+        e_right = np.linalg.norm(self.right.project(points) - np.atleast_2d(uv_right), axis=1)
+        return np.maximum(e_left, e_right)
+
+
 def camera_from_state(state: KinematicState, camera: CameraProfile) -> PinholeCamera:
     """The eye camera where the nominal model puts it for ``state``."""
     return PinholeCamera(camera.K, camera.width, camera.height, state.T_world(camera.frame))
 
 
-def stereo_from_state(state: KinematicState, cameras: dict[str, CameraProfile]) -> dict[Side, PinholeCamera]:
-    return {"left": camera_from_state(state, cameras["left"]), "right": camera_from_state(state, cameras["right"])}
+def stereo_from_state(state: KinematicState, cameras: dict[str, CameraProfile]) -> StereoPair:
+    return StereoPair(camera_from_state(state, cameras["left"]), camera_from_state(state, cameras["right"]))

@@ -76,9 +76,12 @@ class ArmProfile:
     hand_joints: tuple[str, ...]
     hand_open_deg: tuple[float, ...]
     hand_closed_deg: tuple[float, ...]
+    marker_radius: float = 0.01  # [m] of the ball on the wrist (the description's geom of the marker's name)
     max_velocity_deg: float = 60.0  # [deg/s]
 
     def __post_init__(self) -> None:
+        if self.marker_radius <= 0:
+            raise ValueError("marker_radius must be positive")
         n = len(self.hand_joints)
         if len(self.hand_open_deg) != n or len(self.hand_closed_deg) != n:
             raise ValueError("hand_open_deg and hand_closed_deg need one value per hand joint")

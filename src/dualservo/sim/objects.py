@@ -13,7 +13,7 @@ import mujoco
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from dualservo.objects import CartonModel, CupModel, WokModel
+from dualservo.objects import CalibrationBoard, CartonModel, CupModel, WokModel
 
 WORLD_CONTYPE = 1
 WORLD_CONAFFINITY = 3  # world geoms touch the world and the robot
@@ -99,15 +99,55 @@ def add_cup(spec: mujoco.MjSpec, body: mujoco.MjsBody, cup: CupModel, name: str 
 
 
 def add_carton(spec: mujoco.MjSpec, body: mujoco.MjsBody, carton: CartonModel, name: str = "carton") -> None:
-    """A square box with a pale gable top."""
+    """A square box with a gable top whose ridge runs along x, all in the carton's colour."""
     half = carton.width / 2
-    body_height = carton.height * 0.9
+    body_height = carton.body_height
     _add_geom(body, f"{name}_body", type=mujoco.mjtGeom.mjGEOM_BOX,
               size=[half, half, body_height / 2], pos=[0, 0, body_height / 2],
               rgba=_rgba(carton.rgb), mass=carton.mass, condim=4)
-    gable = carton.height - body_height
-    top = Rotation.from_euler("x", 45, degrees=True)
-    side = gable / np.sqrt(2)
+    # The roof: a square prism turned 45 degrees about x on the body's top edge; its lower half is inside.
+    side = half / np.sqrt(2)
     body.add_geom(name=f"{name}_top", type=mujoco.mjtGeom.mjGEOM_BOX, size=[half, side, side],
-                  pos=[0, 0, body_height], quat=_quat(top), rgba=_rgba(carton.top_rgb),
-                  contype=0, conaffinity=0, mass=0)
+                  pos=[0, 0, body_height], quat=_quat(Rotation.from_euler("x", 45, degrees=True)),
+                  rgba=_rgba(carton.rgb), contype=0, conaffinity=0, mass=0)
+
+
+def board_image(board: CalibrationBoard, pixels_per_square: int = 24) -> np.ndarray:
+    """(H, W, 3) uint8 print of the board; row 0 is the board's +y edge, column 0 its -x edge."""
+    k = pixels_per_square
+    margin = int(round(board.margin / board.square * k))
+    height, width = board.rows * k + 2 * margin, board.columns * k + 2 * margin
+    image = np.full((height, width, 3), 255, np.uint8)
+    for j in range(board.rows):  # j counts squares from -y
+        for i in range(board.columns):
+            if (i + j) % 2 == 0:  # the -x, -y square is dark
+                row = margin + (board.rows - 1 - j) * k
+                col = margin + i * k
+                image[row : row + k, col : col + k] = 0
+    return image
+
+
+def add_board(spec: mujoco.MjSpec, board: CalibrationBoard, centre: np.ndarray, facing: np.ndarray,
+              name: str = "board") -> np.ndarray:
+    """A fixed, self-lit calibration board; returns its true pose T_world_board (4, 4)."""
+    image = board_image(board)
+    texture = spec.add_texture(name=f"{name}_print", type=mujoco.mjtTexture.mjTEXTURE_2D,
+                               width=image.shape[1], height=image.shape[0], nchannel=3)
+    texture.data = image.tobytes()
+    material = spec.add_material(name=f"{name}_print", emission=0.9, specular=0.0, shininess=0.0)
+    material.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = texture.name
+    z = facing / np.linalg.norm(facing)
+    x = np.cross([0.0, 0.0, 1.0], z)  # level, to the robot's right as it faces the board
+    x /= np.linalg.norm(x)
+    y = np.cross(z, x)
+    T = np.eye(4)
+    T[:3, :3] = np.c_[x, y, z]
+    T[:3, 3] = centre
+    sx, sy = board.size
+    body = spec.worldbody.add_body(name=name, pos=centre.tolist(), quat=_quat(Rotation.from_matrix(T[:3, :3])))
+    body.add_geom(name=f"{name}_face", type=mujoco.mjtGeom.mjGEOM_BOX, size=[sx / 2, sy / 2, 0.002],
+                  pos=[0, 0, -0.002], material=material.name, rgba=[1, 1, 1, 1], contype=0, conaffinity=0)
+    body.add_geom(name=f"{name}_back", type=mujoco.mjtGeom.mjGEOM_BOX,
+                  size=[sx / 2 + 0.005, sy / 2 + 0.005, 0.003], pos=[0, 0, -0.007], rgba=[0.3, 0.3, 0.32, 1],
+                  contype=0, conaffinity=0)
+    return T

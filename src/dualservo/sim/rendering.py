@@ -6,24 +6,28 @@ images are what the controller gets; the overview is for people (videos).
 
 from __future__ import annotations
 
+import os
+
 import cv2
 import mujoco
 import numpy as np
 
 from dualservo.errors import DualservoError
+from dualservo.sim.gl import has_display
 
 
 class Renderer:
     """Renders named MuJoCo cameras at one image size."""
 
     def __init__(self, model: mujoco.MjModel, width: int, height: int) -> None:
+        _ensure_offscreen_platform()
         try:
             self._renderer = mujoco.Renderer(model, height=height, width=width)
-        except Exception as e:  # no OpenGL context: say what to do about it
+        except Exception as e:
             raise DualservoError(
-                f"cannot render offscreen ({e}); without a display MUJOCO_GL must be 'egl' before mujoco "
-                "is first imported (import dualservo.sim first, or export MUJOCO_GL=egl), and Mesa's EGL "
-                "must be installed (Debian: libegl1 libegl-mesa0 libgl1-mesa-dri)"
+                f"cannot render offscreen ({e}); without a display MUJOCO_GL must be 'egl' "
+                "(export MUJOCO_GL=egl) and Mesa's EGL must be installed "
+                "(Debian: libegl1 libegl-mesa0 libgl1-mesa-dri)"
             ) from None
         self.width = width
         self.height = height
@@ -35,6 +39,26 @@ class Renderer:
 
     def close(self) -> None:
         self._renderer.close()
+
+
+def _ensure_offscreen_platform() -> None:
+    """Use EGL when there is no display, even if mujoco was imported before dualservo.sim.
+
+    mujoco picks its GL platform at import; a script that imports it first on a
+    machine without a display gets GLFW, which cannot open a context there.
+    """
+    if has_display():
+        return
+    try:
+        from mujoco.rendering.classic import renderer as classic
+    except ImportError:  # another mujoco layout: leave its choice alone
+        return
+    if "glfw" in getattr(classic.gl_context.GLContext, "__module__", ""):
+        os.environ["MUJOCO_GL"] = "egl"
+        os.environ["PYOPENGL_PLATFORM"] = "egl"
+        from mujoco.egl import GLContext
+
+        classic.gl_context.GLContext = GLContext
 
 
 class ImageNoise:

@@ -92,6 +92,18 @@ class CounterSettings:
             raise ValueError("counter dimensions must be positive")
 
 
+@dataclass(frozen=True, slots=True)
+class BoardPlacement:
+    """Where the calibration board stands: its centre and the direction its face looks."""
+
+    centre: tuple[float, float, float] = (0.58, 0.0, 0.98)  # kitchen frame [m], in view of the ready gaze
+    facing: tuple[float, float, float] = (-0.42, 0.0, 0.9)  # face normal, towards the head
+
+    def __post_init__(self) -> None:
+        if sum(v * v for v in self.facing) < 1e-12:
+            raise InvalidFieldError("facing", "must not be the zero vector")
+
+
 def _default_objects() -> dict[str, Placement]:
     return {
         "wok": Placement(position=(0.62, 0.0)),
@@ -105,8 +117,9 @@ class SceneSettings:
     counter: CounterSettings = field(default_factory=CounterSettings)
     robot: RobotStart = field(default_factory=RobotStart)
     objects: dict[str, Placement] = field(default_factory=_default_objects)
-    # Small magenta spheres at fixed world points (camera tests, calibration targets).
+    # Small magenta spheres at fixed world points (camera tests).
     probes: tuple[tuple[float, float, float], ...] = ()
+    board: BoardPlacement | None = None  # a calibration board, for `dualservo calibrate head`
 
     def __post_init__(self) -> None:
         known = ObjectCatalog.names()

@@ -16,7 +16,7 @@ import numpy as np
 from dualservo.errors import SettingsError
 from dualservo.robot.profile import RobotProfile
 from dualservo.settings import Settings
-from dualservo.sim.objects import WORLD_CONAFFINITY, WORLD_CONTYPE, add_carton, add_cup, add_wok
+from dualservo.sim.objects import WORLD_CONAFFINITY, WORLD_CONTYPE, add_board, add_carton, add_cup, add_wok
 
 OVERVIEW_CAMERA = "overview"
 OFFSCREEN_SIZE = (1280, 960)  # largest offscreen image [px]
@@ -29,6 +29,7 @@ class World:
     model: mujoco.MjModel
     object_poses: dict[str, tuple[np.ndarray, float]]  # name -> ((3,) base position [m], yaw [rad])
     robot_start: np.ndarray  # (3,) x, y [m], yaw [rad]
+    T_world_board: np.ndarray | None = None  # (4, 4) the calibration board, when the scene has one
 
 
 def build_world(settings: Settings, profile: RobotProfile, rng: np.random.Generator) -> World:
@@ -51,11 +52,16 @@ def build_world(settings: Settings, profile: RobotProfile, rng: np.random.Genera
     for k, point in enumerate(settings.scene.probes):
         spec.worldbody.add_geom(name=f"probe{k}", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[0.004, 0, 0],
                                 pos=list(point), material="probe", rgba=[1, 0, 1, 1], contype=0, conaffinity=0)
+    T_world_board = None
+    if settings.scene.board is not None:
+        placement = settings.scene.board
+        T_world_board = add_board(spec, settings.objects.board, np.array(placement.centre),
+                                  np.array(placement.facing))
     try:
         model = spec.compile()
     except Exception as e:
         raise SettingsError(f"the kitchen scene does not compile: {e}") from None
-    return World(model, object_poses, start)
+    return World(model, object_poses, start, T_world_board)
 
 
 def _configure(spec: mujoco.MjSpec, settings: Settings) -> None:
@@ -65,8 +71,9 @@ def _configure(spec: mujoco.MjSpec, settings: Settings) -> None:
     spec.option.impratio = 10.0
     spec.visual.quality.shadowsize = 0  # shadows and multisampling cost far more than they show
     spec.visual.quality.offsamples = 0
-    spec.visual.quality.numslices = 16  # coarser tessellation: about a third less render time
-    spec.visual.quality.numstacks = 8
+    # Fine enough that a cylinder keeps its true silhouette (perception models the real shape).
+    spec.visual.quality.numslices = 48
+    spec.visual.quality.numstacks = 16
     spec.visual.quality.numquads = 1
     spec.visual.global_.offwidth, spec.visual.global_.offheight = OFFSCREEN_SIZE
     spec.visual.headlight.ambient = [0.35, 0.35, 0.35]

@@ -1,0 +1,52 @@
+"""Perception speed: median time for the full perception of one 640x480 stereo pair.
+
+Both markers and all objects, over seeded random scenes, on one core
+(OpenCV limited to one thread). Run: ``.venv/bin/python benchmarks/bench_perception.py``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import cv2
+import numpy as np
+
+from dualservo.evaluation.perception import random_scene
+from dualservo.model import NominalModel
+from dualservo.perception import Perception
+from dualservo.settings import load_settings
+from dualservo.sim import SimBackend
+
+
+def main(scenes: int = 20, repeats: int = 20) -> None:
+    cv2.setNumThreads(1)
+    settings = load_settings()
+    backend = SimBackend(settings)
+    nominal = NominalModel(backend.profile)
+    perception = Perception(nominal, settings.perception, settings.objects)
+    rng = np.random.default_rng(0)
+    times, parts = [], {"markers": 0, "objects": 0}
+    for _ in range(scenes):
+        random_scene(backend, nominal, rng)
+        frame = backend.read().stereo
+        assert frame is not None
+        for _ in range(repeats):
+            start = time.perf_counter()
+            percept = perception.perceive(frame)
+            times.append(time.perf_counter() - start)
+        parts["markers"] += len(percept.markers)
+        parts["objects"] += len(percept.objects)
+    backend.close()
+    ms = np.array(times) * 1e3
+    print(f"full perception of a stereo pair (markers, wok, cup, carton), {scenes} scenes x {repeats}: "
+          f"median {np.median(ms):.2f} ms, p90 {np.percentile(ms, 90):.2f} ms, one core "
+          f"({parts['markers'] / scenes:.1f} markers and {parts['objects'] / scenes:.1f} objects found per scene)")
+
+
+if __name__ == "__main__":
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--scenes", type=int, default=20)
+    parser.add_argument("--repeats", type=int, default=20)
+    args = parser.parse_args()
+    main(args.scenes, args.repeats)

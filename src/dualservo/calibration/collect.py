@@ -1,0 +1,148 @@
+"""Collecting board views: the head moves through seeded configurations and looks.
+
+Only the robot boundary is used: head joint velocities out, encoder readings
+and stereo frames in. The board must be in view of the starting gaze.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from dualservo.calibration.board import detect_board
+from dualservo.calibration.head_eye import BoardView
+from dualservo.errors import DualservoError
+from dualservo.model.nominal import NominalModel
+from dualservo.objects import CalibrationBoard
+from dualservo.perception.camera import camera_from_state, stereo_from_state
+from dualservo.robot.backend import RobotBackend
+from dualservo.robot.profile import SIDES
+from dualservo.robot.types import Command, StereoFrame
+
+SPREAD_DEG = (15.0, 25.0)  # how far the neck turns from the starting gaze: pitch, yaw [deg]
+OFF_CENTRE_PX = 60.0  # how far off each image centre the board's centre may land [px]
+
+
+def move_head(backend: RobotBackend, target: np.ndarray, tolerance: float = np.radians(0.05),
+              gain: float = 15.0, timeout_s: float = 5.0) -> np.ndarray:
+    """Drive the head joints to ``target`` (profile order) with a clipped P law; return the reached angles."""
+    profile = backend.profile
+    index = profile.index(profile.head.joints)
+    limit = profile.head_max_velocity
+    zero = Command.zero(profile)
+    for _ in range(int(timeout_s / backend.control_period)):
+        error = target - backend.read().q[index]
+        if np.max(np.abs(error)) < tolerance:
+            break
+        backend.send(Command(arms=zero.arms, head=np.clip(gain * error, -limit, limit), hip=zero.hip,
+                             platform_twist=zero.platform_twist, hands=zero.hands))
+        backend.step()
+    backend.send(zero)
+    return np.asarray(backend.read().q[index])
+
+
+def still_frame(backend: RobotBackend, settle_s: float = 0.2, average_s: float = 0.3) -> tuple[StereoFrame, np.ndarray]:
+    """Hold still; return the first frame captured after ``settle_s`` and the mean encoder reading.
+
+    While nothing moves, every reading measures the same angles, so their mean
+    over ``average_s`` is a better reading of the capture configuration than the
+    single one the frame carries.
+    """
+    zero = Command.zero(backend.profile)
+    start = backend.read().time
+    readings: list[np.ndarray] = []
+    frame: StereoFrame | None = None
+    while frame is None or backend.read().time < start + settle_s + average_s:
+        backend.send(zero)
+        backend.step()
+        reading = backend.read()
+        if reading.time >= start + settle_s:
+            readings.append(np.asarray(reading.q))
+            if frame is None and reading.stereo is not None and reading.stereo.capture_time >= start + settle_s:
+                frame = reading.stereo
+    return frame, np.mean(readings, axis=0)
+
+
+def fixate(nominal: NominalModel, q: np.ndarray, target_world: np.ndarray, offsets_px: np.ndarray | None = None,
+           iterations: int = 30) -> np.ndarray:
+    """``q`` with eye tilt and both eye pans turned so that ``target_world`` images at both centres.
+
+    ``offsets_px`` (2, 2) asks for the target that many pixels off each centre instead.
+    Gauss-Newton on the nominal head-eye model with a numerical Jacobian.
+    """
+    profile = nominal.profile
+    head = profile.head
+    eyes = profile.index([head.eye_tilt, head.eye_pan_left, head.eye_pan_right])
+    offsets = np.zeros((2, 2)) if offsets_px is None else offsets_px
+    state = nominal.state(q)
+
+    def error(q: np.ndarray) -> np.ndarray:
+        state.update(q)
+        out = []
+        for k, side in enumerate(SIDES):
+            camera = camera_from_state(state, profile.cameras[side])
+            out.append(camera.project(target_world)[0] - camera.K[:2, 2] - offsets[k])
+        return np.concatenate(out)
+
+    q = np.array(q, dtype=float)
+    for _ in range(iterations):
+        e = error(q)
+        if np.max(np.abs(e)) < 0.05:
+            break
+        J = np.empty((4, 3))
+        for k, joint in enumerate(eyes):
+            dq = np.zeros_like(q)
+            dq[joint] = 1e-5
+            J[:, k] = (error(q + dq) - e) / 1e-5
+        q[eyes] += np.linalg.lstsq(J, -e, rcond=None)[0]
+        q = nominal.clip(q)
+    return q
+
+
+def gaze_configurations(backend: RobotBackend, nominal: NominalModel, target_world: np.ndarray, count: int,
+                        rng: np.random.Generator) -> list[np.ndarray]:
+    """``count`` head configurations looking at ``target_world`` from varied neck poses.
+
+    The neck turns by up to ``SPREAD_DEG``; the eyes then fixate the target, off
+    centre by a random amount, so the eye links turn about every head axis while
+    the board stays in view. That is what makes the cameras' mountings observable.
+    """
+    profile = backend.profile
+    head = profile.head
+    start = np.asarray(backend.read().q)
+    pitch, yaw = profile.index([head.neck_pitch, head.neck_yaw])
+    configurations = [start[profile.index(head.joints)].copy()]
+    for _ in range(count - 1):
+        q = start.copy()
+        q[pitch] += np.radians(rng.uniform(-1, 1) * SPREAD_DEG[0])
+        q[yaw] += np.radians(rng.uniform(-1, 1) * SPREAD_DEG[1])
+        q = fixate(nominal, nominal.clip(q), target_world, rng.uniform(-1, 1, (2, 2)) * OFF_CENTRE_PX)
+        configurations.append(q[profile.index(head.joints)])
+    return configurations
+
+
+def board_centre(frame: StereoFrame, nominal: NominalModel, board: CalibrationBoard) -> np.ndarray | None:
+    """Where the board is, roughly (nominal head-eye model): the triangulated centre of its corners."""
+    corners = {side: detect_board(frame.image(side), board) for side in SIDES}
+    if corners["left"] is None or corners["right"] is None:
+        return None
+    stereo = stereo_from_state(nominal.state(frame.q_capture), nominal.profile.cameras)
+    return stereo.triangulate(corners["left"].mean(axis=0), corners["right"].mean(axis=0))[0]
+
+
+def collect_views(backend: RobotBackend, board: CalibrationBoard, configurations: list[np.ndarray],
+                  lower: np.ndarray, upper: np.ndarray) -> list[BoardView]:
+    """Visit each configuration (clipped to the head limits ``lower``, ``upper``) and keep the board views."""
+    views = []
+    for target in configurations:
+        move_head(backend, np.clip(target, lower, upper))
+        frame, q = still_frame(backend)
+        corners = {}
+        for side in SIDES:
+            found = detect_board(frame.image(side), board)
+            if found is not None:
+                corners[side] = found
+        if corners:
+            views.append(BoardView(q, corners))
+    if not views:
+        raise DualservoError("the calibration board is not in view of the starting gaze; place it in front of the head")
+    return views

@@ -1,0 +1,166 @@
+"""Perception accuracy over seeded random scenes, against simulator truth.
+
+Each trial puts the objects, the arms and the head somewhere new (seeded),
+lets the scene settle, perceives one stereo frame and compares with truth:
+marker centres, wok pose, cup and carton positions, carton yaw. Detections
+with no true counterpart nearby count as false detections.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from dualservo.model import NominalModel
+from dualservo.perception import HeadEyeModel, Perception, PinholeCamera
+from dualservo.robot import SIDES, Command
+from dualservo.settings import Settings
+from dualservo.sim import SimBackend, SimTruth
+from dualservo.sim.operator import SimOperator
+
+MATCH_RADIUS = 0.03  # [m] a detection this close to the truth is that thing
+
+
+@dataclass(slots=True)
+class PerceptionErrors:
+    """Errors collected over trials; lengths differ (not everything is seen every time)."""
+
+    marker_mm: list[float] = field(default_factory=list)
+    marker_depth_m: list[float] = field(default_factory=list)
+    wok_position_mm: list[float] = field(default_factory=list)
+    wok_yaw_deg: list[float] = field(default_factory=list)
+    cup_position_mm: list[float] = field(default_factory=list)
+    carton_position_mm: list[float] = field(default_factory=list)
+    carton_yaw_deg: list[float] = field(default_factory=list)
+    false_markers: int = 0
+    false_objects: int = 0
+    trials: int = 0
+    seconds: list[float] = field(default_factory=list)
+
+    def table(self) -> str:
+        rows = [("marker position [mm]", self.marker_mm), ("wok position [mm]", self.wok_position_mm),
+                ("wok yaw [deg]", self.wok_yaw_deg), ("cup position [mm]", self.cup_position_mm),
+                ("carton position [mm]", self.carton_position_mm), ("carton yaw [deg]", self.carton_yaw_deg),
+                ("perception time [ms]", [s * 1e3 for s in self.seconds])]
+        lines = [f"{self.trials} trials; false detections: markers {self.false_markers}, objects {self.false_objects}",
+                 f"{'quantity':<24}{'n':>5}{'median':>9}{'p90':>9}{'max':>9}"]
+        for name, values in rows:
+            if values:
+                v = np.abs(np.array(values))
+                lines.append(f"{name:<24}{v.size:>5}{np.median(v):>9.2f}{np.percentile(v, 90):>9.2f}{v.max():>9.2f}")
+            else:
+                lines.append(f"{name:<24}{0:>5}")
+        return "\n".join(lines)
+
+
+def _angle_deg(a: float, b: float, period: float) -> float:
+    d = (a - b + period / 2) % period - period / 2
+    return float(np.degrees(d))
+
+
+def _yaw(T: np.ndarray) -> float:
+    return float(np.arctan2(T[1, 0], T[0, 0]))
+
+
+def random_scene(backend: SimBackend, nominal: NominalModel, rng: np.random.Generator) -> None:
+    """Objects, arms and head somewhere new; then let the scene settle."""
+    operator = SimOperator(backend)
+    profile = backend.profile
+    height = backend.settings.scene.counter.height
+    layout = {"wok": ((0.62, 0.0), (0.04, 0.05), 20.0), "cup": ((0.84, 0.16), (0.03, 0.03), 180.0),
+              "carton": ((0.84, -0.15), (0.03, 0.03), 45.0)}
+    for name in backend.settings.scene.objects:
+        (x, y), (dx, dy), dyaw = layout[name]
+        yaw = np.radians(rng.uniform(-dyaw, dyaw))
+        T = np.eye(4)
+        T[:3, :3] = [[np.cos(yaw), -np.sin(yaw), 0], [np.sin(yaw), np.cos(yaw), 0], [0, 0, 1]]
+        T[:3, 3] = [x + rng.uniform(-dx, dx), y + rng.uniform(-dy, dy), height + 0.001]
+        operator.place_object(name, T)
+    q = profile.posture(backend.settings.scene.robot.posture)
+    for side in SIDES:
+        index = profile.index(profile.arms[side].joints)
+        q[index] = np.clip(q[index] + np.radians(rng.uniform(-20, 20, index.size)), nominal.lower[index],
+                           nominal.upper[index])
+    head = profile.head
+    pitch, yaw_, tilt, pan_l, pan_r = profile.index([head.neck_pitch, head.neck_yaw, head.eye_tilt,
+                                                     head.eye_pan_left, head.eye_pan_right])
+    q[pitch] = np.radians(rng.uniform(-32, -18))
+    q[yaw_] = np.radians(rng.uniform(-12, 12))
+    q[tilt] = np.radians(rng.uniform(32, 45))
+    common, vergence = np.radians(rng.uniform(-1, 1) * 8 - q[yaw_] * 0.0), np.radians(rng.uniform(0, 10))
+    q[pan_l] = common + vergence / 2 - q[yaw_]
+    q[pan_r] = common - vergence / 2 - q[yaw_]
+    operator.place_robot(nominal.clip(q))
+    for _ in range(40):
+        backend.send(Command.zero(profile))
+        backend.step()
+
+
+def _in_view(camera: PinholeCamera, point: np.ndarray, margin: float = 15.0) -> bool:
+    return bool(camera.in_view(point[None], margin)[0])
+
+
+def evaluate(settings: Settings, trials_per_seed: int, seeds: range, head_eye: dict[int, HeadEyeModel] | None = None,
+             errors: PerceptionErrors | None = None) -> PerceptionErrors:
+    """Run ``trials_per_seed`` random scenes for each seed; ``head_eye`` may give a calibration per seed."""
+    import dataclasses
+
+    errors = errors if errors is not None else PerceptionErrors()
+    for seed in seeds:
+        backend = SimBackend(dataclasses.replace(settings, seed=seed))
+        truth = SimTruth(backend)
+        nominal = NominalModel(backend.profile)
+        model = head_eye[seed] if head_eye is not None else HeadEyeModel(nominal)
+        perception = Perception(nominal, settings.perception, settings.objects, model)
+        rng = np.random.default_rng(seed)
+        for _ in range(trials_per_seed):
+            random_scene(backend, nominal, rng)
+            frame = backend.read().stereo
+            assert frame is not None
+            percept = perception.perceive(frame)
+            errors.trials += 1
+            errors.seconds.append(percept.seconds)
+            _score(percept, truth, backend, errors)
+        backend.close()
+    return errors
+
+
+def _score(percept: object, truth: SimTruth, backend: SimBackend, errors: PerceptionErrors) -> None:
+    from dualservo.perception import Percept
+
+    assert isinstance(percept, Percept) and percept.stereo is not None
+    T_K_W = truth.T_world_platform()  # the platform has not moved: W is the platform frame
+    stereo = percept.stereo
+    true_markers = [truth.marker_position(side) for side in SIDES]
+    true_markers_W = [np.linalg.solve(T_K_W, np.r_[p, 1])[:3] for p in true_markers]
+    for candidate in percept.markers:
+        distances = [np.linalg.norm(candidate.position - p) for p in true_markers_W]
+        k = int(np.argmin(distances))
+        if distances[k] > MATCH_RADIUS:
+            errors.false_markers += 1
+            continue
+        depth = float(stereo.left.to_camera(true_markers_W[k])[0, 2])
+        if 0.4 <= depth <= 1.0:
+            errors.marker_mm.append(float(distances[k]) * 1e3)
+            errors.marker_depth_m.append(depth)
+    for name, observation in percept.objects.items():
+        T_true = np.linalg.inv(T_K_W) @ truth.T_world_object(name)
+        if observation.T_world_object is None:
+            continue
+        T = observation.T_world_object
+        position_error = float(np.linalg.norm(T[:3, 3] - T_true[:3, 3]))
+        if position_error > 3 * MATCH_RADIUS:
+            errors.false_objects += 1
+            continue
+        if observation.images != frozenset(SIDES):
+            continue  # seen in one image only: not part of the stereo accuracy figures
+        if name == "wok":
+            errors.wok_position_mm.append(position_error * 1e3)
+            errors.wok_yaw_deg.append(_angle_deg(_yaw(T), _yaw(T_true), 2 * np.pi))
+        elif name == "cup":
+            errors.cup_position_mm.append(position_error * 1e3)
+        elif name == "carton":
+            errors.carton_position_mm.append(position_error * 1e3)
+            errors.carton_yaw_deg.append(_angle_deg(_yaw(T), _yaw(T_true), np.pi / 2))
+    del backend

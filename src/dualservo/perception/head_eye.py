@@ -1,0 +1,134 @@
+"""The head-eye model: where each eye camera is, given the joint readings (paper II-C).
+
+A camera sits rigidly on its eye link. The nominal model takes that mounting
+(and the intrinsics) from the description and profile; a head-eye calibration
+(``dualservo calibrate head``) replaces both with measured values. Either way
+the camera poses of a frame follow from the encoder readings at its capture.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from dualservo import config
+from dualservo.errors import SettingsError
+from dualservo.model.nominal import KinematicState, NominalModel
+from dualservo.perception.camera import PinholeCamera, StereoPair
+from dualservo.robot.profile import SIDES, RobotProfile, Side
+
+
+@dataclass(frozen=True, slots=True)
+class EyeCalibration:
+    """One eye as calibrated: intrinsics and the camera's pose on its link."""
+
+    link_frame: str
+    translation: tuple[float, float, float]  # of T_link_camera [m]
+    rotation_vector: tuple[float, float, float]  # of T_link_camera [rad]
+    fx: float
+    fy: float
+    cx: float
+    cy: float
+
+    @property
+    def T_link_camera(self) -> np.ndarray:
+        T = np.eye(4)
+        T[:3, :3] = Rotation.from_rotvec(self.rotation_vector).as_matrix()
+        T[:3, 3] = self.translation
+        return T
+
+    @property
+    def K(self) -> np.ndarray:
+        return np.array([[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]])
+
+    @classmethod
+    def from_pose(cls, link_frame: str, T_link_camera: np.ndarray, K: np.ndarray) -> EyeCalibration:
+        t = T_link_camera[:3, 3]
+        r = Rotation.from_matrix(T_link_camera[:3, :3]).as_rotvec()
+        return cls(link_frame, (float(t[0]), float(t[1]), float(t[2])), (float(r[0]), float(r[1]), float(r[2])),
+                   float(K[0, 0]), float(K[1, 1]), float(K[0, 2]), float(K[1, 2]))
+
+
+@dataclass(frozen=True, slots=True)
+class HeadEyeCalibration:
+    """A calibration file's content."""
+
+    robot: str
+    left: EyeCalibration
+    right: EyeCalibration
+    views: int = 0
+    rms_before_px: float = 0.0
+    rms_after_px: float = 0.0
+
+    def eye(self, side: Side) -> EyeCalibration:
+        return self.left if side == "left" else self.right
+
+    @classmethod
+    def load(cls, path: Path | str) -> HeadEyeCalibration:
+        return config.build(cls, config.load_toml(Path(path)), source=str(path))
+
+    def save(self, path: Path | str) -> Path:
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        lines = [
+            "# Head-eye calibration written by `dualservo calibrate head` (paper II-C).",
+            f'robot = "{self.robot}"',
+            f"views = {self.views}",
+            f"rms_before_px = {self.rms_before_px:.6f}",
+            f"rms_after_px = {self.rms_after_px:.6f}",
+        ]
+        for side in SIDES:
+            eye = self.eye(side)
+            lines += [
+                "",
+                f"[{side}]",
+                f'link_frame = "{eye.link_frame}"',
+                f"translation = [{', '.join(f'{v:.9f}' for v in eye.translation)}]  # T_link_camera [m]",
+                f"rotation_vector = [{', '.join(f'{v:.9f}' for v in eye.rotation_vector)}]  # [rad]",
+                f"fx = {eye.fx:.6f}",
+                f"fy = {eye.fy:.6f}",
+                f"cx = {eye.cx:.6f}",
+                f"cy = {eye.cy:.6f}",
+            ]
+        path.write_text("\n".join(lines) + "\n")
+        return path
+
+
+class HeadEyeModel:
+    """Camera poses and intrinsics for a joint reading, nominal or calibrated."""
+
+    def __init__(self, nominal: NominalModel, calibration: HeadEyeCalibration | None = None) -> None:
+        self.nominal = nominal
+        self.profile: RobotProfile = nominal.profile
+        if calibration is not None and calibration.robot != self.profile.name:
+            raise SettingsError(
+                f"the head-eye calibration is for robot {calibration.robot!r}, not {self.profile.name!r}"
+            )
+        self.calibration = calibration
+        self.eyes = {side: calibration.eye(side) if calibration else self.nominal_eye(side) for side in SIDES}
+        for eye in self.eyes.values():
+            nominal.frame_id(eye.link_frame)  # fails clearly on an unknown frame
+
+    def nominal_eye(self, side: Side) -> EyeCalibration:
+        """The eye as the description and profile have it."""
+        camera = self.profile.cameras[side]
+        model = self.nominal.model
+        link = model.frames[model.frames[self.nominal.frame_id(camera.frame)].parentFrame].name
+        T_link_camera = self.nominal.state().T(link, camera.frame)
+        return EyeCalibration.from_pose(link, T_link_camera, camera.K)
+
+    def camera(self, state: KinematicState, side: Side) -> PinholeCamera:
+        eye = self.eyes[side]
+        camera = self.profile.cameras[side]
+        return PinholeCamera(eye.K, camera.width, camera.height, state.T_world(eye.link_frame) @ eye.T_link_camera)
+
+    def stereo(self, state: KinematicState) -> StereoPair:
+        return StereoPair(self.camera(state, "left"), self.camera(state, "right"))
+
+
+def load_head_eye(nominal: NominalModel, path: str) -> HeadEyeModel:
+    """The calibrated model from ``path``, or the nominal one when ``path`` is empty."""
+    return HeadEyeModel(nominal, HeadEyeCalibration.load(path) if path else None)

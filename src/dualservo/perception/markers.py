@@ -1,0 +1,86 @@
+"""Hand markers: red balls on the wrists, found in both images and triangulated (paper II, IV-B).
+
+Detection returns every 3D candidate that passes the checks; assigning
+candidates to hands is estimation's business (marker allocation, IV-B).
+
+Checks, in order: colour blob of disc-like shape in each image; stereo
+correspondence by epipolar distance (the eyes may be verged, so correspondence
+uses the fundamental matrix, not rows); triangulation in front of both
+cameras and within range; reprojection error; and the apparent radius in each
+image against the one a ball of the known size has at that depth, which
+rejects partly hidden balls whose centroids are off.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from dualservo.perception.camera import StereoPair
+from dualservo.perception.segmentation import Blob, Segmentation
+from dualservo.perception.settings import PerceptionSettings
+from dualservo.robot.profile import Side
+
+
+@dataclass(frozen=True, slots=True)
+class MarkerCandidate:
+    """One ball seen in both images."""
+
+    position: np.ndarray  # (3,) centre in the world W [m]
+    pixels: dict[Side, np.ndarray]  # (2,) image centroids [px]
+    radius_px: dict[Side, float]
+    reprojection_px: float
+    epipolar_px: float
+
+
+def expected_radius_px(focal: float, radius: float, depth: float) -> float:
+    """Apparent radius [px] of a ball of ``radius`` whose centre is ``depth`` in front of a camera."""
+    return focal * radius / np.sqrt(max(depth**2 - radius**2, 1e-12))
+
+
+class MarkerDetector:
+    def __init__(self, settings: PerceptionSettings, marker_radius: float) -> None:
+        self.settings = settings
+        self.marker_radius = marker_radius
+
+    def blobs(self, segmentation: Segmentation) -> list[Blob]:
+        s = self.settings
+        return [b for b in segmentation.blobs(s.marker, s.min_blob_area_px)
+                if b.circularity >= s.min_marker_circularity and not b.touches_border]
+
+    def detect(self, left: Segmentation, right: Segmentation, stereo: StereoPair) -> list[MarkerCandidate]:
+        s = self.settings
+        blobs_left, blobs_right = self.blobs(left), self.blobs(right)
+        if not blobs_left or not blobs_right:
+            return []
+        pairs = []
+        for i, bl in enumerate(blobs_left):
+            for j, br in enumerate(blobs_right):
+                epipolar = float(stereo.epipolar_distance(bl.centroid, br.centroid)[0])
+                if epipolar > s.epipolar_tolerance_px:
+                    continue
+                point = stereo.triangulate(bl.centroid, br.centroid)[0]
+                depths = [stereo.left.to_camera(point)[0, 2], stereo.right.to_camera(point)[0, 2]]
+                if min(depths) <= self.marker_radius * 2 or max(depths) > s.max_range_m:
+                    continue
+                reprojection = float(stereo.reprojection_error(point, bl.centroid, br.centroid)[0])
+                if reprojection > s.max_reprojection_px:
+                    continue
+                sizes_ok = all(
+                    abs(blob.radius / expected_radius_px(camera.K[0, 0], self.marker_radius, depth) - 1.0)
+                    <= s.marker_size_tolerance
+                    for blob, camera, depth in ((bl, stereo.left, depths[0]), (br, stereo.right, depths[1]))
+                )
+                if sizes_ok:
+                    pairs.append((epipolar + reprojection, i, j, point, epipolar, reprojection))
+        candidates, used_left, used_right = [], set(), set()
+        for _, i, j, point, epipolar, reprojection in sorted(pairs, key=lambda p: p[0]):
+            if i in used_left or j in used_right:
+                continue
+            used_left.add(i)
+            used_right.add(j)
+            bl, br = blobs_left[i], blobs_right[j]
+            candidates.append(MarkerCandidate(point, {"left": bl.centroid, "right": br.centroid},
+                                              {"left": bl.radius, "right": br.radius}, reprojection, epipolar))
+        return candidates

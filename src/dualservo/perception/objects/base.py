@@ -1,0 +1,136 @@
+"""What object localization returns, and the small least-squares fit it shares.
+
+Objects stand on a level table, so a pose has four parameters: position
+(x, y, z) of the base centre and yaw about the table normal, which is the
+world's z axis (the controller's world W is level with the floor).
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+
+from dualservo.perception.camera import PinholeCamera, StereoPair
+from dualservo.perception.segmentation import Blob, Segmentation
+from dualservo.perception.settings import PerceptionSettings
+from dualservo.robot.profile import Side
+
+
+@dataclass(frozen=True, slots=True)
+class ObjectObservation:
+    """One object as seen in one stereo frame.
+
+    ``T_world_object`` is None when what was seen does not fix the pose (for
+    example one wok handle without a prior); ``parts`` still holds the 3D
+    positions of the parts that were seen.
+    """
+
+    name: str
+    T_world_object: np.ndarray | None  # (4, 4) frame O in W
+    parts: dict[str, np.ndarray] = field(default_factory=dict)  # part -> (3,) position in W [m]
+    images: frozenset[Side] = frozenset()  # images that contributed
+    residual_px: float = 0.0  # RMS of the fit
+    quality: float = 0.0  # 0 (barely) .. 1 (both images, tight fit)
+
+    @property
+    def complete(self) -> bool:
+        return self.T_world_object is not None
+
+
+def pose_from_parameters(p: np.ndarray) -> np.ndarray:
+    """(4, 4) pose from (x, y, z, yaw): upright on a level table."""
+    c, s = np.cos(p[3]), np.sin(p[3])
+    T = np.eye(4)
+    T[:3, :3] = [[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]
+    T[:3, 3] = p[:3]
+    return T
+
+
+def yaw_of(T: np.ndarray) -> float:
+    return float(np.arctan2(T[1, 0], T[0, 0]))
+
+
+def least_squares(residuals: Callable[[np.ndarray], np.ndarray], x0: np.ndarray, steps: np.ndarray,
+                  iterations: int = 12, damping: float = 1e-4) -> tuple[np.ndarray, np.ndarray]:
+    """Levenberg-Marquardt with Broyden-updated Jacobians; returns (x, residuals at x).
+
+    A fit here has 3-4 unknowns and a dozen residuals and starts close to its
+    answer, so one forward-difference Jacobian, kept current by Broyden's rank-one
+    updates, costs a fraction of re-differencing every iteration (or of scipy's
+    general solver's overhead). The Jacobian is re-differenced when a step fails.
+    """
+    x = np.array(x0, dtype=float)
+    r = residuals(x)
+    cost = float(r @ r)
+
+    def jacobian(x: np.ndarray, r: np.ndarray) -> np.ndarray:
+        J = np.empty((r.size, x.size))
+        for k in range(x.size):
+            dx = np.zeros_like(x)
+            dx[k] = steps[k]
+            J[:, k] = (residuals(x + dx) - r) / steps[k]
+        return J
+
+    J = jacobian(x, r)
+    lam = damping
+    for _ in range(iterations):
+        H = J.T @ J
+        delta = np.linalg.solve(H + lam * np.diag(np.diag(H) + 1e-12), -(J.T @ r))
+        r_new = residuals(x + delta)
+        cost_new = float(r_new @ r_new)
+        if cost_new < cost:
+            J += np.outer(r_new - r - J @ delta, delta) / float(delta @ delta)
+            x, r, cost = x + delta, r_new, cost_new
+            lam = max(lam / 3, 1e-8)
+            if np.all(np.abs(delta) < steps * 0.1):
+                break
+        else:
+            lam *= 10
+            J = jacobian(x, r)
+    return x, r
+
+
+def region_features(area: float, cx: float, cy: float, mu20: float, mu11: float, mu02: float) -> np.ndarray:
+    """(5,) smooth features of a region [px]: centroid, sqrt(area), and the shape of its spread.
+
+    ``mu`` are central second moments divided by the area [px^2].
+    """
+    spread = np.sqrt(max(mu20 + mu02, 1e-9))
+    return np.array([cx, cy, np.sqrt(area), (mu20 - mu02) / spread, 2 * mu11 / spread])
+
+
+def blob_features(blob: Blob) -> np.ndarray:
+    c = blob.covariance
+    return region_features(blob.area, blob.centroid[0], blob.centroid[1], c[0, 0], c[0, 1], c[1, 1])
+
+
+def silhouette_features(camera: PinholeCamera, points_world: np.ndarray) -> np.ndarray:
+    """Features of the convex silhouette of a convex body given by ``points_world`` (N, 3)."""
+    hull = cv2.convexHull(camera.project(points_world).astype(np.float32))
+    m = cv2.moments(hull)
+    area = max(m["m00"], 1e-9)
+    return region_features(area, m["m10"] / area, m["m01"] / area, m["mu20"] / area, m["mu11"] / area,
+                           m["mu02"] / area)
+
+
+class ObjectLocalizer(ABC):
+    """Finds one object in a stereo frame."""
+
+    name: str
+
+    def __init__(self, settings: PerceptionSettings) -> None:
+        self.settings = settings
+
+    @abstractmethod
+    def localize(self, segmentations: dict[Side, Segmentation | None], stereo: StereoPair,
+                 prior: np.ndarray | None = None) -> ObjectObservation | None:
+        """The observation, or None when the object is not seen in any usable image."""
+
+
+def quality(images: int, residual_px: float) -> float:
+    """Both images and a sub-pixel fit give 1; one image or a loose fit less."""
+    return float(images / 2 * np.exp(-residual_px / 1.0))

@@ -1,0 +1,81 @@
+"""Perception of one stereo frame: cameras at capture, hand markers and objects (paper II).
+
+:class:`Perception` is the one entry point: give it a :class:`StereoFrame`,
+get a :class:`Percept`. Images that are empty, of the wrong size or not finite
+count as not seen; nothing here raises on bad sensor data.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from dualservo.model.nominal import NominalModel
+from dualservo.objects import ObjectCatalog
+from dualservo.perception.camera import StereoPair
+from dualservo.perception.head_eye import HeadEyeModel
+from dualservo.perception.markers import MarkerCandidate, MarkerDetector
+from dualservo.perception.objects import ObjectLocalizer, ObjectObservation, make_localizers
+from dualservo.perception.segmentation import Segmentation, valid_image
+from dualservo.perception.settings import PerceptionSettings
+from dualservo.robot.profile import SIDES, Side
+from dualservo.robot.types import StereoFrame
+
+
+@dataclass(frozen=True, slots=True)
+class Percept:
+    """Everything perceived in one stereo frame."""
+
+    capture_time: float  # [s]
+    sequence: int
+    stereo: StereoPair | None  # cameras at capture; None if the encoder readings were unusable
+    markers: tuple[MarkerCandidate, ...] = ()
+    objects: dict[str, ObjectObservation] = field(default_factory=dict)  # only those seen
+    usable: dict[Side, bool] = field(default_factory=dict)  # which images could be processed
+    seconds: float = 0.0  # wall time of perception [s]
+
+
+class Perception:
+    def __init__(self, nominal: NominalModel, settings: PerceptionSettings, catalog: ObjectCatalog,
+                 head_eye: HeadEyeModel | None = None) -> None:
+        self.nominal = nominal
+        self.profile = nominal.profile
+        self.settings = settings
+        self.head_eye = head_eye if head_eye is not None else HeadEyeModel(nominal)
+        radius = {self.profile.arms[s].marker_radius for s in SIDES}
+        self.markers = MarkerDetector(settings, max(radius))
+        self.localizers: dict[str, ObjectLocalizer] = make_localizers(settings, catalog)
+        self._state = nominal.state()
+
+    def perceive(self, frame: StereoFrame, objects: Iterable[str] | None = None,
+                 priors: Mapping[str, np.ndarray] | None = None) -> Percept:
+        """Markers and the named objects (default all) in ``frame``; ``priors`` help label partial views."""
+        start = time.perf_counter()
+        q = np.asarray(frame.q_capture, dtype=float)
+        if q.shape != (self.profile.nq,) or not np.all(np.isfinite(q)):
+            return Percept(frame.capture_time, frame.sequence, None, usable={s: False for s in SIDES},
+                           seconds=time.perf_counter() - start)
+        self._state.update(q)
+        stereo = self.head_eye.stereo(self._state)
+        segmentations: dict[Side, Segmentation | None] = {}
+        for side in SIDES:
+            camera = self.profile.cameras[side]
+            image = valid_image(frame.image(side), (camera.height, camera.width))
+            segmentations[side] = Segmentation(image) if image is not None else None
+        usable = {side: segmentations[side] is not None for side in SIDES}
+        markers: list[MarkerCandidate] = []
+        left, right = segmentations["left"], segmentations["right"]
+        if left is not None and right is not None:
+            markers = self.markers.detect(left, right, stereo)
+        found: dict[str, ObjectObservation] = {}
+        names = list(self.localizers) if objects is None else list(objects)
+        for name in names:
+            prior = priors.get(name) if priors else None
+            observation = self.localizers[name].localize(segmentations, stereo, prior)
+            if observation is not None:
+                found[name] = observation
+        return Percept(frame.capture_time, frame.sequence, stereo, tuple(markers), found, usable,
+                       time.perf_counter() - start)

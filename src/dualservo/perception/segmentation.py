@@ -1,0 +1,134 @@
+"""Colour segmentation: binary masks per colour class and the blobs in them.
+
+Each image is converted to HSV once; every colour class thresholds that. A
+blob is an outer contour with its holes filled (a cup's dark opening belongs
+to the cup), described by pixel-count moments, so its centroid is sub-pixel.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from dualservo.perception.settings import ColourClass
+
+
+@dataclass(frozen=True, slots=True)
+class Blob:
+    """One connected region of a colour class."""
+
+    centroid: np.ndarray  # (2,) [px], pixel centres at integers
+    area: float  # [px^2]
+    covariance: np.ndarray  # (2, 2) second central moments / area [px^2]
+    contour: np.ndarray  # (N, 2) outer boundary [px]
+    bbox: tuple[int, int, int, int]  # x, y, width, height [px]
+    perimeter: float  # [px]
+    touches_border: bool
+
+    @property
+    def radius(self) -> float:
+        """Radius of the disc of the same area [px]."""
+        return float(np.sqrt(self.area / np.pi))
+
+    @property
+    def circularity(self) -> float:
+        """4 pi area / perimeter^2: 1 for a disc, less for anything else."""
+        return float(4 * np.pi * self.area / max(self.perimeter, 1e-9) ** 2)
+
+    def axis(self) -> tuple[np.ndarray, float, float]:
+        """Unit major axis (2,), and standard deviations along major and minor axes [px]."""
+        eigenvalues, eigenvectors = np.linalg.eigh(self.covariance)
+        return eigenvectors[:, 1], float(np.sqrt(max(eigenvalues[1], 0))), float(np.sqrt(max(eigenvalues[0], 0)))
+
+
+def valid_image(image: object, shape: tuple[int, int]) -> np.ndarray | None:
+    """The image as contiguous uint8 RGB of ``shape`` (H, W), or None if it cannot be one.
+
+    Empty, wrong-size or non-finite images are not an error: they are "not seen".
+    """
+    if not isinstance(image, np.ndarray) or image.shape != (*shape, 3):
+        return None
+    if image.dtype != np.uint8:
+        if not np.issubdtype(image.dtype, np.number) or not np.all(np.isfinite(image)):
+            return None
+        image = np.clip(image, 0, 255).astype(np.uint8)
+    return np.ascontiguousarray(image)
+
+
+class Segmentation:
+    """Masks and blobs of one RGB image, computed on demand and kept.
+
+    Blobs are found at half resolution first; each is then measured at full
+    resolution inside its bounding box only, so a frame costs a fraction of
+    thresholding every full image for every colour.
+    """
+
+    def __init__(self, rgb: np.ndarray, scale: int = 2) -> None:
+        self.shape = rgb.shape[:2]
+        self._rgb = rgb
+        self._scale = scale
+        small = cv2.resize(rgb, (rgb.shape[1] // scale, rgb.shape[0] // scale), interpolation=cv2.INTER_NEAREST)
+        self._hsv_small = cv2.cvtColor(small, cv2.COLOR_RGB2HSV)
+        self._blobs: dict[tuple[ColourClass, float], list[Blob]] = {}
+
+    @staticmethod
+    def _threshold(hsv: np.ndarray, colour: ColourClass) -> np.ndarray:
+        low_sv = (colour.min_saturation, colour.min_value)
+        mask: np.ndarray | None = None
+        for lo, hi in colour.hue:
+            part = cv2.inRange(hsv, (lo, *low_sv), (hi, 255, 255))
+            mask = part if mask is None else cv2.bitwise_or(mask, part)
+        assert mask is not None
+        return mask
+
+    def mask(self, colour: ColourClass) -> np.ndarray:
+        """Full-resolution mask of ``colour`` (for pictures and tests; blobs do not need it)."""
+        return self._threshold(cv2.cvtColor(self._rgb, cv2.COLOR_RGB2HSV), colour)
+
+    def blobs(self, colour: ColourClass, min_area: float) -> list[Blob]:
+        """Blobs of ``colour`` of at least ``min_area`` pixels, largest first."""
+        key = (colour, min_area)
+        if key not in self._blobs:
+            self._blobs[key] = self._find(colour, min_area)
+        return self._blobs[key]
+
+    def _find(self, colour: ColourClass, min_area: float) -> list[Blob]:
+        k = self._scale
+        coarse, _ = cv2.findContours(self._threshold(self._hsv_small, colour), cv2.RETR_EXTERNAL,
+                                     cv2.CHAIN_APPROX_SIMPLE)
+        height, width = self.shape
+        blobs: list[Blob] = []
+        for contour in coarse:
+            x, y, w, h = cv2.boundingRect(contour)
+            if (w * h) * k * k < min_area:
+                continue
+            x0, y0 = max(x * k - k, 0), max(y * k - k, 0)
+            x1, y1 = min((x + w) * k + k, width), min((y + h) * k + k, height)
+            roi = cv2.cvtColor(np.ascontiguousarray(self._rgb[y0:y1, x0:x1]), cv2.COLOR_RGB2HSV)
+            fine, _ = cv2.findContours(self._threshold(roi, colour), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+            for part in fine:
+                blob = _measure(part + (x0, y0), min_area, width, height)
+                if blob is not None and not any(np.allclose(blob.centroid, b.centroid) for b in blobs):
+                    blobs.append(blob)
+        blobs.sort(key=lambda b: -b.area)
+        return blobs
+
+
+def _measure(contour: np.ndarray, min_area: float, width: int, height: int) -> Blob | None:
+    """The blob of an outer contour (image coordinates), holes filled; None if too small."""
+    x, y, w, h = cv2.boundingRect(contour)
+    if w * h < min_area:
+        return None
+    filled = np.zeros((h, w), np.uint8)
+    cv2.drawContours(filled, [contour], -1, 1, thickness=cv2.FILLED, offset=(-x, -y))
+    m = cv2.moments(filled, binaryImage=True)
+    area = m["m00"]
+    if area < min_area:
+        return None
+    centroid = np.array([m["m10"] / area + x, m["m01"] / area + y])
+    covariance = np.array([[m["mu20"], m["mu11"]], [m["mu11"], m["mu02"]]]) / area
+    border = x == 0 or y == 0 or x + w == width or y + h == height
+    return Blob(centroid, float(area), covariance, contour.reshape(-1, 2), (x, y, w, h),
+                float(cv2.arcLength(contour, True)), bool(border))

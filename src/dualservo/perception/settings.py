@@ -1,0 +1,64 @@
+"""Settings of perception: colour classes of the tracked parts and acceptance thresholds."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+
+@dataclass(frozen=True, slots=True)
+class ColourClass:
+    """Pixels of one colour in HSV (OpenCV scales: hue 0..180, saturation and value 0..255)."""
+
+    hue: tuple[tuple[int, int], ...]  # one or more inclusive hue ranges (red wraps round 0)
+    min_saturation: int = 110
+    min_value: int = 50
+
+    def __post_init__(self) -> None:
+        if not self.hue or any(not 0 <= lo <= hi <= 180 for lo, hi in self.hue):
+            raise ValueError("hue ranges must satisfy 0 <= lo <= hi <= 180")
+        if not (0 <= self.min_saturation <= 255 and 0 <= self.min_value <= 255):
+            raise ValueError("min_saturation and min_value must lie in 0..255")
+
+
+def _red() -> ColourClass:
+    return ColourClass(hue=((0, 7), (173, 180)))
+
+
+def _green() -> ColourClass:
+    return ColourClass(hue=((45, 80),))
+
+
+def _blue() -> ColourClass:
+    return ColourClass(hue=((100, 128),))
+
+
+def _orange() -> ColourClass:
+    return ColourClass(hue=((9, 24),), min_saturation=150)
+
+
+@dataclass(frozen=True, slots=True)
+class PerceptionSettings:
+    """What the tracked parts look like, and how strict the checks are."""
+
+    marker: ColourClass = field(default_factory=_red)
+    wok_handle: ColourClass = field(default_factory=_green)
+    cup: ColourClass = field(default_factory=_blue)
+    carton: ColourClass = field(default_factory=_orange)
+    min_blob_area_px: int = 12  # smaller blobs are noise
+    min_marker_circularity: float = 0.65  # 4 pi area / perimeter^2 (1 for a disc)
+    epipolar_tolerance_px: float = 3.0  # stereo correspondence of markers
+    max_reprojection_px: float = 1.5  # triangulated point against both images
+    marker_size_tolerance: float = 0.3  # relative: apparent radius against the one expected at that depth
+    max_range_m: float = 2.5  # nothing farther is believed
+    max_fit_residual_px: float = 0.5  # object fits with a larger RMS residual are rejected (occlusion)
+    min_silhouette_overlap: float = 0.96  # fitted silhouette against blob, intersection over union
+    calibration: str = ""  # head-eye calibration file; empty: the nominal head-eye model
+
+    def __post_init__(self) -> None:
+        if self.min_blob_area_px < 1:
+            raise ValueError("min_blob_area_px must be at least 1")
+        positive = ("epipolar_tolerance_px", "max_reprojection_px", "marker_size_tolerance", "max_range_m",
+                    "max_fit_residual_px")
+        for name in positive:
+            if getattr(self, name) <= 0:
+                raise ValueError(f"{name} must be positive")

@@ -1,0 +1,124 @@
+"""Perception on rendered images against simulator truth (issue 3 acceptance)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from dualservo.evaluation.perception import evaluate, random_scene
+from dualservo.model import NominalModel
+from dualservo.perception import Perception
+from dualservo.perception.segmentation import Segmentation
+from dualservo.robot import RobotProfile, StereoFrame
+from dualservo.sim import SimBackend
+from dualservo.sim.operator import SimOperator
+from tests.conftest import next_frame, settings
+
+
+def test_accuracy_over_30_seeded_scenes() -> None:
+    """Random head (verged, tilted, neck turned), arms and object poses; default gap (image noise)."""
+    errors = evaluate(settings(), trials_per_seed=5, seeds=range(6))
+    print("\n" + errors.table())
+    assert errors.trials == 30
+    markers = np.array(errors.marker_mm)
+    assert markers.size >= 10 and np.median(markers) <= 2.0 and markers.max() <= 6.0
+    assert len(errors.wok_position_mm) >= 6
+    assert max(errors.wok_position_mm) <= 5.0 and max(np.abs(errors.wok_yaw_deg)) <= 2.0
+    assert len(errors.cup_position_mm) >= 6 and max(errors.cup_position_mm) <= 5.0
+    assert len(errors.carton_position_mm) >= 6 and max(errors.carton_position_mm) <= 5.0
+    assert max(np.abs(errors.carton_yaw_deg)) <= 3.0
+    assert errors.false_markers == 0 and errors.false_objects == 0
+
+
+def _perceive_after(backend: SimBackend, perception: Perception) -> object:
+    frame = backend.read().stereo
+    assert frame is not None
+    return perception.perceive(frame)
+
+
+def test_nothing_is_seen_when_the_head_looks_away(profile: RobotProfile, nominal: NominalModel) -> None:
+    backend = SimBackend(settings(seed=11), profile)
+    perception = Perception(nominal, backend.settings.perception, backend.settings.objects)
+    q = backend.read().q.copy()
+    head = profile.head
+    q[profile.index([head.neck_yaw, head.eye_pan_left, head.eye_pan_right, head.neck_pitch, head.eye_tilt])] = \
+        np.radians([45, -30, -30, 10, -20])  # left and up, away from the counter and the hands
+    SimOperator(backend).place_robot(q)
+    for _ in range(10):
+        backend.step()
+    percept = _perceive_after(backend, perception)
+    assert percept.markers == () and percept.objects == {}  # type: ignore[attr-defined]
+    backend.close()
+
+
+def test_nothing_is_seen_in_an_empty_kitchen_with_hidden_hands(profile: RobotProfile, nominal: NominalModel) -> None:
+    backend = SimBackend(settings(seed=12, **{"scene.objects": {}}), profile)
+    perception = Perception(nominal, backend.settings.perception, backend.settings.objects)
+    q = backend.read().q.copy()
+    for side in ("left", "right"):  # forearms hanging down, markers out of view
+        q[profile.index(profile.arms[side].joints)] = np.radians([0, 0, 0, -90, 0, 0, 0])
+    SimOperator(backend).place_robot(q)
+    for _ in range(10):
+        backend.step()
+    percept = _perceive_after(backend, perception)
+    assert percept.markers == () and percept.objects == {}  # type: ignore[attr-defined]
+    backend.close()
+
+
+def test_a_partly_hidden_cup_is_rejected_not_misplaced(profile: RobotProfile, nominal: NominalModel) -> None:
+    """The carton stands between the eyes and the cup: the cup is either not reported or reported right."""
+    backend = SimBackend(settings(seed=13, **{"sim.gap.preset": "off"}), profile)
+    perception = Perception(nominal, backend.settings.perception, backend.settings.objects)
+    operator = SimOperator(backend)
+    from dualservo.sim import SimTruth
+
+    truth = SimTruth(backend)
+    height = backend.settings.scene.counter.height
+    for name, xy in (("carton", (0.74, 0.1)), ("cup", (0.84, 0.1)), ("wok", (0.6, -0.25))):
+        T = np.eye(4)
+        T[:3, 3] = [*xy, height + 0.001]
+        operator.place_object(name, T)
+    for _ in range(30):
+        backend.step()
+    percept = _perceive_after(backend, perception)
+    frame = backend.read().stereo
+    assert frame is not None
+    for side in ("left", "right"):  # part of the cup shows in both images: the test is about occlusion
+        assert Segmentation(frame.image(side)).blobs(backend.settings.perception.cup, 50)
+    cup = percept.objects.get("cup")  # type: ignore[attr-defined]
+    if cup is not None:
+        error = np.linalg.norm(cup.T_world_object[:3, 3] - truth.T_world_object("cup")[:3, 3])
+        assert error < 0.005
+    backend.close()
+
+
+@pytest.mark.parametrize("kind", ["empty", "wrong size", "black", "nan"])
+def test_bad_images_are_not_seen_and_raise_nothing(kind: str, profile: RobotProfile, nominal: NominalModel) -> None:
+    backend = SimBackend(settings(seed=14), profile)
+    perception = Perception(nominal, backend.settings.perception, backend.settings.objects)
+    frame = next_frame(backend)
+    image = {"empty": np.zeros((0, 0, 3), np.uint8), "wrong size": np.zeros((240, 320, 3), np.uint8),
+             "black": np.zeros((480, 640, 3), np.uint8), "nan": np.full((480, 640, 3), np.nan)}[kind]
+    bad = StereoFrame(image, image, frame.capture_time, frame.q_capture, frame.sequence)
+    percept = perception.perceive(bad)
+    assert percept.markers == () and percept.objects == {}
+    assert percept.usable == ({"left": False, "right": False} if kind != "black" else {"left": True, "right": True})
+    nan_q = StereoFrame(frame.left, frame.right, frame.capture_time, np.full(profile.nq, np.nan), frame.sequence)
+    assert perception.perceive(nan_q).stereo is None
+    backend.close()
+
+
+def test_one_good_image_still_finds_the_cup(profile: RobotProfile, nominal: NominalModel) -> None:
+    """With the other eye blind, a convex object is located from one image (with a lower quality)."""
+    backend = SimBackend(settings(seed=15, **{"sim.gap.preset": "off"}), profile)
+    perception = Perception(nominal, backend.settings.perception, backend.settings.objects)
+    random_scene(backend, nominal, np.random.default_rng(0))
+    frame = backend.read().stereo
+    assert frame is not None
+    blind = StereoFrame(frame.left, np.zeros_like(frame.right), frame.capture_time, frame.q_capture, frame.sequence)
+    both, one = perception.perceive(frame), perception.perceive(blind)
+    assert one.objects["cup"].images == frozenset({"left"})
+    assert both.objects["cup"].images == frozenset({"left", "right"})
+    assert one.objects["cup"].quality < both.objects["cup"].quality
+    assert one.markers == ()
+    backend.close()
