@@ -16,6 +16,7 @@ $(BIN)/.installed: pyproject.toml
 
 demo: $(BIN)/.installed
 	$(BIN)/dualservo scene --out $(OUT)/scene
+	$(BIN)/dualservo perceive --out $(OUT)/perception
 
 lint: $(BIN)/.installed
 	$(BIN)/ruff check src tests benchmarks
