@@ -18,6 +18,8 @@ from pathlib import Path
 from typing import Any
 
 from dualservo import config
+from dualservo.estimation.settings import EstimationSettings
+from dualservo.gaze.settings import GazeSettings
 from dualservo.objects import ObjectCatalog
 from dualservo.perception.settings import PerceptionSettings
 from dualservo.sim.settings import SceneSettings, SimSettings
@@ -29,6 +31,8 @@ class Settings:
     robot: str = "armar3"  # a robot folder under model/robots, or a profile.toml path
     objects: ObjectCatalog = field(default_factory=ObjectCatalog)
     perception: PerceptionSettings = field(default_factory=PerceptionSettings)
+    estimation: EstimationSettings = field(default_factory=EstimationSettings)
+    gaze: GazeSettings = field(default_factory=GazeSettings)
     sim: SimSettings = field(default_factory=SimSettings)
     scene: SceneSettings = field(default_factory=SceneSettings)
 

@@ -11,9 +11,11 @@ import numpy as np
 from dualservo.calibration.board import detect_board
 from dualservo.calibration.head_eye import BoardView
 from dualservo.errors import DualservoError
+from dualservo.gaze.ik import FixationIK
 from dualservo.model.nominal import NominalModel
 from dualservo.objects import CalibrationBoard
-from dualservo.perception.camera import camera_from_state, stereo_from_state
+from dualservo.perception.camera import stereo_from_state
+from dualservo.perception.head_eye import HeadEyeModel
 from dualservo.robot.backend import RobotBackend
 from dualservo.robot.profile import SIDES
 from dualservo.robot.types import Command, StereoFrame
@@ -62,42 +64,6 @@ def still_frame(backend: RobotBackend, settle_s: float = 0.2, average_s: float =
     return frame, np.mean(readings, axis=0)
 
 
-def fixate(nominal: NominalModel, q: np.ndarray, target_world: np.ndarray, offsets_px: np.ndarray | None = None,
-           iterations: int = 30) -> np.ndarray:
-    """``q`` with eye tilt and both eye pans turned so that ``target_world`` images at both centres.
-
-    ``offsets_px`` (2, 2) asks for the target that many pixels off each centre instead.
-    Gauss-Newton on the nominal head-eye model with a numerical Jacobian.
-    """
-    profile = nominal.profile
-    head = profile.head
-    eyes = profile.index([head.eye_tilt, head.eye_pan_left, head.eye_pan_right])
-    offsets = np.zeros((2, 2)) if offsets_px is None else offsets_px
-    state = nominal.state(q)
-
-    def error(q: np.ndarray) -> np.ndarray:
-        state.update(q)
-        out = []
-        for k, side in enumerate(SIDES):
-            camera = camera_from_state(state, profile.cameras[side])
-            out.append(camera.project(target_world)[0] - camera.K[:2, 2] - offsets[k])
-        return np.concatenate(out)
-
-    q = np.array(q, dtype=float)
-    for _ in range(iterations):
-        e = error(q)
-        if np.max(np.abs(e)) < 0.05:
-            break
-        J = np.empty((4, 3))
-        for k, joint in enumerate(eyes):
-            dq = np.zeros_like(q)
-            dq[joint] = 1e-5
-            J[:, k] = (error(q + dq) - e) / 1e-5
-        q[eyes] += np.linalg.lstsq(J, -e, rcond=None)[0]
-        q = nominal.clip(q)
-    return q
-
-
 def gaze_configurations(backend: RobotBackend, nominal: NominalModel, target_world: np.ndarray, count: int,
                         rng: np.random.Generator) -> list[np.ndarray]:
     """``count`` head configurations looking at ``target_world`` from varied neck poses.
@@ -108,6 +74,7 @@ def gaze_configurations(backend: RobotBackend, nominal: NominalModel, target_wor
     """
     profile = backend.profile
     head = profile.head
+    ik = FixationIK(nominal, HeadEyeModel(nominal))
     start = np.asarray(backend.read().q)
     pitch, yaw = profile.index([head.neck_pitch, head.neck_yaw])
     configurations = [start[profile.index(head.joints)].copy()]
@@ -115,8 +82,9 @@ def gaze_configurations(backend: RobotBackend, nominal: NominalModel, target_wor
         q = start.copy()
         q[pitch] += np.radians(rng.uniform(-1, 1) * SPREAD_DEG[0])
         q[yaw] += np.radians(rng.uniform(-1, 1) * SPREAD_DEG[1])
-        q = fixate(nominal, nominal.clip(q), target_world, rng.uniform(-1, 1, (2, 2)) * OFF_CENTRE_PX)
-        configurations.append(q[profile.index(head.joints)])
+        offsets = rng.uniform(-1, 1, (2, 2)) * OFF_CENTRE_PX
+        fixation = ik.solve(nominal.clip(q), target_world, offsets, allow_neck=False)
+        configurations.append(fixation.q[profile.index(head.joints)])
     return configurations
 
 

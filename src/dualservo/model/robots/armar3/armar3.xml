@@ -101,10 +101,10 @@
                           <joint name="wrist_2_r" class="arm" axis="0 0.966 -0.259" range="-30.9 50.9"/>
                           <site name="ft_r" pos="0 0 0" size="0.005"/>
                           <site name="tcp_r" pos="0.13 0 0" size="0.006" rgba="1 1 0 0"/>
-                          <site name="marker_r" pos="0.04 0 0.05" size="0.004" rgba="1 1 1 0"/>
+                          <site name="marker_r" pos="0.085 0 0.057" size="0.004" rgba="1 1 1 0"/>
                           <geom name="palm_r" type="box" pos="0.055 0 0" size="0.04 0.038 0.028" mass="0.5"/>
-                          <geom class="visual" type="cylinder" fromto="0.04 0 0.028 0.04 0 0.042" size="0.004" rgba="0.2 0.2 0.2 1"/>
-                          <geom name="marker_r" class="marker" type="sphere" pos="0.04 0 0.05" size="0.01"/>
+                          <geom class="visual" type="cylinder" fromto="0.085 0 0.028 0.085 0 0.048" size="0.004" rgba="0.2 0.2 0.2 1"/>
+                          <geom name="marker_r" class="marker" type="sphere" pos="0.085 0 0.057" size="0.01"/>
                           <body name="finger_a_r" pos="0.095 0.02 0.03">
                             <joint name="finger_a1_r" class="finger" axis="0 1 0" range="-35 95"/>
                             <geom class="finger" type="box" pos="0.025 0 0" size="0.025 0.011 0.008" mass="0.03"/>
@@ -160,10 +160,10 @@
                           <joint name="wrist_2_l" class="arm" axis="0 0.966 0.259" range="-38.4 44.3"/>
                           <site name="ft_l" pos="0 0 0" size="0.005"/>
                           <site name="tcp_l" pos="0.13 0 0" size="0.006" rgba="1 1 0 0"/>
-                          <site name="marker_l" pos="0.04 0 0.05" size="0.004" rgba="1 1 1 0"/>
+                          <site name="marker_l" pos="0.085 0 0.057" size="0.004" rgba="1 1 1 0"/>
                           <geom name="palm_l" type="box" pos="0.055 0 0" size="0.04 0.038 0.028" mass="0.5"/>
-                          <geom class="visual" type="cylinder" fromto="0.04 0 0.028 0.04 0 0.042" size="0.004" rgba="0.2 0.2 0.2 1"/>
-                          <geom name="marker_l" class="marker" type="sphere" pos="0.04 0 0.05" size="0.01"/>
+                          <geom class="visual" type="cylinder" fromto="0.085 0 0.028 0.085 0 0.048" size="0.004" rgba="0.2 0.2 0.2 1"/>
+                          <geom name="marker_l" class="marker" type="sphere" pos="0.085 0 0.057" size="0.01"/>
                           <body name="finger_a_l" pos="0.095 -0.02 0.03">
                             <joint name="finger_a1_l" class="finger" axis="0 1 0" range="-35 95"/>
                             <geom class="finger" type="box" pos="0.025 0 0" size="0.025 0.011 0.008" mass="0.03"/>

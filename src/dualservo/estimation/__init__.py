@@ -1,0 +1,20 @@
+"""State estimation: hand offsets (eq. 1-2), marker allocation (IV-B), object tracks (II-B)."""
+
+from dualservo.estimation.allocation import Allocation, allocate
+from dualservo.estimation.estimator import Estimate, StateEstimator, VisualUpdate
+from dualservo.estimation.hand import HandEstimate, HandEstimator
+from dualservo.estimation.objects import ObjectEstimate, ObjectTracker
+from dualservo.estimation.settings import EstimationSettings
+
+__all__ = [
+    "Allocation",
+    "Estimate",
+    "EstimationSettings",
+    "HandEstimate",
+    "HandEstimator",
+    "ObjectEstimate",
+    "ObjectTracker",
+    "StateEstimator",
+    "VisualUpdate",
+    "allocate",
+]

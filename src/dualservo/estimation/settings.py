@@ -1,0 +1,27 @@
+"""Settings of state estimation: allocation, uncertainty growth, object tracking."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True, slots=True)
+class EstimationSettings:
+    allocation_radius: float = 0.05  # [m] a marker farther than this from every hand's estimate is rejected
+    average_radius: float = 0.003  # [m] fixes taken within this of each other are averaged
+    average_fixes: int = 10  # at most this many
+    visual_sigma: float = 0.002  # [m] uncertainty of a fresh visual hand estimate
+    travel_sigma: float = 0.06  # [m per m] growth of the hand uncertainty with kinematic travel since the fix
+    object_window_s: float = 1.0  # [s] observations kept for an object's velocity
+    object_min_quality: float = 0.3  # observations of lower quality do not update a track
+    max_prediction_s: float = 2.0  # [s] beyond this age a track is stale and stops extrapolating
+    velocity_deadband: float = 0.005  # [m/s] slower than this an object is taken to stand still
+
+    def __post_init__(self) -> None:
+        for name in ("allocation_radius", "visual_sigma", "object_window_s", "max_prediction_s"):
+            if getattr(self, name) <= 0:
+                raise ValueError(f"{name} must be positive")
+        if self.average_radius < 0 or self.average_fixes < 1:
+            raise ValueError("average_radius must not be negative and average_fixes at least 1")
+        if self.travel_sigma < 0 or self.velocity_deadband < 0 or not 0 <= self.object_min_quality <= 1:
+            raise ValueError("travel_sigma and velocity_deadband must not be negative; quality lies in [0, 1]")

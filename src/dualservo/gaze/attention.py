@@ -1,0 +1,74 @@
+"""Areas of interest and their alternation (paper IV-D1, Fig. 5).
+
+At the start the gaze rests on the central area, to see the whole object
+(initialization). Then each hand has an area: the segment between the hand
+and its target. If both areas fit one view, the gaze fixates their common
+centre and hands and targets are measured in the same stereo pair; otherwise
+the gaze alternates, dwelling on each area once it has arrived there.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import numpy as np
+
+from dualservo.gaze.ik import FixationIK
+from dualservo.gaze.settings import GazeSettings
+from dualservo.robot.profile import SIDES, Side
+
+
+@dataclass(frozen=True, slots=True)
+class AreaOfInterest:
+    """Where to look and for whom."""
+
+    point: np.ndarray  # (3,) fixation point in W
+    serves: frozenset[Side]  # hands whose area this view covers (empty: the initialization view)
+    label: str
+
+
+def fits_one_view(ik: FixationIK, q: np.ndarray, points: np.ndarray, margin_px: float) -> tuple[bool, np.ndarray]:
+    """Whether fixating the points' centre keeps every point ``margin_px`` inside both images."""
+    centre = points.mean(axis=0)
+    fixation = ik.solve(q, centre)
+    stereo = ik.head_eye.stereo(ik.nominal.state(fixation.q))
+    inside = all(np.all(stereo.camera(side).in_view(points, margin_px)) for side in SIDES)
+    return bool(inside and fixation.residual_px < 2.0), centre
+
+
+class AttentionPlanner:
+    """Chooses the area to look at, tick by tick."""
+
+    def __init__(self, ik: FixationIK, settings: GazeSettings) -> None:
+        self.ik = ik
+        self.settings = settings
+        self._current: Side = "left"
+        self._arrived_at: float | None = None
+
+    def initialization(self, object_centre: np.ndarray) -> AreaOfInterest:
+        return AreaOfInterest(np.asarray(object_centre, dtype=float), frozenset(), "initialization")
+
+    def plan(self, time: float, q: np.ndarray, areas: Mapping[Side, tuple[np.ndarray, np.ndarray]],
+             arrived: bool) -> AreaOfInterest:
+        """``areas``: per hand, (hand position, target position) in W. ``arrived``: the gaze is there."""
+        sides = [s for s in SIDES if s in areas]
+        if not sides:
+            raise ValueError("no area of interest to look at")
+        points = np.array([p for s in sides for p in areas[s]])
+        if len(sides) == 2:
+            together, centre = fits_one_view(self.ik, q, points, self.settings.fit_margin_px)
+            if together:
+                self._arrived_at = None
+                return AreaOfInterest(centre, frozenset(sides), "both")
+        if self._current not in sides:
+            self._current = sides[0]
+        if not arrived:
+            self._arrived_at = None
+        elif self._arrived_at is None:
+            self._arrived_at = time
+        elif time - self._arrived_at >= self.settings.dwell_s and len(sides) == 2:
+            self._current = "right" if self._current == "left" else "left"
+            self._arrived_at = None
+        hand, target = areas[self._current]
+        return AreaOfInterest((np.asarray(hand) + np.asarray(target)) / 2, frozenset({self._current}), self._current)

@@ -1,0 +1,155 @@
+"""Estimation (paper II-B, IV-B): hands out of view, marker allocation, object prediction."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from dualservo.estimation import EstimationSettings, ObjectTracker, allocate
+from dualservo.model import NominalModel
+from dualservo.perception import ObjectObservation
+from dualservo.robot import SIDES, Command, RobotProfile, Side
+from dualservo.sim import SimBackend, SimTruth
+from dualservo.sim.operator import SimOperator
+from tests.conftest import settings
+from tests.rig import Rig
+
+
+def test_allocation_goes_to_the_nearest_hand_within_the_radius() -> None:
+    predicted = {"left": np.array([0.5, 0.05, 1.0]), "right": np.array([0.5, -0.05, 1.0])}
+    detections = [np.array([0.5, -0.04, 1.0]), np.array([0.5, 0.07, 1.01]), np.array([0.9, 0.0, 1.0]),
+                  np.array([0.5, -0.02, 1.0])]
+    allocation = allocate(detections, predicted, radius=0.05)
+    assert allocation.assigned == {"right": 0, "left": 1}
+    assert set(allocation.rejected) == {2, 3}  # too far, and the right hand already has a nearer one
+
+
+def _record(rig: Rig, truth: SimTruth, side: Side, estimated: list[float], kinematic: list[float]) -> None:
+    """True TCP errors [mm] of the fused estimate and of nominal FK alone."""
+    estimate = rig.estimator.estimate(rig.backend.read().q, rig.backend.time).hands[side]
+    T_K_W = truth.T_world_platform()  # the platform has not moved: W is its frame
+    true_tcp = np.linalg.solve(T_K_W, np.r_[truth.T_world_tcp(side)[:3, 3], 1])[:3]
+    estimated.append(float(np.linalg.norm(estimate.position - true_tcp)) * 1e3)
+    kinematic.append(float(np.linalg.norm(estimate.T_world_tcp_kinematic[:3, 3] - true_tcp)) * 1e3)
+
+
+def test_a_hand_out_of_view_is_estimated_from_its_last_offset(profile: RobotProfile, nominal: NominalModel) -> None:
+    """Both markers seen, then the gaze turns away and each hand moves 5 and then 10 cm (eq. 1-2)."""
+    rows: dict[int, list[float]] = {0: [], 5: [], 10: []}
+    raw: dict[int, list[float]] = {0: [], 5: [], 10: []}
+    for seed in range(5):
+        backend = SimBackend(settings(seed=seed), profile)
+        truth = SimTruth(backend)
+        rig = Rig(backend, nominal)
+        state = nominal.state(backend.read().q)
+        markers = [state.T_world(profile.arms[s].marker_frame)[:3, 3] for s in SIDES]
+        rig.look_at(np.mean(markers, axis=0) + [0.1, 0.0, -0.05])  # both hands well inside the view
+        rig.run(1.2)
+        assert all(rig.estimator.hands[s].fix_time is not None for s in SIDES)
+        for side in SIDES:
+            _record(rig, truth, side, rows[0], raw[0])
+        rig.look_at(np.array([0.9, 0.0, 0.95]))  # far end of the counter: hands out of view
+        rig.run(0.8)
+        fixes_before = len([u for u in rig.updates if u[1]])
+        for side in SIDES:
+            moved = 0
+            direction = np.array([0.0, 0.3 if side == "left" else -0.3, 1.0])  # up and outwards
+            for total in (5, 10):
+                rig.move_tcp(side, direction / np.linalg.norm(direction) * (total - moved) / 100)
+                moved = total
+                rig.run(0.5)  # the servos settle under gravity
+                _record(rig, truth, side, rows[total], raw[total])
+        assert len([u for u in rig.updates if u[1]]) == fixes_before  # no marker seen while out of view
+        backend.close()
+    print("\nhand out of view, moved   estimate error [mm]          nominal FK error [mm]  (5 seeds x 2 hands)")
+    for total in (0, 5, 10):
+        e, r = np.array(rows[total]), np.array(raw[total])
+        print(f"  {total:>2} cm                   median {np.median(e):5.2f}  max {e.max():5.2f}"
+              f"     median {np.median(r):5.1f}  max {r.max():5.1f}")
+    assert np.median(rows[5]) <= 3.0
+    assert np.median(rows[10]) <= 6.0
+    assert np.median(raw[5]) > 3 * np.median(rows[5])  # the fix matters: raw kinematics are far worse
+
+
+def test_no_marker_goes_to_the_wrong_hand(profile: RobotProfile, nominal: NominalModel) -> None:
+    """Hands 10 cm apart; the gaze swings so that markers enter and leave the view."""
+    backend = SimBackend(settings(seed=21), profile)
+    truth = SimTruth(backend)
+    rig = Rig(backend, nominal)
+    rig.run(0.5)
+    state = nominal.state(backend.read().q)
+    for side in SIDES:  # bring the TCPs to 5 cm either side of the middle
+        target = state.T_world(profile.arms[side].tcp_frame)[:3, 3]
+        rig.move_tcp(side, np.array([0.05, (0.05 if side == "left" else -0.05) - target[1], 0.0]), speed=0.1)
+    wrong = allocated = 0
+    T_K_W = truth.T_world_platform()
+    for k in range(12):
+        rig.look_at(np.array([0.55, 0.25 * (-1) ** k, 1.0]))
+        for _ in range(40):
+            reading = backend.read()
+            frame = reading.stereo
+            if frame is not None and frame.sequence != rig._last_frame:
+                percept = rig.perception.perceive(frame)
+                update = rig.estimator.visual_update(percept, frame.q_capture)
+                rig._last_frame = frame.sequence
+                true = {s: np.linalg.solve(T_K_W, np.r_[truth.marker_position(s), 1])[:3] for s in SIDES}
+                for side, index in update.allocation.assigned.items():
+                    position = percept.markers[index].position
+                    other: Side = "right" if side == "left" else "left"
+                    allocated += 1
+                    wrong += int(np.linalg.norm(position - true[other]) < np.linalg.norm(position - true[side]))
+            rig.tick()
+    backend.close()
+    print(f"\n{allocated} allocations with hands 10 cm apart, {wrong} to the wrong hand")
+    assert allocated >= 20
+    assert wrong == 0
+
+
+def test_a_moving_object_hidden_for_half_a_second_is_predicted(profile: RobotProfile, nominal: NominalModel) -> None:
+    """A person slides the cup along the counter at 5 cm/s; then frames stop coming for 0.5 s."""
+    backend = SimBackend(settings(seed=22, **{"scene.objects": {"cup": {"position": [0.75, 0.12]}}}), profile)
+    truth, operator = SimTruth(backend), SimOperator(backend)
+    rig = Rig(backend, nominal)
+    rig.look_at(np.array([0.75, 0.06, 0.95]))  # the stretch the cup slides along
+    rig.run(0.6)
+    T = truth.T_world_object("cup").copy()
+    velocity = np.array([0.0, -0.05, 0.0])
+    tracker = rig.estimator.objects["cup"]
+    dt = backend.control_period
+    hidden_from = backend.time + 1.5
+    errors = []
+    while backend.time < hidden_from + 0.5:
+        T[:3, 3] += velocity * dt
+        operator.place_object("cup", T)
+        reading = backend.read()
+        frame = reading.stereo
+        if frame is not None and frame.sequence != rig._last_frame and frame.capture_time < hidden_from:
+            rig._last_frame = frame.sequence
+            observation = rig.perception.perceive(frame, objects=["cup"]).objects.get("cup")
+            if observation is not None:
+                tracker.observe(observation, frame.capture_time)
+        backend.send(Command.zero(profile))
+        backend.step()
+    estimate = tracker.estimate(backend.time)
+    assert estimate is not None
+    T_K_W = truth.T_world_platform()
+    true = np.linalg.solve(T_K_W, np.r_[truth.T_world_object("cup")[:3, 3], 1])[:3]
+    error = float(np.linalg.norm(estimate.position - true))
+    errors.append(error)
+    print(f"\ncup at 5 cm/s, hidden {estimate.age:.2f} s: prediction error {error * 1e3:.1f} mm, "
+          f"velocity estimate {np.round(estimate.velocity * 1000, 2)} mm/s")
+    assert estimate.age >= 0.5
+    assert error <= 0.01
+    backend.close()
+
+
+def test_a_still_object_does_not_drift() -> None:
+    tracker = ObjectTracker("cup", EstimationSettings())
+    rng = np.random.default_rng(5)
+    for k in range(20):
+        T = np.eye(4)
+        T[:3, 3] = [0.8, 0.1, 0.9] + rng.normal(0, 0.001, 3)
+        tracker.observe(ObjectObservation("cup", T, quality=0.9), k / 30)
+    estimate = tracker.estimate(20 / 30 + 2.0)
+    assert estimate is not None
+    assert np.linalg.norm(estimate.position - [0.8, 0.1, 0.9]) < 0.002
+    assert np.all(estimate.velocity == 0.0)
