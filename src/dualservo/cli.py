@@ -165,6 +165,65 @@ def _mounting_errors(truth: Any, backend: Any, nominal_model: Any, calibrated: A
     return "\n".join(lines)
 
 
+def _scenario(name: str) -> Any:
+    from dualservo.errors import unknown_choice
+    from dualservo.experiments import scenarios
+
+    if name not in scenarios.SCENARIOS:
+        raise DualservoError(unknown_choice("experiment", name, scenarios.SCENARIOS))
+    return scenarios.SCENARIOS[name]
+
+
+@cli.command()
+@click.argument("experiment")
+@click.option("--out", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="Task file to write (default: the shipped one in src/dualservo/data/tasks/).")
+@_settings_options
+def teach(experiment: str, out: Path | None, settings_path: Path | None, seed: int | None, gap: str | None) -> None:
+    """Teach an experiment's object-relative hand poses (paper IV-C, eq. 4).
+
+    The simulator plays the person who guides the hands to the poses; the
+    robot then measures them visually, as it will when servoing.
+    """
+    from dualservo.experiments.teaching import teach_scenario
+
+    scenario = _scenario(experiment)
+    overrides = {**scenario.teaching_scene(), **_overrides(seed, gap)}
+    settings = load_settings(settings_path, overrides)
+    taught, path, report = teach_scenario(scenario, settings, out)
+    click.echo(report)
+    click.echo(f"wrote {path}")
+
+
+@cli.command()
+@click.argument("experiment")
+@click.option("--out", type=click.Path(file_okay=False, path_type=Path), required=True,
+              help="Folder for metrics.json, the plots and the video.")
+@click.option("--open-loop", is_flag=True, help="Baseline: locate the objects once, then kinematics only.")
+@click.option("--no-video", is_flag=True, help="Skip the mp4 (faster).")
+@click.option("--task", "task_file", default=None, help="A taught task file instead of the shipped one.")
+@_settings_options
+def run(experiment: str, out: Path, open_loop: bool, no_video: bool, task_file: str | None,
+        settings_path: Path | None, seed: int | None, gap: str | None) -> None:
+    """Run an experiment of the paper (V-A: wok) and write its metrics, plots and video."""
+    from dualservo.experiments.report import run_and_report
+
+    scenario = _scenario(experiment)
+    overrides = {**scenario.scene(), **_overrides(seed, gap)}
+    settings = load_settings(settings_path, overrides)
+    metrics, written = run_and_report(scenario, settings, out, open_loop=open_loop, video=not no_video,
+                                      task_file=task_file)
+    verdict = "succeeded" if metrics.get("success") else f"failed ({metrics.get('failure') or 'criteria not met'})"
+    click.echo(f"{experiment}: {verdict} in {metrics['sim_time_s']:.1f} s of robot time "
+               f"({metrics['realtime_factor']:.1f}x real time)")
+    for side, errors in metrics["tcp_error_mm"].items():
+        pre, grasp = errors["pre"], errors["grasp"]
+        fmt = lambda v: "-" if v is None else f"{v:.1f} mm"  # noqa: E731
+        click.echo(f"  {side} hand true TCP error: pre {fmt(pre)}, grasp {fmt(grasp)}")
+    for path in written:
+        click.echo(f"wrote {path}")
+
+
 def main() -> None:
     """Entry point: a :class:`DualservoError` becomes one line on stderr and exit status 2."""
     try:

@@ -18,11 +18,13 @@ from pathlib import Path
 from typing import Any
 
 from dualservo import config
+from dualservo.control.settings import ControlSettings
 from dualservo.estimation.settings import EstimationSettings
 from dualservo.gaze.settings import GazeSettings
 from dualservo.objects import ObjectCatalog
 from dualservo.perception.settings import PerceptionSettings
 from dualservo.sim.settings import SceneSettings, SimSettings
+from dualservo.tasks.settings import TaskSettings
 
 
 @dataclass(frozen=True, slots=True)
@@ -33,6 +35,8 @@ class Settings:
     perception: PerceptionSettings = field(default_factory=PerceptionSettings)
     estimation: EstimationSettings = field(default_factory=EstimationSettings)
     gaze: GazeSettings = field(default_factory=GazeSettings)
+    control: ControlSettings = field(default_factory=ControlSettings)
+    tasks: TaskSettings = field(default_factory=TaskSettings)
     sim: SimSettings = field(default_factory=SimSettings)
     scene: SceneSettings = field(default_factory=SceneSettings)
 

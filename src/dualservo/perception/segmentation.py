@@ -76,9 +76,10 @@ class Segmentation:
     @staticmethod
     def _threshold(hsv: np.ndarray, colour: ColourClass) -> np.ndarray:
         low_sv = (colour.min_saturation, colour.min_value)
+        high_sv = (colour.max_saturation, colour.max_value)
         mask: np.ndarray | None = None
         for lo, hi in colour.hue:
-            part = cv2.inRange(hsv, (lo, *low_sv), (hi, 255, 255))
+            part = cv2.inRange(hsv, (lo, *low_sv), (hi, *high_sv))
             mask = part if mask is None else cv2.bitwise_or(mask, part)
         assert mask is not None
         return mask

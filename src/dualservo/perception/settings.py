@@ -12,12 +12,14 @@ class ColourClass:
     hue: tuple[tuple[int, int], ...]  # one or more inclusive hue ranges (red wraps round 0)
     min_saturation: int = 110
     min_value: int = 50
+    max_saturation: int = 255
+    max_value: int = 255
 
     def __post_init__(self) -> None:
         if not self.hue or any(not 0 <= lo <= hi <= 180 for lo, hi in self.hue):
             raise ValueError("hue ranges must satisfy 0 <= lo <= hi <= 180")
-        if not (0 <= self.min_saturation <= 255 and 0 <= self.min_value <= 255):
-            raise ValueError("min_saturation and min_value must lie in 0..255")
+        if not (0 <= self.min_saturation <= self.max_saturation <= 255 and 0 <= self.min_value <= self.max_value <= 255):
+            raise ValueError("saturation and value bounds must satisfy 0 <= min <= max <= 255")
 
 
 def _red() -> ColourClass:
@@ -32,6 +34,10 @@ def _blue() -> ColourClass:
     return ColourClass(hue=((100, 128),))
 
 
+def _counter() -> ColourClass:
+    return ColourClass(hue=((8, 30),), min_saturation=22, max_saturation=90, min_value=110)
+
+
 def _orange() -> ColourClass:
     return ColourClass(hue=((9, 24),), min_saturation=150)
 
@@ -44,6 +50,7 @@ class PerceptionSettings:
     wok_handle: ColourClass = field(default_factory=_green)
     cup: ColourClass = field(default_factory=_blue)
     carton: ColourClass = field(default_factory=_orange)
+    counter: ColourClass = field(default_factory=_counter)  # the work top, for its front edge
     min_blob_area_px: int = 12  # smaller blobs are noise
     min_marker_circularity: float = 0.65  # 4 pi area / perimeter^2 (1 for a disc)
     epipolar_tolerance_px: float = 3.0  # stereo correspondence of markers

@@ -35,6 +35,15 @@ class SimOperator:
         b._drive(0.0)
         mujoco.mj_forward(b.model, b.data)
 
+    def place_robot_true(self, q_true: np.ndarray, joints: np.ndarray) -> None:
+        """Put the ``joints`` (description indices) at true angles ``q_true``; encoders then read them plus offsets."""
+        b = self._backend
+        b._motor[joints] = q_true + b._offsets[joints]
+        b.data.qpos[b._qpos[joints]] = q_true
+        b.data.qvel[b._dof[joints]] = 0.0
+        b._drive(0.0)
+        mujoco.mj_forward(b.model, b.data)
+
     def place_object(self, name: str, T_world_object: np.ndarray) -> None:
         """Put a free object at a pose in the kitchen frame, at rest."""
         b = self._backend

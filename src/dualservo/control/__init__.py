@@ -1,0 +1,24 @@
+"""Control: the per-arm PBVS law (eq. 5), limits, force safety and internal forces, platform servoing."""
+
+from dualservo.control.force import ExternalForce, internal_offsets, safety_offset
+from dualservo.control.limits import JointLimits, saturate, smooth_saturate
+from dualservo.control.pbvs import ArmServo, ServoStep
+from dualservo.control.platform import PlatformServo, PlatformStep
+from dualservo.control.settings import ArmServoSettings, ControlSettings, ForceSettings, PlatformServoSettings
+
+__all__ = [
+    "ArmServo",
+    "ArmServoSettings",
+    "ControlSettings",
+    "ExternalForce",
+    "ForceSettings",
+    "JointLimits",
+    "PlatformServo",
+    "PlatformServoSettings",
+    "PlatformStep",
+    "ServoStep",
+    "internal_offsets",
+    "safety_offset",
+    "saturate",
+    "smooth_saturate",
+]

@@ -1,0 +1,76 @@
+"""Wrist forces: external force estimation, force safety (IV-D) and internal forces (IV-E).
+
+A wrist sensor measures what the arm exerts on the hand: the hand's (and any
+held object's) weight plus whatever the environment pushes. Taring stores that
+load as a force constant in the world while nothing else touches the hand;
+afterwards the external force is the change, turned into world axes with the
+hand's orientation from forward kinematics:
+
+    F_ext = -(R_world_sensor f_measured - F_load)
+
+(With the sensor's sign, a person pushing the hand down raises the reading.)
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from dualservo.control.settings import ForceSettings
+
+
+class ExternalForce:
+    """Low-passed external force on one hand, in world axes."""
+
+    def __init__(self, settings: ForceSettings) -> None:
+        self.settings = settings
+        self.load = np.zeros(3)  # [N] the tared load in world axes
+        self.tared = False
+        self.force = np.zeros(3)  # [N] filtered external force
+        self._last_time: float | None = None
+
+    def tare(self, R_world_sensor: np.ndarray, measured: np.ndarray) -> None:
+        """Take the present load (hand, and what it holds) as the zero of the external force."""
+        self.load = R_world_sensor @ measured
+        self.tared = True
+        self.force = np.zeros(3)
+
+    def update(self, time: float, R_world_sensor: np.ndarray, measured: np.ndarray) -> np.ndarray:
+        """(3,) filtered external force [N] now."""
+        if not self.tared:
+            self.tare(R_world_sensor, measured)
+        raw = -(R_world_sensor @ measured - self.load)
+        dt = 0.0 if self._last_time is None else max(time - self._last_time, 0.0)
+        self._last_time = time
+        alpha = 1.0 - np.exp(-dt / self.settings.filter_s) if dt > 0 else 1.0
+        self.force = self.force + alpha * (raw - self.force)
+        return self.force
+
+
+def safety_offset(force: np.ndarray, settings: ForceSettings) -> np.ndarray:
+    """(3,) displacement of a hand's target that gives way to an external force beyond the threshold (IV-D).
+
+    Zero below the threshold; above it, along the force and proportional to the
+    excess, so a push is answered by yielding and the task resumes once it ends.
+    """
+    magnitude = float(np.linalg.norm(force))
+    if magnitude <= settings.safety_threshold:
+        return np.zeros(3)
+    return force / magnitude * (magnitude - settings.safety_threshold) * settings.compliance
+
+
+def internal_offsets(force_left: np.ndarray, force_right: np.ndarray, p_left: np.ndarray, p_right: np.ndarray,
+                     settings: ForceSettings) -> tuple[np.ndarray, np.ndarray, float]:
+    """Target displacements of both hands that relieve the internal force of a closed chain (IV-E).
+
+    The internal force is the part of the two external forces that pulls the
+    hands apart or pushes them together along the line between them (the
+    object's weight loads both alike and is not internal). Beyond the threshold
+    each hand moves along that line to ease it. Returns (left, right, internal
+    force [N], positive when the object pushes the hands apart).
+    """
+    axis = p_left - p_right
+    axis = axis / max(float(np.linalg.norm(axis)), 1e-9)
+    internal = float((force_left @ axis - force_right @ axis) / 2)
+    excess = np.sign(internal) * max(abs(internal) - settings.internal_threshold, 0.0)
+    shift = excess * settings.internal_compliance * axis
+    return shift, -shift, internal

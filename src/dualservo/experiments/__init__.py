@@ -1,0 +1,1 @@
+"""Experiments: the paper's scenarios, the loop that runs them, metrics, plots and videos."""

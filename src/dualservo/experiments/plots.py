@@ -1,0 +1,116 @@
+"""The paper's figures for a run: platform servoing distances (Fig. 7), TCP distances with the visual
+update phases marked (Fig. 8), and the x, y, z distances of the left hand (Fig. 9)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from dualservo.experiments.runner import Run  # noqa: E402
+from dualservo.robot.profile import SIDES  # noqa: E402
+
+COLOURS = {"left": "tab:green", "right": "tab:blue"}
+
+
+def _phase_marks(ax: plt.Axes, time: np.ndarray, phases: list[str]) -> None:
+    """Thin vertical lines where the task changes phase, labelled at the top."""
+    for k in range(1, len(phases)):
+        if phases[k] != phases[k - 1]:
+            ax.axvline(time[k], color="0.7", lw=0.8, ls=":")
+            ax.text(time[k], 1.0, f" {phases[k]}", transform=ax.get_xaxis_transform(), fontsize=7, color="0.4",
+                    va="top", rotation=90)
+
+
+def plot_platform(run: Run, path: Path) -> Path | None:
+    """Fig. 7: how far the platform still had to go while it servoed towards the counter."""
+    trace = run.trace
+    rows = [(t, d) for t, d in zip(trace.time, trace.platform_distance, strict=True) if d is not None]
+    if not rows:
+        return None
+    t = np.array([r[0] for r in rows])
+    d = np.array([r[1] for r in rows])
+    fig, ax = plt.subplots(figsize=(7, 3.6))
+    ax.plot(t, d[:, 0] * 1e3, label="x (towards the counter)")
+    ax.plot(t, d[:, 1] * 1e3, label="y (along it)")
+    ax.plot(t, np.hypot(d[:, 0], d[:, 1]) * 1e3, "k", lw=1.6, label="distance")
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("remaining [mm]")
+    ax2 = ax.twinx()
+    ax2.plot(t, np.degrees(d[:, 2]), color="tab:red", ls="--", label="yaw")
+    ax2.set_ylabel("yaw remaining [deg]", color="tab:red")
+    ax.set_title("Platform servoing to the wok (cf. paper Fig. 7)")
+    lines = ax.get_legend_handles_labels()
+    lines2 = ax2.get_legend_handles_labels()
+    ax.legend(lines[0] + lines2[0], lines[1] + lines2[1], fontsize=8, loc="upper right")
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def _servo_window(run: Run) -> np.ndarray:
+    return np.array([p in ("approach", "grasp", "close") and bool(run.trace.stage["left"][k])
+                     for k, p in enumerate(run.trace.phase)])
+
+
+def plot_tcp_distances(run: Run, path: Path) -> Path:
+    """Fig. 8: target-to-TCP distance of both hands, estimated (solid) and true (dotted), with visual fixes."""
+    trace = run.trace
+    t = np.array(trace.time)
+    window = _servo_window(run)
+    fig, ax = plt.subplots(figsize=(8, 4))
+    top = 0.0
+    for side in SIDES:
+        estimated = np.array(trace.estimated_error[side]) * 1e3
+        true = np.array(trace.true_error[side]) * 1e3
+        estimated[~window], true[~window] = np.nan, np.nan
+        ax.plot(t, estimated, color=COLOURS[side], label=f"{side} hand (estimate)")
+        ax.plot(t, true, color=COLOURS[side], ls=":", label=f"{side} hand (true)")
+        top = max(top, float(np.nanmax(np.r_[estimated, true, 1.0])))
+    for k, side in enumerate(SIDES):  # visual update phases as bars under the curves (paper: green and blue)
+        fixed = np.array(trace.fixed[side]) & window
+        y = -top * (0.04 + 0.05 * k)
+        ax.scatter(t[fixed], np.full(fixed.sum(), y), marker="|", s=60, color=COLOURS[side], lw=1)
+    _phase_marks(ax, t, trace.phase)
+    if window.any():
+        ax.set_xlim(t[window][0] - 0.5, t[window][-1] + 0.5)
+    ax.set_ylim(-top * 0.15, top * 1.05)
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("distance to target [mm]")
+    ax.set_title("TCP distances to the pre- and grasp poses; bars: visual updates (cf. paper Fig. 8)")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def plot_left_hand(run: Run, path: Path) -> Path:
+    """Fig. 9: x, y and z of the target-to-TCP distance of the left hand."""
+    trace = run.trace
+    t = np.array(trace.time)
+    window = _servo_window(run)
+    vectors = np.array(trace.error_vector["left"]) * 1e3
+    vectors[~window] = np.nan
+    fig, ax = plt.subplots(figsize=(8, 3.6))
+    for k, axis in enumerate("xyz"):
+        ax.plot(t, vectors[:, k], label=axis)
+    _phase_marks(ax, t, trace.phase)
+    if window.any():
+        ax.set_xlim(t[window][0] - 0.5, t[window][-1] + 0.5)
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("target - TCP [mm]")
+    ax.set_title("Left hand: x, y, z distances to its target, world axes (cf. paper Fig. 9)")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path

@@ -1,0 +1,53 @@
+"""What an experiment is: its scene, how it was taught, its task, and how success is judged.
+
+Scenarios are registered by name (``wok``, ``pour``); the runner, the CLI and
+the contract tests treat them alike.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from dualservo.model import NominalModel
+from dualservo.robot.profile import Side
+from dualservo.settings import Settings
+from dualservo.tasks.base import Task
+from dualservo.tasks.poses import TaughtTask
+
+
+class Scenario(ABC):
+    name: str
+    task_file: str  # shipped taught poses, by name
+    timeout_s: float = 90.0
+
+    @abstractmethod
+    def scene(self) -> Mapping[str, Any]:
+        """Settings overrides (dotted keys) that set up the experiment's kitchen and start."""
+
+    @abstractmethod
+    def teaching_scene(self) -> Mapping[str, Any]:
+        """Settings overrides for teaching: the robot already where it will grasp."""
+
+    @abstractmethod
+    def teaching_design(self, settings: Settings) -> tuple[dict[Side, str], dict[Side, tuple[np.ndarray, np.ndarray]]]:
+        """(object per hand, (T_object_pre, T_object_grasp) per hand) where the teaching person puts the hands."""
+
+    @abstractmethod
+    def build_task(self, nominal: NominalModel, settings: Settings, taught: TaughtTask) -> Task:
+        """The task the controller runs."""
+
+    @abstractmethod
+    def judge(self, run: Any) -> dict[str, Any]:
+        """Success and the scenario's own metrics from a finished run (truth, evaluation only)."""
+
+
+SCENARIOS: dict[str, Scenario] = {}
+
+
+def register(scenario: Scenario) -> Scenario:
+    SCENARIOS[scenario.name] = scenario
+    return scenario

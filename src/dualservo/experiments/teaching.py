@@ -1,0 +1,44 @@
+"""Teaching a scenario on the simulated robot: the guide places the hands, the robot measures."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from dualservo.experiments.scenario import Scenario
+from dualservo.model import NominalModel
+from dualservo.perception import load_head_eye
+from dualservo.robot.profile import SIDES, Side
+from dualservo.settings import Settings
+from dualservo.sim import SimBackend
+from dualservo.sim.guide import TeachingGuide
+from dualservo.tasks.poses import TASKS_DIR, TaughtTask
+from dualservo.tasks.teach import TeachingSession, teach
+
+
+def teach_scenario(scenario: Scenario, settings: Settings, out: Path | None) -> tuple[TaughtTask, Path, str]:
+    objects, design = scenario.teaching_design(settings)
+    with SimBackend(settings) as backend:
+        nominal = NominalModel(backend.profile)
+        guide = TeachingGuide(backend)
+
+        def place(side: Side, T_object_tcp: np.ndarray) -> None:
+            guide.move_hand(side, guide.object_pose(objects[side]) @ T_object_tcp)
+
+        session = TeachingSession(backend, nominal, settings, objects,
+                                  load_head_eye(nominal, settings.perception.calibration))
+        T_K_W = np.linalg.inv(guide.truth.T_world_platform())  # W: the platform frame at start (it has not moved)
+        look_at = (T_K_W @ guide.object_pose(objects["left"]))[:3, 3] + [0.0, 0.0, 0.05]
+        note = f"dualservo teach {scenario.name}; robot seed {settings.seed}, gap {settings.sim.gap.preset}"
+        taught = teach(session, place, design, look_at, scenario.name, backend.profile.name, note)
+        lines = ["taught pose against where the guide put the hand (position mm, rotation deg):"]
+        for side in SIDES:
+            for stage, k in (("pre", 0), ("grasp", 1)):
+                measured = (taught.hand(side).pre if stage == "pre" else taught.hand(side).grasp).matrix
+                wanted = design[side][k]
+                position = np.linalg.norm(measured[:3, 3] - wanted[:3, 3]) * 1e3
+                rotation = np.degrees(np.arccos(np.clip((np.trace(measured[:3, :3].T @ wanted[:3, :3]) - 1) / 2, -1, 1)))
+                lines.append(f"  {side} {stage}: {position:.1f} mm, {rotation:.2f} deg")
+    path = taught.save(out if out is not None else TASKS_DIR / f"{scenario.task_file}.toml")
+    return taught, path, "\n".join(lines)

@@ -1,0 +1,81 @@
+"""Experiment V-A: locate the wok, drive up to the counter, grasp it with both hands, lift it.
+
+The robot starts about 1.5 m from the counter, finds the wok, servos its
+platform in front of it (III-C), grasps both handles by bimanual visual
+servoing (IV-D) and raises the wok by 10 cm as one coupled object (IV-E).
+Success: both handles held (finger and thumb contacts), the wok at least 8 cm
+up, held for 3 s, tilted by at most 10 degrees.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from dualservo.experiments.scenario import Scenario, register
+from dualservo.gaze import AttentionPlanner, FixationIK, GazeSearch
+from dualservo.model import NominalModel
+from dualservo.perception import HeadEyeModel
+from dualservo.robot.profile import SIDES, Side
+from dualservo.settings import Settings
+from dualservo.tasks.approach import PlatformApproach
+from dualservo.tasks.base import Task
+from dualservo.tasks.bimanual import BimanualGrasp
+from dualservo.tasks.coupled import CoupledLift
+from dualservo.tasks.poses import TaughtTask
+from dualservo.tasks.sequence import TaskSequence
+
+WOK_AT = (0.58, 0.0)  # [m] the wok's place on the counter (kitchen frame)
+PRE_DISTANCE = 0.10  # [m] the pre-pose stands this far behind the grasp, along the hand's axis
+
+
+class WokScenario(Scenario):
+    name = "wok"
+    task_file = "wok"
+    timeout_s = 90.0
+
+    def scene(self) -> Mapping[str, Any]:
+        return {
+            "scene.robot.pose": [-1.25, 0.55, 20.0],
+            "scene.robot.pose_jitter": [0.1, 0.1, 8.0],
+            "scene.robot.posture": "tucked",
+            "scene.objects": {
+                "wok": {"position": list(WOK_AT), "position_jitter": [0.02, 0.03], "yaw_jitter_deg": 8.0},
+                "cup": {"position": [0.80, 0.62]},
+                "carton": {"position": [0.82, -0.66]},
+            },
+            "gaze.search": {"x": [1.2, 2.2], "y": [-1.0, 0.6], "z": 0.95, "columns": 4, "rows": 2},
+        }
+
+    def teaching_scene(self) -> Mapping[str, Any]:
+        return {"scene.robot.pose": [0.05, 0.0, 0.0], "scene.robot.posture": "tucked",
+                "scene.objects": {"wok": {"position": list(WOK_AT)}}}
+
+    def teaching_design(self, settings: Settings) -> tuple[dict[Side, str], dict[Side, tuple[np.ndarray, np.ndarray]]]:
+        wok = settings.objects.wok
+        design = {}
+        for side, centre in zip(SIDES, wok.handle_centres_O, strict=True):
+            grasp = np.eye(4)  # hand level, pointing away from the robot: fingers above, thumb below the handle
+            grasp[:3, 3] = centre
+            pre = grasp.copy()
+            pre[0, 3] -= PRE_DISTANCE
+            design[side] = (pre, grasp)
+        return {side: "wok" for side in SIDES}, design
+
+    def build_task(self, nominal: NominalModel, settings: Settings, taught: TaughtTask) -> Task:
+        head_eye = HeadEyeModel(nominal)
+        attention = AttentionPlanner(FixationIK(nominal, head_eye, settings.gaze.eye_margin_deg), settings.gaze)
+        steps = [
+            PlatformApproach(nominal.profile, taught, settings.tasks.approach, GazeSearch(settings.gaze.search)),
+            BimanualGrasp(taught, settings.tasks.grasp, attention),
+            CoupledLift(settings.tasks.lift),
+        ]
+        return TaskSequence(self.name, steps, taught.objects)
+
+    def judge(self, run: Any) -> dict[str, Any]:
+        return run.judge_wok()
+
+
+WOK = register(WokScenario())

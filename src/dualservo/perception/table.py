@@ -1,0 +1,92 @@
+"""The counter's front edge: the direction the platform lines up with (paper III-C).
+
+The work top has a colour of its own; the lower boundary of its region in the
+image is the front edge. Each eye's edge points are fitted with a robust line,
+whose ends are cast onto the table plane (the height of the objects' bases);
+the two eyes' directions are averaged. A horizontal line projected through the
+camera centre onto any horizontal plane keeps its direction, so the height need
+not be exact.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from dualservo.perception.camera import PinholeCamera, StereoPair
+from dualservo.perception.segmentation import Segmentation
+from dualservo.perception.settings import PerceptionSettings
+from dualservo.robot.profile import SIDES
+from dualservo.robot.types import StereoFrame
+
+
+@dataclass(frozen=True, slots=True)
+class TableEstimate:
+    """The counter the objects stand on: its front edge's direction and a point on it, in W."""
+
+    yaw: float  # [rad] direction of the front edge
+    point: np.ndarray  # (3,) [m]
+
+
+def _on_plane(camera: PinholeCamera, uv: np.ndarray, height: float) -> np.ndarray | None:
+    ray = camera.T_world_camera[:3, :3] @ np.linalg.solve(camera.K, np.r_[uv, 1.0])
+    origin = camera.T_world_camera[:3, 3]
+    if abs(ray[2]) < 1e-9:
+        return None
+    s = (height - origin[2]) / ray[2]
+    return origin + s * ray if s > 0 else None
+
+
+class TableEdgeDetector:
+    def __init__(self, settings: PerceptionSettings, min_points: int = 25) -> None:
+        self.settings = settings
+        self.min_points = min_points
+
+    def edge_pixels(self, image: np.ndarray) -> np.ndarray | None:
+        """(N, 2) pixels of the work top's lower boundary in one image, or None."""
+        mask = Segmentation(image).mask(self.settings.counter)
+        mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, np.ones((5, 5), np.uint8))
+        count, labels, stats, _ = cv2.connectedComponentsWithStats(mask)
+        if count < 2:
+            return None
+        largest = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
+        if stats[largest, cv2.CC_STAT_AREA] < 2000:
+            return None
+        region = labels == largest
+        height, width = region.shape
+        columns = np.arange(4, width - 4, 4)
+        points = []
+        for u in columns:
+            rows = np.flatnonzero(region[:, u])
+            if rows.size and rows[-1] < height - 3:
+                points.append((float(u), float(rows[-1]) + 0.5))
+        return np.array(points) if len(points) >= self.min_points else None
+
+    def detect(self, frame: StereoFrame, stereo: StereoPair, height: float) -> TableEstimate | None:
+        directions, anchors = [], []
+        for side in SIDES:
+            pixels = self.edge_pixels(np.asarray(frame.image(side)))
+            if pixels is None:
+                continue
+            vx, vy, x0, y0 = cv2.fitLine(pixels.astype(np.float32), cv2.DIST_HUBER, 0, 0.01, 0.01).ravel()
+            along = (pixels - [x0, y0]) @ [vx, vy]
+            ends = [np.array([x0, y0]) + t * np.array([vx, vy]) for t in (along.min(), along.max())]
+            points = [_on_plane(stereo.camera(side), end, height) for end in ends]
+            if any(p is None for p in points):
+                continue
+            a, b = points
+            assert a is not None and b is not None
+            direction = (b - a)[:2]
+            if np.linalg.norm(direction) < 0.2:
+                continue
+            direction /= np.linalg.norm(direction)
+            if directions and direction @ directions[0] < 0:
+                direction = -direction
+            directions.append(direction)
+            anchors.append((a + b) / 2)
+        if not directions:
+            return None
+        mean = np.mean(directions, axis=0)
+        return TableEstimate(float(np.arctan2(mean[1], mean[0])), np.mean(anchors, axis=0))

@@ -1,0 +1,204 @@
+"""The controller: from sensor readings to commands, one tick at a time.
+
+    reading ─▶ perception (new frame, gaze slow) ─▶ estimation ─▶ task ─▶ arm servos (eq. 5)
+                                                                 │       + force behaviour
+                                                                 ├────▶ gaze (fixation IK, velocity law)
+                                                                 └────▶ platform servo (III-C)
+
+The controller holds the robot's profile and its own nominal model; it never
+sees simulator state. ``open_loop`` is the baseline the paper argues against:
+the objects are located once, and the hands are then driven by kinematics only.
+"""
+
+from __future__ import annotations
+
+import time as wallclock
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from dualservo.control import ArmServo, ExternalForce, PlatformServo, internal_offsets, safety_offset
+from dualservo.estimation import StateEstimator
+from dualservo.gaze import AreaOfInterest, FixationIK, HeadVelocityController, UpdateGate
+from dualservo.model import NominalModel
+from dualservo.perception import HeadEyeModel, Percept, Perception
+from dualservo.perception.table import TableEdgeDetector, TableEstimate
+from dualservo.robot.profile import SIDES, Side
+from dualservo.robot.types import Command, SensorReading
+from dualservo.settings import Settings
+from dualservo.tasks.base import Task, TaskOutput, TickContext
+
+
+@dataclass(slots=True)
+class TickRecord:
+    """What happened in one tick, for plots, metrics and tests."""
+
+    time: float
+    phase: str
+    output: TaskOutput
+    command: Command
+    position_error: dict[Side, float] = field(default_factory=dict)  # [m] servo error per hand
+    error_vector: dict[Side, np.ndarray] = field(default_factory=dict)  # (3,) target - estimate [m]
+    fixed: frozenset[Side] = frozenset()  # hands that got a visual fix this tick
+    percept: Percept | None = None  # the frame perceived this tick, if any
+    gated: bool = False  # a new frame was dropped by the gaze gate
+    forces: dict[Side, np.ndarray] = field(default_factory=dict)
+    platform_distance: np.ndarray | None = None  # (3,) x, y [m], yaw [rad] still to go
+    seconds: float = 0.0  # wall time of the tick without perception [s]
+
+
+class Controller:
+    def __init__(self, nominal: NominalModel, settings: Settings, task: Task, head_eye: HeadEyeModel | None = None,
+                 open_loop: bool = False) -> None:
+        self.nominal = nominal
+        self.profile = nominal.profile
+        self.settings = settings
+        self.task = task
+        self.open_loop = open_loop
+        self.head_eye = head_eye if head_eye is not None else HeadEyeModel(nominal)
+        self.perception = Perception(nominal, settings.perception, settings.objects, self.head_eye)
+        self.table_detector = TableEdgeDetector(settings.perception)
+        self.estimator = StateEstimator(nominal, settings.estimation, task.objects)
+        self.ik = FixationIK(nominal, self.head_eye, settings.gaze.eye_margin_deg)
+        self.head = HeadVelocityController(self.profile, settings.gaze.gain)
+        self.gate = UpdateGate(settings.gaze.update_speed_limit, settings.gaze.settle_s)
+        self.servos = {side: ArmServo(nominal, side, settings.control.arm) for side in SIDES}
+        self.forces = {side: ExternalForce(settings.control.force) for side in SIDES}
+        self.platform = PlatformServo(settings.control.platform, self.profile.platform.max_twist)
+        self._state = nominal.state()
+        self._last_sequence = -1
+        self._fixation_q: np.ndarray | None = None
+        self._fixation_key: tuple[np.ndarray, np.ndarray] | None = None  # (point, platform pose) it was solved for
+        self._located: set[str] = set()
+        self.table: TableEstimate | None = None
+        self._gaze = self.profile.index([self.profile.head.neck_pitch, self.profile.head.neck_yaw,
+                                         self.profile.head.eye_tilt, self.profile.head.eye_pan_left,
+                                         self.profile.head.eye_pan_right])
+        self._platform = self.profile.index(self.profile.platform.joints)
+        self._head = self.profile.index(self.profile.head.joints)
+        self._last_output: TaskOutput | None = None
+
+    # --- one tick ---------------------------------------------------------------------------
+
+    def tick(self, reading: SensorReading) -> TickRecord:
+        q = np.asarray(reading.q)
+        now = reading.time
+        percept, fixed, gated = self._perceive(reading)
+        start = wallclock.perf_counter()
+        self._state.update(q)
+        estimate = self.estimator.estimate(q, now)
+        forces = self._forces(reading)
+        gaze_arrived = self._gaze_arrived(q, now)
+        context = TickContext(now, q, estimate, forces, gaze_arrived, self.table)
+        output = self.task.step(context)
+        self._last_output = output
+        for side in output.tare:
+            self.forces[side].tare(self._R_sensor(side), reading.wrenches[side].force)
+        record = TickRecord(now, output.phase, output, Command.zero(self.profile), fixed=fixed, percept=percept,
+                            gated=gated, forces=forces)
+        arms = self._arms(q, output, estimate.hands, forces, record)
+        head = self._gaze_command(q, output.gaze)
+        twist = self._platform_twist(q, output.platform_target, record)
+        command = Command(arms=arms, head=head, hip=np.zeros(len(self.profile.hip.joints)), platform_twist=twist,
+                          hands=output.hands)
+        gaze_velocity = np.zeros(self.profile.nq)
+        gaze_velocity[self._head] = head
+        self.gate.record(now, np.r_[gaze_velocity[self._gaze], twist[2]])
+        record.command = command
+        record.seconds = wallclock.perf_counter() - start
+        return record
+
+    # --- parts ------------------------------------------------------------------------------
+
+    def _perceive(self, reading: SensorReading) -> tuple[Percept | None, frozenset[Side], bool]:
+        frame = reading.stereo
+        if frame is None or frame.sequence == self._last_sequence:
+            return None, frozenset(), False
+        self._last_sequence = frame.sequence
+        if not self.gate.allows(frame.capture_time):
+            return None, frozenset(), True
+        wanted = [name for name in self.task.objects if not (self.open_loop and name in self._located)]
+        priors = {name: o.T_world_object for name, o in self.estimator.estimate(frame.q_capture, frame.capture_time)
+                  .objects.items()}
+        percept = self.perception.perceive(frame, objects=wanted, priors=priors)
+        if self.open_loop:  # no hand fixes, and each object only until first located
+            percept = Percept(percept.capture_time, percept.sequence, percept.stereo, (), percept.objects,
+                              percept.usable, percept.seconds)
+        update = self.estimator.visual_update(percept, frame.q_capture)
+        self._located |= set(update.objects_used)
+        if self._last_output is not None and self._last_output.wants_table and percept.stereo is not None:
+            self._update_table(frame, percept)
+        return percept, update.hands_fixed, False
+
+    def _update_table(self, frame: object, percept: Percept) -> None:
+        from dualservo.robot.types import StereoFrame
+
+        assert isinstance(frame, StereoFrame) and percept.stereo is not None
+        heights = [o.T_world_object[2, 3] for o in self.estimator.estimate(frame.q_capture, frame.capture_time)
+                   .objects.values()]
+        if not heights:
+            return
+        edge = self.table_detector.detect(frame, percept.stereo, float(np.median(heights)))
+        if edge is not None:
+            self.table = edge
+
+    def _R_sensor(self, side: Side) -> np.ndarray:
+        return self._state.T_world(self.profile.arms[side].ft_frame)[:3, :3]
+
+    def _forces(self, reading: SensorReading) -> dict[Side, np.ndarray]:
+        return {side: self.forces[side].update(reading.time, self._R_sensor(side), np.asarray(reading.wrenches[side].force))
+                for side in SIDES}
+
+    def _arms(self, q: np.ndarray, output: TaskOutput, hands: dict, forces: dict[Side, np.ndarray],
+              record: TickRecord) -> dict[Side, np.ndarray]:
+        settings = self.settings.control.force
+        offsets = {side: np.zeros(3) for side in SIDES}
+        if output.force_mode == "safety":
+            offsets = {side: safety_offset(forces[side], settings) for side in SIDES}
+        elif output.force_mode == "internal":
+            left, right, _ = internal_offsets(forces["left"], forces["right"], hands["left"].position,
+                                              hands["right"].position, settings)
+            offsets = {"left": left, "right": right}
+        arms = {}
+        for side in SIDES:
+            target = output.arm_targets.get(side)
+            n = len(self.profile.arms[side].joints)
+            if target is None:
+                arms[side] = np.zeros(n)
+                continue
+            adjusted = np.array(target)
+            adjusted[:3, 3] += offsets[side]
+            step = self.servos[side].step(q, adjusted, hands[side].position, output.feedforward.get(side))
+            arms[side] = step.qd
+            record.position_error[side] = float(np.linalg.norm(target[:3, 3] - hands[side].position))
+            record.error_vector[side] = target[:3, 3] - hands[side].position
+        return arms
+
+    def _gaze_arrived(self, q: np.ndarray, now: float) -> bool:
+        if self._fixation_q is None:
+            return False
+        close = np.max(np.abs(self._fixation_q[self._gaze] - q[self._gaze])) < np.radians(
+            self.settings.gaze.arrive_tolerance_deg)
+        return bool(close and self.gate.max_speed(now - self.settings.gaze.settle_s, now)
+                    <= self.settings.gaze.update_speed_limit)
+
+    def _gaze_command(self, q: np.ndarray, area: AreaOfInterest | None) -> np.ndarray:
+        if area is None:
+            return np.zeros(len(self.profile.head.joints))
+        point = np.asarray(area.point)
+        pose = q[self._platform]
+        key = self._fixation_key
+        stale = key is None or np.linalg.norm(point - key[0]) > 0.01 or np.linalg.norm(pose[:2] - key[1][:2]) > 0.01 \
+            or abs(pose[2] - key[1][2]) > np.radians(0.5)
+        if stale:
+            self._fixation_q = self.ik.solve(q, point).q
+            self._fixation_key = (point.copy(), pose.copy())
+        assert self._fixation_q is not None
+        return self.head.command(q, self._fixation_q)
+
+    def _platform_twist(self, q: np.ndarray, target: np.ndarray | None, record: TickRecord) -> np.ndarray:
+        if target is None:
+            return np.zeros(3)
+        step = self.platform.step(q[self._platform], target)
+        record.platform_distance = step.distance
+        return step.twist

@@ -1,0 +1,59 @@
+"""The person who guides the robot's hands when a task is taught (paper IV-C).
+
+On the real robot a person moves the hands, under zero-force control, to the
+poses the task needs. Here the simulator plays that person: it knows where the
+object truly is and moves the *true* arm until the true TCP sits at the wanted
+pose relative to the true object. This class, and only this class, may move the
+true robot for teaching; what is then stored is measured visually by the
+controller (``dualservo.tasks.teach``), exactly as during servoing.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import pinocchio as pin
+
+from dualservo.robot.profile import Side
+from dualservo.sim.backend import SimBackend
+from dualservo.sim.operator import SimOperator
+from dualservo.sim.truth import SimTruth
+
+
+class TeachingGuide:
+    def __init__(self, backend: SimBackend) -> None:
+        self.backend = backend
+        self.truth = SimTruth(backend)
+        self.operator = SimOperator(backend)
+
+    def object_pose(self, name: str) -> np.ndarray:
+        return self.truth.T_world_object(name)
+
+    def move_hand(self, side: Side, T_world_tcp: np.ndarray, iterations: int = 200) -> float:
+        """Move the true arm so that the true TCP reaches ``T_world_tcp`` (kitchen frame); returns the miss [m]."""
+        b = self.backend
+        model, profile = b.model, b.profile
+        arm = profile.arms[side]
+        joints = profile.index(arm.joints)
+        data = mujoco.MjData(model)
+        data.qpos[:] = b.data.qpos
+        site = model.site(arm.tcp_frame).id
+        dofs = b._dof[joints]
+        adr = b._qpos[joints]
+        lower, upper = b._lower[joints], b._upper[joints]
+        jacp, jacr = np.zeros((3, model.nv)), np.zeros((3, model.nv))
+        for _ in range(iterations):
+            mujoco.mj_kinematics(model, data)
+            mujoco.mj_comPos(model, data)
+            p = data.site_xpos[site]
+            R = data.site_xmat[site].reshape(3, 3)
+            error = np.r_[T_world_tcp[:3, 3] - p, 0.3 * pin.log3(T_world_tcp[:3, :3] @ R.T)]
+            if np.linalg.norm(error[:3]) < 1e-5 and np.linalg.norm(error[3:]) < 1e-4:
+                break
+            mujoco.mj_jacSite(model, data, jacp, jacr, site)
+            J = np.r_[jacp[:, dofs], 0.3 * jacr[:, dofs]]
+            step = J.T @ np.linalg.solve(J @ J.T + 1e-6 * np.eye(6), error)
+            data.qpos[adr] = np.clip(data.qpos[adr] + np.clip(step, -0.1, 0.1), lower, upper)
+        self.operator.place_robot_true(np.array(data.qpos[adr]), joints)
+        mujoco.mj_kinematics(model, data)
+        return float(np.linalg.norm(T_world_tcp[:3, 3] - data.site_xpos[site]))

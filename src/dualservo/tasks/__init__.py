@@ -1,0 +1,1 @@
+"""Tasks: object-relative poses and teaching, bimanual grasp, coupled and decoupled manipulation, platform approach."""

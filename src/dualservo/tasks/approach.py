@@ -1,0 +1,100 @@
+"""Finding the objects and driving the platform to where both hands reach them (paper III-C, V-A).
+
+First the gaze sweeps the workspace until every object the task needs has been
+located (and says so when it has not). Then the platform servos to a pose
+offset from the centre of both hands' grasp targets, its heading square to the
+counter's front edge, not to the object: the arms' redundancy takes up the
+object's own orientation later. The target is recomputed from every new visual
+estimate, so odometry drift is corrected as the robot drives.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from dualservo.control.platform import wrap
+from dualservo.gaze import GazeSearch
+from dualservo.robot.profile import SIDES, RobotProfile
+from dualservo.tasks.base import TaskOutput, TickContext, point_area
+from dualservo.tasks.poses import TaughtTask
+from dualservo.tasks.settings import ApproachSettings
+
+
+class PlatformApproach:
+    """Phases: search, drive, done."""
+
+    def __init__(self, profile: RobotProfile, taught: TaughtTask, settings: ApproachSettings, search: GazeSearch,
+                 tolerance: float = 0.015, yaw_tolerance_deg: float = 1.5) -> None:
+        self.taught = taught
+        self.settings = settings
+        self.search = search
+        self.tolerance = tolerance
+        self.yaw_tolerance = np.radians(yaw_tolerance_deg)
+        self.platform = profile.index(profile.platform.joints)
+        self.phase = "search"
+        self.started: float | None = None
+        self.looked_since: float | None = None
+        self.target: np.ndarray | None = None
+
+    def _known(self, context: TickContext) -> bool:
+        return all(name in context.estimate.objects for name in self.taught.objects)
+
+    def grasp_centre(self, context: TickContext) -> np.ndarray:
+        """Centre of both hands' grasp targets (eq. 3), W."""
+        objects = context.estimate.objects
+        centres = [self.taught.targets(side, objects[self.taught.hand(side).object].T_world_object)[1][:3, 3]
+                   for side in SIDES]
+        return np.mean(centres, axis=0)
+
+    def platform_target(self, context: TickContext) -> np.ndarray:
+        """(3,) x, y, yaw in W: the grasp centre at ``taught.approach`` in the platform frame."""
+        centre = self.grasp_centre(context)
+        pose = context.q[self.platform]
+        towards = np.arctan2(centre[1] - pose[1], centre[0] - pose[0])
+        heading = towards
+        if context.table is not None:  # square to the counter: its edge's normal on the object's side
+            normal = context.table.yaw + np.pi / 2
+            if np.cos(wrap(normal - towards)) < 0:
+                normal += np.pi
+            if abs(wrap(normal - towards)) < np.radians(60):
+                heading = normal
+        c, s = np.cos(heading), np.sin(heading)
+        ax, ay = self.taught.approach
+        return np.array([centre[0] - (c * ax - s * ay), centre[1] - (s * ax + c * ay), wrap(heading)])
+
+    def step(self, context: TickContext) -> TaskOutput:
+        t = context.time
+        if self.started is None:
+            self.started = t
+        if t - self.started > self.settings.timeout_s:
+            return TaskOutput(self.phase, failure=f"approach not completed within {self.settings.timeout_s:.0f} s")
+        if self.phase == "search":
+            if self._known(context):
+                self.phase = "drive"
+            else:
+                return self._search(context)
+        centre = self.grasp_centre(context)
+        self.target = self.platform_target(context)
+        pose = context.q[self.platform]
+        arrived = bool(np.linalg.norm(self.target[:2] - pose[:2]) < self.tolerance
+                       and abs(wrap(self.target[2] - pose[2])) < self.yaw_tolerance)
+        if arrived:
+            self.phase = "done"
+        gaze = point_area(centre, "objects")
+        if self.phase == "done":
+            return TaskOutput("approach", gaze=gaze, done=True)
+        return TaskOutput("approach", gaze=gaze, platform_target=self.target, wants_table=True)
+
+    def _search(self, context: TickContext) -> TaskOutput:
+        status = self.search.status()
+        if status.exhausted:
+            missing = [n for n in self.taught.objects if n not in context.estimate.objects]
+            return TaskOutput("search", failure=f"searched the workspace; not found: {', '.join(missing)}")
+        assert status.point is not None
+        if context.gaze_arrived:
+            if self.looked_since is None:
+                self.looked_since = context.time
+            elif context.time - self.looked_since >= self.settings.search_dwell_s:
+                self.search.next()
+                self.looked_since = None
+        return TaskOutput("search", gaze=point_area(status.point, "search"))

@@ -1,0 +1,116 @@
+"""Bimanual visual servoing for grasping (paper IV-D, Fig. 4 and 5).
+
+1. Initialization: the gaze rests on the central area so that the object (or
+   objects) is seen whole and its pose determined.
+2. Both hands servo to their pre-poses, then along the approach direction
+   p_grasp - p_pre to their grasp poses (eq. 3, recomputed from the tracked
+   object every tick). The gaze alternates between the areas between each hand
+   and its target unless both fit one view; hands and objects are measured in
+   the same stereo pairs.
+3. When a hand's error falls below the switching threshold, it takes its next
+   pose; once both hands are at their grasp poses, with a recent visual fix,
+   the fingers close.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from dualservo.estimation import Estimate
+from dualservo.gaze import AttentionPlanner
+from dualservo.robot.profile import SIDES, Side
+from dualservo.tasks.base import TaskOutput, TickContext, point_area
+from dualservo.tasks.poses import TaughtTask
+from dualservo.tasks.settings import GraspSettings
+
+
+def _rotation_angle(A: np.ndarray, B: np.ndarray) -> float:
+    return float(np.arccos(np.clip((np.trace(A[:3, :3].T @ B[:3, :3]) - 1) / 2, -1.0, 1.0)))
+
+
+class BimanualGrasp:
+    """Phases: init, approach (pre), grasp, close, done."""
+
+    def __init__(self, taught: TaughtTask, settings: GraspSettings, attention: AttentionPlanner) -> None:
+        self.taught = taught
+        self.settings = settings
+        self.attention = attention
+        self.phase = "init"
+        self.started: float | None = None
+        self.phase_started = 0.0
+        self.stage: dict[Side, str] = {side: "pre" for side in SIDES}
+        self.errors: dict[Side, tuple[float, float]] = {side: (np.inf, np.inf) for side in SIDES}
+        self.targets: dict[Side, np.ndarray] = {}
+
+    def _enter(self, phase: str, time: float) -> None:
+        self.phase = phase
+        self.phase_started = time
+
+    def _objects_known(self, estimate: Estimate) -> bool:
+        return all(name in estimate.objects for name in self.taught.objects)
+
+    def _target(self, side: Side, estimate: Estimate, stage: str) -> np.ndarray:
+        hand = self.taught.hand(side)
+        pre, grasp = self.taught.targets(side, estimate.objects[hand.object].T_world_object)
+        return pre if stage == "pre" else grasp
+
+    def step(self, context: TickContext) -> TaskOutput:
+        s = self.settings
+        t = context.time
+        if self.started is None:
+            self.started = t
+            self.phase_started = t
+        if t - self.started > s.timeout_s:
+            return TaskOutput(self.phase, failure=f"grasp not completed within {s.timeout_s:.0f} s (phase {self.phase})")
+        estimate = context.estimate
+        centre = self._object_centre(estimate)
+        if self.phase == "init":
+            if centre is None:
+                return TaskOutput("init", failure="the objects to grasp are not known (not seen yet)")
+            if t - self.phase_started >= s.init_view_s and context.gaze_arrived and self._objects_known(estimate):
+                self._enter("approach", t)
+            return TaskOutput("init", gaze=point_area(centre, "initialization"))
+        if self.phase in ("approach", "grasp"):
+            areas = {}
+            for side in SIDES:
+                target = self._target(side, estimate, self.stage[side])
+                self.targets[side] = target
+                hand = estimate.hands[side]
+                position_error = float(np.linalg.norm(target[:3, 3] - hand.position))
+                rotation_error = _rotation_angle(target, hand.T_world_tcp)
+                self.errors[side] = (position_error, rotation_error)
+                if self.stage[side] == "pre" and position_error < s.pre_tolerance and \
+                        rotation_error < np.radians(s.pre_rotation_deg):
+                    self.stage[side] = "grasp"
+                    self.targets[side] = self._target(side, estimate, "grasp")
+                areas[side] = (hand.position, self.targets[side][:3, 3])
+            phase = "grasp" if all(v == "grasp" for v in self.stage.values()) else "approach"
+            if phase != self.phase:
+                self._enter(phase, t)
+            ready = all(self._at_grasp(side, estimate) for side in SIDES)
+            if ready:
+                self._enter("close", t)
+            gaze = self.attention.plan(t, context.q, areas, context.gaze_arrived)
+            return TaskOutput(self.phase, arm_targets=dict(self.targets), gaze=gaze, force_mode="safety",
+                              stages=dict(self.stage))
+        if self.phase == "close":
+            if t - self.phase_started >= s.close_s:
+                self._enter("done", t)
+            return TaskOutput("close", arm_targets=dict(self.targets), gaze=point_area(centre, "grasp"),
+                              hands={side: 1.0 for side in SIDES}, force_mode="off", stages=dict(self.stage))
+        return TaskOutput("done", arm_targets=dict(self.targets), hands={side: 1.0 for side in SIDES},
+                          gaze=point_area(centre, "grasp") if centre is not None else None, force_mode="off",
+                          done=True)
+
+    def _at_grasp(self, side: Side, estimate: Estimate) -> bool:
+        s = self.settings
+        position_error, rotation_error = self.errors[side]
+        hand = estimate.hands[side]
+        return (self.stage[side] == "grasp" and position_error < s.grasp_tolerance
+                and rotation_error < np.radians(s.grasp_rotation_deg) and hand.travel < s.fresh_fix_travel)
+
+    def _object_centre(self, estimate: Estimate) -> np.ndarray | None:
+        known = [estimate.objects[name] for name in self.taught.objects if name in estimate.objects]
+        if not known:
+            return None
+        return np.mean([o.position for o in known], axis=0) + np.array([0.0, 0.0, 0.05])

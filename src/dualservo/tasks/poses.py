@@ -1,0 +1,114 @@
+"""Object-relative hand poses, taught and stored (paper IV-C, eq. 3 and 4).
+
+For each hand a pre-pose and a grasp pose relative to an object. At run time
+they become world targets with the object's current pose (eq. 3):
+
+    T_world_pre = T_world_object @ T_object_pre
+    T_world_grasp = T_world_object @ T_object_grasp
+
+and they are taught by measuring, visually, where the hand is relative to the
+object (eq. 4): T_object_tcp = inv(T_world_object) @ T_world_tcp.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from dualservo import config
+from dualservo.errors import SettingsError, unknown_choice
+from dualservo.robot.profile import SIDES, Side
+
+TASKS_DIR = Path(__file__).resolve().parent.parent / "data" / "tasks"
+
+
+@dataclass(frozen=True, slots=True)
+class RelativePose:
+    """A pose in an object's frame, as TOML holds it."""
+
+    translation: tuple[float, float, float]  # [m]
+    rotation_vector: tuple[float, float, float]  # [rad]
+
+    @property
+    def matrix(self) -> np.ndarray:
+        T = np.eye(4)
+        T[:3, :3] = Rotation.from_rotvec(self.rotation_vector).as_matrix()
+        T[:3, 3] = self.translation
+        return T
+
+    @classmethod
+    def from_matrix(cls, T: np.ndarray) -> RelativePose:
+        t = T[:3, 3]
+        r = Rotation.from_matrix(T[:3, :3]).as_rotvec()
+        return cls((float(t[0]), float(t[1]), float(t[2])), (float(r[0]), float(r[1]), float(r[2])))
+
+    def toml(self) -> str:
+        t = ", ".join(f"{v:.6f}" for v in self.translation)
+        r = ", ".join(f"{v:.6f}" for v in self.rotation_vector)
+        return f"{{ translation = [{t}], rotation_vector = [{r}] }}"
+
+
+@dataclass(frozen=True, slots=True)
+class HandPoses:
+    object: str  # the object these poses are relative to
+    pre: RelativePose
+    grasp: RelativePose
+
+
+@dataclass(frozen=True, slots=True)
+class TaughtTask:
+    """What a teaching run stores for a two-handed task."""
+
+    task: str
+    robot: str
+    left: HandPoses
+    right: HandPoses
+    approach: tuple[float, float] = (0.53, 0.0)  # [m] grasp targets' centre in the platform frame after approach
+    taught: str = ""  # how and on what it was taught
+
+    def hand(self, side: Side) -> HandPoses:
+        return self.left if side == "left" else self.right
+
+    @property
+    def objects(self) -> tuple[str, ...]:
+        return tuple(dict.fromkeys(self.hand(s).object for s in SIDES))
+
+    def targets(self, side: Side, T_world_object: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Eq. (3): (T_world_pre, T_world_grasp) of one hand for the object's pose."""
+        hand = self.hand(side)
+        return T_world_object @ hand.pre.matrix, T_world_object @ hand.grasp.matrix
+
+    @classmethod
+    def load(cls, path: Path | str) -> TaughtTask:
+        return config.build(cls, config.load_toml(Path(path)), source=str(path))
+
+    def save(self, path: Path | str) -> Path:
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        lines = [
+            "# Object-relative hand poses (paper IV-C, eq. 3-4), measured visually by `dualservo teach`.",
+            f'task = "{self.task}"',
+            f'robot = "{self.robot}"',
+            f'taught = "{self.taught}"',
+            f"approach = [{self.approach[0]:.4f}, {self.approach[1]:.4f}]  # grasp centre in the platform frame [m]",
+        ]
+        for side in SIDES:
+            hand = self.hand(side)
+            lines += ["", f"[{side}]", f'object = "{hand.object}"', f"pre = {hand.pre.toml()}",
+                      f"grasp = {hand.grasp.toml()}"]
+        path.write_text("\n".join(lines) + "\n")
+        return path
+
+
+def load_task(name_or_path: str) -> TaughtTask:
+    """A shipped task by name (``wok``, ``pour``) or a task file by path."""
+    path = Path(name_or_path)
+    if path.suffix != ".toml":
+        path = TASKS_DIR / f"{name_or_path}.toml"
+        if not path.exists():
+            known = [p.stem for p in TASKS_DIR.glob("*.toml")] if TASKS_DIR.exists() else []
+            raise SettingsError(unknown_choice("task", str(name_or_path), known))
+    return TaughtTask.load(path)

@@ -1,0 +1,38 @@
+"""Tasks run one after another: each hands over when it reports done."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Protocol
+
+from dualservo.tasks.base import TaskOutput, TickContext
+
+
+class Step(Protocol):
+    phase: str
+
+    def step(self, context: TickContext) -> TaskOutput: ...
+
+
+class TaskSequence:
+    """A task made of steps; its phase is the running step's phase."""
+
+    def __init__(self, name: str, steps: Sequence[Step], objects: tuple[str, ...]) -> None:
+        self.name = name
+        self.steps = list(steps)
+        self._objects = objects
+        self.index = 0
+
+    @property
+    def objects(self) -> tuple[str, ...]:
+        return self._objects
+
+    def step(self, context: TickContext) -> TaskOutput:
+        output = self.steps[self.index].step(context)
+        if output.failure is not None:
+            return output
+        if output.done and self.index + 1 < len(self.steps):
+            self.index += 1
+            return TaskOutput(output.phase, arm_targets=output.arm_targets, gaze=output.gaze, hands=output.hands,
+                              force_mode=output.force_mode, tare=output.tare)
+        return output

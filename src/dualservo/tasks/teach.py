@@ -1,0 +1,145 @@
+"""Teaching object-relative poses (paper IV-C, eq. 4).
+
+A person guides the hands to the pre-grasp and grasp poses (on ARMAR-III with
+zero-force control). Then the relative pose of each hand to its object is
+measured *visually*, with the same perception and estimation as during
+servoing:
+
+    T_object_tcp = inv(T_world_object) @ T_world_tcp
+
+The guiding is passed in as a callable, so this module stays on the
+controller's side of the robot boundary; in the simulator the person is
+``dualservo.sim.guide.TeachingGuide``. The object's pose is measured before the
+hands come close (they hide parts of it at the grasp) and kept, as the
+tracker keeps the last verified pose of an object that does not move.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from dualservo.errors import DualservoError
+from dualservo.model import NominalModel
+from dualservo.perception import HeadEyeModel
+from dualservo.robot.backend import RobotBackend
+from dualservo.robot.profile import SIDES, Side
+from dualservo.runtime import Controller
+from dualservo.settings import Settings
+from dualservo.tasks.base import TaskOutput, TickContext, point_area
+from dualservo.tasks.poses import HandPoses, RelativePose, TaughtTask
+
+# The person: moves one hand so that its true TCP sits at a pose given relative to its (true) object.
+Guide = Callable[[Side, np.ndarray], None]
+
+
+class LookTask:
+    """Hold the arms, look at a point (or at the hands' centre): the measuring posture."""
+
+    name = "look"
+
+    def __init__(self, objects: tuple[str, ...], profile_tcps: Mapping[Side, str], nominal: NominalModel) -> None:
+        self._objects = objects
+        self.point: np.ndarray | None = None
+        self._tcps = profile_tcps
+        self._state = nominal.state()
+        self.phase = "look"
+
+    @property
+    def objects(self) -> tuple[str, ...]:
+        return self._objects
+
+    def step(self, context: TickContext) -> TaskOutput:
+        point = self.point
+        if point is None:
+            self._state.update(context.q)
+            point = np.mean([self._state.T_world(frame)[:3, 3] for frame in self._tcps.values()], axis=0)
+        return TaskOutput("look", gaze=point_area(point, "teach"), force_mode="off")
+
+
+@dataclass(frozen=True, slots=True)
+class Measurement:
+    relative: dict[Side, np.ndarray]  # T_object_tcp per hand
+    frames: int  # stereo frames that contributed
+
+
+def _mean_pose(poses: list[np.ndarray]) -> np.ndarray:
+    T = np.eye(4)
+    T[:3, 3] = np.mean([p[:3, 3] for p in poses], axis=0)
+    T[:3, :3] = Rotation.from_matrix(np.array([p[:3, :3] for p in poses])).mean().as_matrix()
+    return T
+
+
+class TeachingSession:
+    """Runs the measuring loop on a backend while a guide places the hands."""
+
+    def __init__(self, backend: RobotBackend, nominal: NominalModel, settings: Settings, objects: dict[Side, str],
+                 head_eye: HeadEyeModel | None = None) -> None:
+        self.backend = backend
+        self.objects = objects
+        self.task = LookTask(tuple(dict.fromkeys(objects.values())),
+                             {s: nominal.profile.arms[s].tcp_frame for s in SIDES}, nominal)
+        self.controller = Controller(nominal, settings, self.task, head_eye)  # type: ignore[arg-type]
+
+    def run(self, seconds: float) -> list:
+        records = []
+        for _ in range(int(round(seconds / self.backend.control_period))):
+            record = self.controller.tick(self.backend.read())
+            self.backend.send(record.command)
+            self.backend.step()
+            records.append(record)
+        return records
+
+    def locate_objects(self, look_at: np.ndarray, seconds: float = 1.5) -> dict[str, np.ndarray]:
+        """Look at the objects until each has a tracked pose; returns them (W)."""
+        self.task.point = np.asarray(look_at, dtype=float)
+        self.run(seconds)
+        estimate = self.controller.estimator.estimate(self.backend.read().q, self.backend.read().time)
+        missing = [n for n in self.task.objects if n not in estimate.objects]
+        if missing:
+            raise DualservoError(f"teaching: cannot see {', '.join(missing)} from the teaching position")
+        return {n: np.array(estimate.objects[n].T_world_object) for n in self.task.objects}
+
+    def measure(self, objects_W: dict[str, np.ndarray], seconds: float = 1.5) -> Measurement:
+        """Look at the hands; average T_object_tcp over the frames in which both hands were fixed."""
+        self.task.point = None
+        samples: dict[Side, list[np.ndarray]] = {s: [] for s in SIDES}
+        frames = 0
+        for _ in range(int(round(seconds / self.backend.control_period))):
+            reading = self.backend.read()
+            record = self.controller.tick(reading)
+            self.backend.send(record.command)
+            self.backend.step()
+            if record.fixed == frozenset(SIDES):  # both hands fixed from the same stereo pair
+                frames += 1
+                estimate = self.controller.estimator.estimate(np.asarray(reading.q), reading.time)
+                for side in SIDES:
+                    T_object = objects_W[self.objects[side]]
+                    samples[side].append(np.linalg.inv(T_object) @ np.array(estimate.hands[side].T_world_tcp))
+        if frames < 5:
+            raise DualservoError(f"teaching: both hands were seen in only {frames} frames; cannot measure")
+        return Measurement({s: _mean_pose(samples[s]) for s in SIDES}, frames)
+
+
+def teach(session: TeachingSession, guide: Guide, design: dict[Side, tuple[np.ndarray, np.ndarray]],
+          look_at: np.ndarray, task: str, robot: str, note: str) -> TaughtTask:
+    """Guide each hand to its designed pre- and grasp pose, measure both visually, return the taught task."""
+    objects_W = session.locate_objects(look_at)
+    measured: dict[str, dict[Side, np.ndarray]] = {}
+    for stage in ("pre", "grasp"):
+        for side in SIDES:
+            guide(side, design[side][0 if stage == "pre" else 1])
+        session.run(0.6)  # the arms settle where the person let go
+        measured[stage] = session.measure(objects_W).relative
+    # Where the grasp centre sits in the platform frame: the approach reproduces the teaching geometry.
+    q = session.backend.read().q
+    state = session.controller.nominal.state(q)
+    base = state.T_world(session.controller.profile.base_frame)
+    centre = np.mean([objects_W[session.objects[s]] @ measured["grasp"][s] for s in SIDES], axis=0)[:3, 3]
+    centre_P = np.linalg.solve(base, np.r_[centre, 1.0])[:3]
+    hands = {side: HandPoses(session.objects[side], RelativePose.from_matrix(measured["pre"][side]),
+                             RelativePose.from_matrix(measured["grasp"][side])) for side in SIDES}
+    return TaughtTask(task, robot, hands["left"], hands["right"], (float(centre_P[0]), float(centre_P[1])), note)
