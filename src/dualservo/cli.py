@@ -224,6 +224,29 @@ def run(experiment: str, out: Path, open_loop: bool, no_video: bool, task_file: 
         click.echo(f"wrote {path}")
 
 
+@cli.command()
+@click.argument("experiment")
+@click.option("--seeds", type=click.IntRange(min=1), default=10, show_default=True, help="Trials, seeds 0..N-1.")
+@click.option("--first-seed", type=click.IntRange(min=0), default=0, show_default=True)
+@click.option("--open-loop", is_flag=True, help="Run the kinematics-only baseline instead.")
+@click.option("--gap", type=click.Choice(["off", "default", "large"]), default=None)
+@click.option("--out", type=click.Path(file_okay=False, path_type=Path), required=True)
+def trials(experiment: str, seeds: int, first_seed: int, open_loop: bool, gap: str | None, out: Path) -> None:
+    """Randomized trials: each seed is a different robot (reality gap), scene and start."""
+    from dualservo.evaluation.trials import run_trials, write_table
+
+    def progress(metrics: dict[str, Any]) -> None:
+        e = metrics["tcp_error_mm"]
+        click.echo(f"seed {metrics['seed']}: {'success' if metrics.get('success') else 'failure'}"
+                   f" (grasp error left {e['left']['grasp']}, right {e['right']['grasp']} mm)"
+                   f"{'; ' + metrics['failure'] if metrics.get('failure') else ''}")
+
+    table = run_trials(_scenario(experiment), range(first_seed, first_seed + seeds), open_loop, gap, progress)
+    click.echo(table.text())
+    for path in write_table(table, out):
+        click.echo(f"wrote {path}")
+
+
 def main() -> None:
     """Entry point: a :class:`DualservoError` becomes one line on stderr and exit status 2."""
     try:

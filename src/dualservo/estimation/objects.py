@@ -4,6 +4,10 @@ The last visually verified pose is kept; while the object is not recognized,
 its pose is derived from that one and, for a moving object, from the velocity
 estimated over the recent observations. Every estimate says how old it is and
 how uncertain.
+
+An observation far from the track's prediction is held back as an outlier (a
+hand hiding half a handle can make a wrong pose fit well); only if several such
+observations in a row agree with each other does the track restart from them.
 """
 
 from __future__ import annotations
@@ -57,6 +61,8 @@ class ObjectTracker:
         self.settings = settings
         self._history: deque[tuple[float, np.ndarray, float]] = deque()  # (time, pose, residual)
         self._parts: dict[str, np.ndarray] = {}
+        self._outliers: list[tuple[float, np.ndarray]] = []
+        self.rejected = 0
 
     @property
     def seen(self) -> bool:
@@ -68,11 +74,36 @@ class ObjectTracker:
             return False
         if self._history and capture_time <= self._history[-1][0]:
             return False
+        T = np.array(observation.T_world_object)
+        if self._history and not self._consistent(T, capture_time):
+            self.rejected += 1
+            self._outliers.append((capture_time, T))
+            if not self._outliers_agree():
+                return False
+            self._history.clear()  # the object really is elsewhere now: start over from the outliers
+            for t, pose in self._outliers[:-1]:
+                self._history.append((t, pose, observation.residual_px))
+        self._outliers.clear()
         self._history.append((capture_time, np.array(observation.T_world_object), observation.residual_px))
         self._parts = {k: np.array(v) for k, v in observation.parts.items()}
         while self._history and self._history[0][0] < capture_time - self.settings.object_window_s:
             self._history.popleft()
         return True
+
+    def _consistent(self, T: np.ndarray, time: float) -> bool:
+        predicted = self.estimate(time)
+        if predicted is None or predicted.age > self.settings.max_prediction_s:
+            return True
+        distance = float(np.linalg.norm(T[:3, 3] - predicted.position))
+        turn = abs((_yaw(T) - _yaw(predicted.T_world_object) + np.pi) % (2 * np.pi) - np.pi)
+        return distance <= self.settings.outlier_distance and turn <= np.radians(self.settings.outlier_yaw_deg)
+
+    def _outliers_agree(self) -> bool:
+        recent = self._outliers[-self.settings.outlier_run :]
+        if len(recent) < self.settings.outlier_run:
+            return False
+        positions = np.array([p[:3, 3] for _, p in recent])
+        return float(np.max(np.linalg.norm(positions - positions.mean(axis=0), axis=1))) < 0.01
 
     def estimate(self, time: float) -> ObjectEstimate | None:
         if not self._history:

@@ -15,7 +15,10 @@ class EstimationSettings:
     object_window_s: float = 1.0  # [s] observations kept for an object's velocity
     object_min_quality: float = 0.3  # observations of lower quality do not update a track
     max_prediction_s: float = 2.0  # [s] beyond this age a track is stale and stops extrapolating
-    velocity_deadband: float = 0.005  # [m/s] slower than this an object is taken to stand still
+    velocity_deadband: float = 0.015  # [m/s] slower than this an object is taken to stand still
+    outlier_distance: float = 0.04  # [m] an observation this far from the prediction is an outlier
+    outlier_yaw_deg: float = 15.0
+    outlier_run: int = 15  # this many agreeing outliers in a row restart the track
 
     def __post_init__(self) -> None:
         for name in ("allocation_radius", "visual_sigma", "object_window_s", "max_prediction_s"):

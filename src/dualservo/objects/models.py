@@ -29,7 +29,8 @@ class WokModel:
     depth: float = 0.075  # [m]
     wall: float = 0.005  # [m]
     handle_radius: float = 0.0125  # [m]
-    handle_length: float = 0.09  # [m]
+    handle_length: float = 0.09  # [m] beyond the rim
+    handle_inset: float = 0.01  # [m] the handle's capsule starts this far inside the rim
     handle_height: float = 0.07  # [m] height of the handle axes above the base
     mass: float = 1.2  # [kg]
     body_rgb: tuple[float, float, float] = (0.16, 0.16, 0.17)
@@ -42,6 +43,11 @@ class WokModel:
             raise ValueError("wok dimensions and mass must be positive")
         _check_rgb(self.body_rgb, "body_rgb")
         _check_rgb(self.handle_rgb, "handle_rgb")
+
+    @property
+    def handle_span(self) -> tuple[float, float]:
+        """(inner, outer) distance of a handle's ends from the wok's axis [m], round ends included."""
+        return (self.rim_radius - self.handle_inset - self.handle_radius, self.rim_radius + self.handle_length)
 
     @property
     def handle_centres_O(self) -> np.ndarray:

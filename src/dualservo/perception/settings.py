@@ -59,6 +59,7 @@ class PerceptionSettings:
     max_range_m: float = 2.5  # nothing farther is believed
     max_fit_residual_px: float = 0.5  # object fits with a larger RMS residual are rejected (occlusion)
     min_silhouette_overlap: float = 0.96  # fitted silhouette against blob, intersection over union
+    handle_length_tolerance: float = 0.12  # relative: a handle blob shorter or longer than the model is hidden
     calibration: str = ""  # head-eye calibration file; empty: the nominal head-eye model
 
     def __post_init__(self) -> None:

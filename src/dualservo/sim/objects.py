@@ -80,10 +80,10 @@ def add_wok(spec: mujoco.MjSpec, body: mujoco.MjsBody, wok: WokModel, name: str 
                   rgba=[0.42, 0.42, 0.44, 1], contype=0, conaffinity=0, mass=0)
     handle_mass = wok.mass * 0.15 / 2
     for part, sign in (("left", 1.0), ("right", -1.0)):
-        y0 = sign * (wok.rim_radius - 0.01)
-        y1 = sign * (wok.rim_radius + wok.handle_length)
+        inner, outer = wok.handle_span
+        y0, y1 = sign * (inner + wok.handle_radius), sign * (outer - wok.handle_radius)  # capsule axis ends
         _add_geom(body, f"{name}_handle_{part}", type=mujoco.mjtGeom.mjGEOM_CAPSULE,
-                  fromto=[0, y0, wok.handle_height, 0, y1 - sign * wok.handle_radius, wok.handle_height],
+                  fromto=[0, y0, wok.handle_height, 0, y1, wok.handle_height],
                   size=[wok.handle_radius, 0, 0], rgba=_rgba(wok.handle_rgb), mass=handle_mass,
                   friction=[1.0, 0.01, 0.0001], condim=4)
 

@@ -106,8 +106,10 @@ class BimanualGrasp:
         s = self.settings
         position_error, rotation_error = self.errors[side]
         hand = estimate.hands[side]
+        # A hand that has been seen must have been seen recently; one never seen (open loop) cannot be.
+        fresh = hand.fix_time is None or hand.travel < s.fresh_fix_travel
         return (self.stage[side] == "grasp" and position_error < s.grasp_tolerance
-                and rotation_error < np.radians(s.grasp_rotation_deg) and hand.travel < s.fresh_fix_travel)
+                and rotation_error < np.radians(s.grasp_rotation_deg) and fresh)
 
     def _object_centre(self, estimate: Estimate) -> np.ndarray | None:
         known = [estimate.objects[name] for name in self.taught.objects if name in estimate.objects]

@@ -10,9 +10,9 @@ class GraspSettings:
     init_view_s: float = 0.8  # [s] looking at the whole object before servoing (IV-D1)
     pre_tolerance: float = 0.012  # [m] pre-pose reached
     pre_rotation_deg: float = 4.0
-    grasp_tolerance: float = 0.004  # [m] grasp pose reached: close the fingers
+    grasp_tolerance: float = 0.0025  # [m] grasp pose reached: close the fingers
     grasp_rotation_deg: float = 3.0
-    fresh_fix_travel: float = 0.02  # [m] the last visual fix must be this recent (kinematic travel) to close
+    fresh_fix_travel: float = 0.01  # [m] the last visual fix must be this recent (kinematic travel) to close
     close_s: float = 1.0  # [s] fingers closing
     timeout_s: float = 40.0  # [s] for the whole grasp
 

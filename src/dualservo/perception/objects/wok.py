@@ -57,8 +57,9 @@ class WokLocalizer(ObjectLocalizer):
         self.model = model
         sign = {"handle_left": 1.0, "handle_right": -1.0}
         h = model.handle_height
-        self.inner_O = {k: np.array([0.0, sign[k] * model.rim_radius, h]) for k in HANDLES}
-        self.tip_O = {k: np.array([0.0, sign[k] * (model.rim_radius + model.handle_length), h]) for k in HANDLES}
+        inner, outer = model.handle_span  # the handle's round ends; the inner one shows above the rim
+        self.inner_O = {k: np.array([0.0, sign[k] * inner, h]) for k in HANDLES}
+        self.tip_O = {k: np.array([0.0, sign[k] * outer, h]) for k in HANDLES}
         self.centre_O = {k: c for k, c in zip(HANDLES, model.handle_centres_O, strict=True)}
 
     def _handles(self, segmentation: Segmentation | None) -> list[HandleFeatures]:
@@ -102,9 +103,24 @@ class WokLocalizer(ObjectLocalizer):
         if rms > self.settings.max_fit_residual_px:
             return None
         T = pose_from_parameters(x if fit_yaw else np.r_[x, x0[3]])
+        if not self._whole_handles(T, observed, stereo):
+            return None  # something (a hand) hides part of a handle: its tip or length cannot be trusted
         fitted_parts = {k: T[:3, :3] @ self.centre_O[k] + T[:3, 3] for k in parts}
         scale = 1.0 if both_handles else 0.5
         return ObjectObservation(self.name, T, fitted_parts, seen_images, rms, scale * quality(len(seen_images), rms))
+
+    def _whole_handles(self, T: np.ndarray, observed: dict[Side, dict[str, HandleFeatures]],
+                       stereo: StereoPair) -> bool:
+        """Every handle blob as long as the fitted model's visible handle, within the tolerance."""
+        for side in SIDES:
+            camera = stereo.camera(side)
+            for name, handle in observed[side].items():
+                ends = np.array([T[:3, :3] @ v + T[:3, 3] for v in (self.inner_O[name], self.tip_O[name])])
+                predicted = float(np.linalg.norm(np.diff(camera.project(ends), axis=0)))
+                measured = float(np.linalg.norm(handle.ends[1] - handle.ends[0]))
+                if abs(measured / max(predicted, 1e-9) - 1.0) > self.settings.handle_length_tolerance:
+                    return False
+        return True
 
     def _label(self, features: dict[Side, list[HandleFeatures]], stereo: StereoPair,
                prior: np.ndarray | None) -> tuple[dict[Side, dict[str, HandleFeatures]], dict[str, np.ndarray]] | None:
@@ -131,7 +147,15 @@ class WokLocalizer(ObjectLocalizer):
             points.append((point, fl, fr))
         if not points:
             return None
-        if len(points) == 2:
+        if len(points) == 2 and prior is not None:
+            # With a prior, the labelling nearest to it: the wok looks the same turned by half a turn.
+            predicted = {k: prior[:3, :3] @ self.centre_O[k] + prior[:3, 3] for k in HANDLES}
+            straight = sum(np.linalg.norm(predicted[k] - p[0]) for k, p in zip(HANDLES, points, strict=True))
+            crossed = sum(np.linalg.norm(predicted[k] - p[0]) for k, p in zip(HANDLES, points[::-1], strict=True))
+            if crossed < straight:
+                points = points[::-1]
+            names = list(HANDLES)
+        elif len(points) == 2:
             # Left handle: larger y in the world (the wok faces the robot within +-90 degrees).
             points.sort(key=lambda item: -item[0][1])
             names = list(HANDLES)
