@@ -14,7 +14,7 @@ from dualservo.control import (
     PlatformServo,
     PlatformServoSettings,
     internal_offsets,
-    safety_offset,
+    safety_response,
     smooth_saturate,
 )
 from dualservo.model import NominalModel
@@ -118,11 +118,15 @@ def test_external_force_sign_and_tare() -> None:
     np.testing.assert_allclose(sensor.update(2.0, turned, turned.T @ weight_support), 0.0, atol=1e-6)
 
 
-def test_force_safety_gives_way_beyond_the_threshold() -> None:
-    settings = ForceSettings(safety_threshold=8.0, compliance=0.1)
-    np.testing.assert_allclose(safety_offset(np.array([0.0, 5.0, 0.0]), settings), 0.0)
-    offset = safety_offset(np.array([0.0, 0.0, -10.0]), settings)
-    np.testing.assert_allclose(offset, [0, 0, -0.2])  # along the push, 0.1 m per newton beyond 8 N
+def test_force_safety_gives_way_beyond_the_onset() -> None:
+    settings = ForceSettings(safety_threshold=8.0, onset=0.5, compliance=0.05)
+    calm = safety_response(np.array([0.0, 3.0, 0.0]), settings)
+    np.testing.assert_allclose(calm.velocity, 0.0)
+    assert calm.task_weight == 1.0
+    pushed = safety_response(np.array([0.0, 0.0, -6.0]), settings)
+    np.testing.assert_allclose(pushed.velocity, [0, 0, -0.1])  # along the push, 0.05 m/s per newton beyond 4 N
+    assert pushed.task_weight == pytest.approx(0.5)  # halfway from the onset to the threshold
+    assert safety_response(np.array([12.0, 0.0, 0.0]), settings).task_weight == 0.0
 
 
 def test_internal_force_is_eased_symmetrically() -> None:

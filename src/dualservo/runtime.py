@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from dualservo.control import ArmServo, ExternalForce, PlatformServo, internal_offsets, safety_offset
+from dualservo.control import ArmServo, ExternalForce, PlatformServo, internal_offsets, safety_response
 from dualservo.estimation import StateEstimator
 from dualservo.gaze import AreaOfInterest, FixationIK, HeadVelocityController, UpdateGate
 from dualservo.model import NominalModel
@@ -146,15 +146,20 @@ class Controller:
         return self._state.T_world(self.profile.arms[side].ft_frame)[:3, :3]
 
     def _forces(self, reading: SensorReading) -> dict[Side, np.ndarray]:
-        return {side: self.forces[side].update(reading.time, self._R_sensor(side), np.asarray(reading.wrenches[side].force))
-                for side in SIDES}
+        return {side: self.forces[side].update(reading.time, self._R_sensor(side),
+                                               np.asarray(reading.wrenches[side].force)) for side in SIDES}
 
     def _arms(self, q: np.ndarray, output: TaskOutput, hands: dict, forces: dict[Side, np.ndarray],
               record: TickRecord) -> dict[Side, np.ndarray]:
         settings = self.settings.control.force
         offsets = {side: np.zeros(3) for side in SIDES}
+        velocities = {side: output.feedforward.get(side, np.zeros(3)) for side in SIDES}
+        weights = {side: 1.0 for side in SIDES}
         if output.force_mode == "safety":
-            offsets = {side: safety_offset(forces[side], settings) for side in SIDES}
+            for side in SIDES:
+                response = safety_response(forces[side], settings)
+                velocities[side] = velocities[side] + response.velocity
+                weights[side] = response.task_weight
         elif output.force_mode == "internal":
             left, right, _ = internal_offsets(forces["left"], forces["right"], hands["left"].position,
                                               hands["right"].position, settings)
@@ -168,7 +173,7 @@ class Controller:
                 continue
             adjusted = np.array(target)
             adjusted[:3, 3] += offsets[side]
-            step = self.servos[side].step(q, adjusted, hands[side].position, output.feedforward.get(side))
+            step = self.servos[side].step(q, adjusted, hands[side].position, velocities[side], weights[side])
             arms[side] = step.qd
             record.position_error[side] = float(np.linalg.norm(target[:3, 3] - hands[side].position))
             record.error_vector[side] = target[:3, 3] - hands[side].position

@@ -1,6 +1,6 @@
 """Control: the per-arm PBVS law (eq. 5), limits, force safety and internal forces, platform servoing."""
 
-from dualservo.control.force import ExternalForce, internal_offsets, safety_offset
+from dualservo.control.force import ExternalForce, SafetyResponse, internal_offsets, safety_response
 from dualservo.control.limits import JointLimits, saturate, smooth_saturate
 from dualservo.control.pbvs import ArmServo, ServoStep
 from dualservo.control.platform import PlatformServo, PlatformStep
@@ -17,8 +17,9 @@ __all__ = [
     "PlatformServoSettings",
     "PlatformStep",
     "ServoStep",
+    "SafetyResponse",
     "internal_offsets",
-    "safety_offset",
+    "safety_response",
     "saturate",
     "smooth_saturate",
 ]

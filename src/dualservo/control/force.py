@@ -13,6 +13,8 @@ hand's orientation from forward kinematics:
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from dualservo.control.settings import ForceSettings
@@ -46,16 +48,29 @@ class ExternalForce:
         return self.force
 
 
-def safety_offset(force: np.ndarray, settings: ForceSettings) -> np.ndarray:
-    """(3,) displacement of a hand's target that gives way to an external force beyond the threshold (IV-D).
+@dataclass(frozen=True, slots=True)
+class SafetyResponse:
+    """How a hand answers an external force (IV-D): move along it, and pull less towards the task."""
 
-    Zero below the threshold; above it, along the force and proportional to the
-    excess, so a push is answered by yielding and the task resumes once it ends.
+    velocity: np.ndarray  # (3,) [m/s] along the force
+    task_weight: float  # 1: the task as usual .. 0: the task waits while the hand gives way
+
+
+def safety_response(force: np.ndarray, settings: ForceSettings) -> SafetyResponse:
+    """The answer to an external force on a hand (IV-D).
+
+    Below ``onset`` (a fraction of the threshold) nothing happens. From there the
+    hand gives way along the force, faster the harder it is pushed, and its pull
+    towards the task target fades, to nothing at the threshold itself. A person
+    pushing the hand thus meets a force that levels off near the threshold
+    instead of growing with the push; once the push ends the task resumes.
     """
     magnitude = float(np.linalg.norm(force))
-    if magnitude <= settings.safety_threshold:
-        return np.zeros(3)
-    return force / magnitude * (magnitude - settings.safety_threshold) * settings.compliance
+    onset = settings.onset * settings.safety_threshold
+    if magnitude <= onset:
+        return SafetyResponse(np.zeros(3), 1.0)
+    weight = max(0.0, (settings.safety_threshold - magnitude) / (settings.safety_threshold - onset))
+    return SafetyResponse(force / magnitude * (magnitude - onset) * settings.compliance, weight)
 
 
 def internal_offsets(force_left: np.ndarray, force_right: np.ndarray, p_left: np.ndarray, p_right: np.ndarray,

@@ -93,10 +93,12 @@ class ArmServo:
         self._damping_matrix = np.eye(6) * self._damping2
 
     def step(self, q: np.ndarray, T_world_target: np.ndarray, p_world_tcp: np.ndarray,
-             feedforward: np.ndarray | None = None) -> ServoStep:
+             feedforward: np.ndarray | None = None, task_weight: float = 1.0) -> ServoStep:
         """Joint velocities that move the TCP estimated at ``p_world_tcp`` towards ``T_world_target``.
 
-        ``feedforward`` (3,) is the target's own velocity [m/s], added so a moving target is tracked without lag.
+        ``feedforward`` (3,) is a velocity [m/s] added to the law's: the target's own motion, so a
+        moving target is tracked without lag, or a force response. ``task_weight`` scales the pull
+        towards the target (force safety lowers it while the hand gives way).
 
         Written for speed (this runs for each arm every control tick): scalar maths in
         Python floats, numpy only where a matrix is involved.
@@ -109,6 +111,8 @@ class ArmServo:
         dx = self._dx
         position_error = _scaled(e_position, s.gain, s.max_speed, dx, 0)
         rotation_error = _scaled(e_rotation, s.gain, s.max_angular_speed, dx, 3)
+        if task_weight != 1.0:
+            dx *= task_weight
         if feedforward is not None:
             dx[:3, 0] += feedforward
         JJt = J @ J.T

@@ -31,8 +31,9 @@ class ArmServoSettings:
 class ForceSettings:
     """Force safety (IV-D) and internal-force reduction in closed chains (IV-E)."""
 
-    safety_threshold: float = 8.0  # [N] external force on a hand beyond which it gives way
-    compliance: float = 0.1  # [m/N] target displacement per newton beyond the threshold
+    safety_threshold: float = 8.0  # [N] external force on a hand at which the task gives way entirely
+    onset: float = 0.6  # the hand starts giving way at this fraction of the threshold
+    compliance: float = 0.03  # [m/s per N] speed of giving way per newton beyond the onset
     internal_threshold: float = 6.0  # [N] internal force in a two-handed grasp beyond which hands adjust
     internal_compliance: float = 0.004  # [m/N]
     filter_s: float = 0.03  # [s] time constant of the force low-pass
@@ -41,6 +42,8 @@ class ForceSettings:
         for name in ("safety_threshold", "compliance", "internal_threshold", "internal_compliance", "filter_s"):
             if getattr(self, name) <= 0:
                 raise ValueError(f"{name} must be positive")
+        if not 0.0 <= self.onset < 1.0:
+            raise ValueError("onset must lie in [0, 1)")
 
 
 @dataclass(frozen=True, slots=True)

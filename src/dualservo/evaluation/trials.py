@@ -42,7 +42,8 @@ class TrialTable:
     def text(self) -> str:
         mode = "open loop (kinematics only)" if self.open_loop else "visual servoing"
         lines = [f"{self.scenario}, {mode}: {self.successes}/{len(self.rows)} succeeded",
-                 f"{'seed':>5} {'ok':>3} {'left grasp':>11} {'right grasp':>12} {'lift':>7} {'tilt':>6} {'time':>7}  note"]
+                 f"{'seed':>5} {'ok':>3} {'left grasp':>11} {'right grasp':>12} {'lift':>7} {'tilt':>6} "
+                 f"{'time':>7}  note"]
         for r in self.rows:
             e = r["tcp_error_mm"]
             fmt = lambda v: "-" if v is None else f"{v:.1f}"  # noqa: E731

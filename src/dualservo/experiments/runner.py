@@ -196,7 +196,8 @@ def execute(run: Run, on_tick: Any = None, limit_check: bool = True) -> dict[str
             run.done = True
             break
     else:
-        run.failure = f"timed out after {run.scenario.timeout_s:.0f} s (phase {trace.phase[-1] if trace.phase else '?'})"
+        phase = trace.phase[-1] if trace.phase else "?"
+        run.failure = f"timed out after {run.scenario.timeout_s:.0f} s (phase {phase})"
     run.wall_seconds = wallclock.perf_counter() - start
     return run.metrics()
 

@@ -38,7 +38,8 @@ def teach_scenario(scenario: Scenario, settings: Settings, out: Path | None) -> 
                 measured = (taught.hand(side).pre if stage == "pre" else taught.hand(side).grasp).matrix
                 wanted = design[side][k]
                 position = np.linalg.norm(measured[:3, 3] - wanted[:3, 3]) * 1e3
-                rotation = np.degrees(np.arccos(np.clip((np.trace(measured[:3, :3].T @ wanted[:3, :3]) - 1) / 2, -1, 1)))
+                cosine = (np.trace(measured[:3, :3].T @ wanted[:3, :3]) - 1) / 2
+                rotation = np.degrees(np.arccos(np.clip(cosine, -1, 1)))
                 lines.append(f"  {side} {stage}: {position:.1f} mm, {rotation:.2f} deg")
     path = taught.save(out if out is not None else TASKS_DIR / f"{scenario.task_file}.toml")
     return taught, path, "\n".join(lines)

@@ -27,7 +27,7 @@ class VideoRecorder:
         width, height = size
         self._frame_size = (width + width // 2, height)
         path.parent.mkdir(parents=True, exist_ok=True)
-        self._writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), fps, self._frame_size)
+        self._writer = cv2.VideoWriter(str(path), cv2.VideoWriter.fourcc(*"mp4v"), fps, self._frame_size)
         if not self._writer.isOpened():
             raise DualservoError(f"cannot write a video to {path} (OpenCV has no mp4 encoder here)")
 

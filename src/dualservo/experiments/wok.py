@@ -25,7 +25,7 @@ from dualservo.tasks.base import Task
 from dualservo.tasks.bimanual import BimanualGrasp
 from dualservo.tasks.coupled import CoupledLift
 from dualservo.tasks.poses import TaughtTask
-from dualservo.tasks.sequence import TaskSequence
+from dualservo.tasks.sequence import Step, TaskSequence
 
 WOK_AT = (0.58, 0.0)  # [m] the wok's place on the counter (kitchen frame)
 PRE_DISTANCE = 0.10  # [m] the pre-pose stands this far behind the grasp, along the hand's axis
@@ -67,7 +67,7 @@ class WokScenario(Scenario):
     def build_task(self, nominal: NominalModel, settings: Settings, taught: TaughtTask) -> Task:
         head_eye = HeadEyeModel(nominal)
         attention = AttentionPlanner(FixationIK(nominal, head_eye, settings.gaze.eye_margin_deg), settings.gaze)
-        steps = [
+        steps: list[Step] = [
             PlatformApproach(nominal.profile, taught, settings.tasks.approach, GazeSearch(settings.gaze.search)),
             BimanualGrasp(taught, settings.tasks.grasp, attention),
             CoupledLift(settings.tasks.lift),

@@ -18,7 +18,8 @@ class ColourClass:
     def __post_init__(self) -> None:
         if not self.hue or any(not 0 <= lo <= hi <= 180 for lo, hi in self.hue):
             raise ValueError("hue ranges must satisfy 0 <= lo <= hi <= 180")
-        if not (0 <= self.min_saturation <= self.max_saturation <= 255 and 0 <= self.min_value <= self.max_value <= 255):
+        saturation_ok = 0 <= self.min_saturation <= self.max_saturation <= 255
+        if not saturation_ok or not 0 <= self.min_value <= self.max_value <= 255:
             raise ValueError("saturation and value bounds must satisfy 0 <= min <= max <= 255")
 
 

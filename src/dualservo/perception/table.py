@@ -65,7 +65,8 @@ class TableEdgeDetector:
         return np.array(points) if len(points) >= self.min_points else None
 
     def detect(self, frame: StereoFrame, stereo: StereoPair, height: float) -> TableEstimate | None:
-        directions, anchors = [], []
+        directions: list[np.ndarray] = []
+        anchors: list[np.ndarray] = []
         for side in SIDES:
             pixels = self.edge_pixels(np.asarray(frame.image(side)))
             if pixels is None:

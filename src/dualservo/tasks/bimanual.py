@@ -61,7 +61,8 @@ class BimanualGrasp:
             self.started = t
             self.phase_started = t
         if t - self.started > s.timeout_s:
-            return TaskOutput(self.phase, failure=f"grasp not completed within {s.timeout_s:.0f} s (phase {self.phase})")
+            return TaskOutput(self.phase,
+                              failure=f"grasp not completed within {s.timeout_s:.0f} s (phase {self.phase})")
         estimate = context.estimate
         centre = self._object_centre(estimate)
         if self.phase == "init":
@@ -93,14 +94,14 @@ class BimanualGrasp:
             gaze = self.attention.plan(t, context.q, areas, context.gaze_arrived)
             return TaskOutput(self.phase, arm_targets=dict(self.targets), gaze=gaze, force_mode="safety",
                               stages=dict(self.stage))
+        assert centre is not None  # objects once seen stay tracked
         if self.phase == "close":
             if t - self.phase_started >= s.close_s:
                 self._enter("done", t)
             return TaskOutput("close", arm_targets=dict(self.targets), gaze=point_area(centre, "grasp"),
                               hands={side: 1.0 for side in SIDES}, force_mode="off", stages=dict(self.stage))
         return TaskOutput("done", arm_targets=dict(self.targets), hands={side: 1.0 for side in SIDES},
-                          gaze=point_area(centre, "grasp") if centre is not None else None, force_mode="off",
-                          done=True)
+                          gaze=point_area(centre, "grasp"), force_mode="off", done=True)
 
     def _at_grasp(self, side: Side, estimate: Estimate) -> bool:
         s = self.settings

@@ -5,7 +5,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Protocol
 
-from dualservo.tasks.base import TaskOutput, TickContext
+from dualservo.tasks.base import Task, TaskOutput, TickContext
 
 
 class Step(Protocol):
@@ -14,7 +14,7 @@ class Step(Protocol):
     def step(self, context: TickContext) -> TaskOutput: ...
 
 
-class TaskSequence:
+class TaskSequence(Task):
     """A task made of steps; its phase is the running step's phase."""
 
     def __init__(self, name: str, steps: Sequence[Step], objects: tuple[str, ...]) -> None:
