@@ -1,5 +1,5 @@
 # Two commands for a fresh machine (README.md):
-#   make demo   set up, then run the main job and write its pictures to out/
+#   make demo   set up, then run the main job (the wok experiment) and write its results to out/
 #   make test   set up, then lint, type-check and run the tests
 VENV ?= .venv
 PYTHON ?= python3
@@ -17,6 +17,7 @@ $(BIN)/.installed: pyproject.toml
 demo: $(BIN)/.installed
 	$(BIN)/dualservo scene --out $(OUT)/scene
 	$(BIN)/dualservo perceive --out $(OUT)/perception
+	$(BIN)/dualservo run wok --out $(OUT)/wok
 
 lint: $(BIN)/.installed
 	$(BIN)/ruff check src tests benchmarks

@@ -193,7 +193,7 @@ class Controller:
         point = np.asarray(area.point)
         pose = q[self._platform]
         key = self._fixation_key
-        stale = key is None or np.linalg.norm(point - key[0]) > 0.01 or np.linalg.norm(pose[:2] - key[1][:2]) > 0.01 \
+        stale = key is None or np.linalg.norm(point - key[0]) > 0.015 or np.linalg.norm(pose[:2] - key[1][:2]) > 0.015 \
             or abs(pose[2] - key[1][2]) > np.radians(0.5)
         if stale:
             self._fixation_q = self.ik.solve(q, point).q

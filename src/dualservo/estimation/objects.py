@@ -63,6 +63,7 @@ class ObjectTracker:
         self._parts: dict[str, np.ndarray] = {}
         self._outliers: list[tuple[float, np.ndarray]] = []
         self.rejected = 0
+        self._fitted: tuple[np.ndarray, float, np.ndarray, float] | None = None  # cleared by new observations
 
     @property
     def seen(self) -> bool:
@@ -81,9 +82,11 @@ class ObjectTracker:
             if not self._outliers_agree():
                 return False
             self._history.clear()  # the object really is elsewhere now: start over from the outliers
+            self._fitted = None
             for t, pose in self._outliers[:-1]:
                 self._history.append((t, pose, observation.residual_px))
         self._outliers.clear()
+        self._fitted = None
         self._history.append((capture_time, np.array(observation.T_world_object), observation.residual_px))
         self._parts = {k: np.array(v) for k, v in observation.parts.items()}
         while self._history and self._history[0][0] < capture_time - self.settings.object_window_s:
@@ -109,7 +112,9 @@ class ObjectTracker:
         if not self._history:
             return None
         last_time, last_pose, _ = self._history[-1]
-        velocity, yaw_rate, anchor, anchor_yaw = self._fit(last_time, last_pose)
+        if self._fitted is None:
+            self._fitted = self._fit(last_time, last_pose)
+        velocity, yaw_rate, anchor, anchor_yaw = self._fitted
         age = max(time - last_time, 0.0)
         horizon = min(age, self.settings.max_prediction_s)
         T = last_pose.copy()

@@ -40,11 +40,24 @@ def fits_one_view(ik: FixationIK, q: np.ndarray, points: np.ndarray, margin_px: 
 class AttentionPlanner:
     """Chooses the area to look at, tick by tick."""
 
+    REPLAN_DISTANCE = 0.02  # [m] areas that moved less than this keep their fit-one-view verdict
+
     def __init__(self, ik: FixationIK, settings: GazeSettings) -> None:
         self.ik = ik
         self.settings = settings
         self._current: Side = "left"
         self._arrived_at: float | None = None
+        self._verdict: tuple[np.ndarray, bool, np.ndarray] | None = None  # (points, together, centre)
+
+    def _fits(self, q: np.ndarray, points: np.ndarray) -> tuple[bool, np.ndarray]:
+        """fits_one_view, solved again only when the points have moved (it costs a fixation IK)."""
+        cached = self._verdict
+        if cached is not None and cached[0].shape == points.shape and \
+                float(np.max(np.linalg.norm(cached[0] - points, axis=1))) < self.REPLAN_DISTANCE:
+            return cached[1], points.mean(axis=0)
+        together, centre = fits_one_view(self.ik, q, points, self.settings.fit_margin_px)
+        self._verdict = (points.copy(), together, centre)
+        return together, centre
 
     def initialization(self, object_centre: np.ndarray) -> AreaOfInterest:
         return AreaOfInterest(np.asarray(object_centre, dtype=float), frozenset(), "initialization")
@@ -57,7 +70,7 @@ class AttentionPlanner:
             raise ValueError("no area of interest to look at")
         points = np.array([p for s in sides for p in areas[s]])
         if len(sides) == 2:
-            together, centre = fits_one_view(self.ik, q, points, self.settings.fit_margin_px)
+            together, centre = self._fits(q, points)
             if together:
                 self._arrived_at = None
                 return AreaOfInterest(centre, frozenset(sides), "both")

@@ -38,9 +38,14 @@ class UpdateGate:
         return speed
 
     def max_speed(self, start: float, end: float) -> float:
-        """Largest commanded gaze speed over [start, end]."""
-        speeds = [self.speed_at(start)] + [v for t, v in self._commands if start < t <= end]
-        return max(speeds)
+        """Largest commanded gaze speed over [start, end] (the newest commands are looked at first)."""
+        peak = 0.0
+        for t, v in reversed(self._commands):
+            if t <= end:
+                peak = max(peak, v)
+            if t <= start:  # the command in force at ``start``: nothing older matters
+                break
+        return peak
 
     def allows(self, capture_time: float) -> bool:
         """Whether a frame captured at ``capture_time`` may update estimates; counts the decision."""

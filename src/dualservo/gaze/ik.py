@@ -77,7 +77,7 @@ class FixationIK:
             step = np.linalg.lstsq(J, -r, rcond=None)[0]
             q[joints] += np.clip(step, -0.3, 0.3)
             q = np.clip(q, lower, upper)
-            if np.max(np.abs(step)) < 1e-7:
+            if np.max(np.abs(step)) < 1e-5:  # 0.0006 deg: far below a pixel
                 break
         return q
 

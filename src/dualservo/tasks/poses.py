@@ -12,7 +12,7 @@ object (eq. 4): T_object_tcp = inv(T_world_object) @ T_world_tcp.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -31,13 +31,14 @@ class RelativePose:
 
     translation: tuple[float, float, float]  # [m]
     rotation_vector: tuple[float, float, float]  # [rad]
+    matrix: np.ndarray = field(init=False, repr=False, compare=False)  # (4, 4), read-only
 
-    @property
-    def matrix(self) -> np.ndarray:
+    def __post_init__(self) -> None:
         T = np.eye(4)
         T[:3, :3] = Rotation.from_rotvec(self.rotation_vector).as_matrix()
         T[:3, 3] = self.translation
-        return T
+        T.setflags(write=False)
+        object.__setattr__(self, "matrix", T)
 
     @classmethod
     def from_matrix(cls, T: np.ndarray) -> RelativePose:
