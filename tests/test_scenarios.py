@@ -50,7 +50,7 @@ def test_a_run_reports_the_promised_metrics(name: str, tmp_path: object) -> None
     scenario = SCENARIOS[name]
     metrics, written = run_and_report(scenario, load_settings(overrides=dict(scenario.scene())), Path(str(tmp_path)),
                                       video=True)
-    assert PROMISED <= set(metrics)
+    assert set(metrics) >= PROMISED
     assert json.loads((Path(str(tmp_path)) / "metrics.json").read_text()) == json.loads(json.dumps(metrics))
     names = {p.name for p in written}
     assert {"run.mp4", "metrics.json", "fig8_tcp_distances.png", "fig9_left_hand.png"} <= names
