@@ -54,6 +54,23 @@ def plot_platform(run: Run, path: Path) -> Path | None:
     return path
 
 
+def _finish(fig: plt.Figure, ax: plt.Axes, t: np.ndarray, phases: list[str], window: np.ndarray, ylabel: str,
+            title: str, path: Path) -> Path:
+    """Phase marks, the servoing time window, labels; then save and close."""
+    _phase_marks(ax, t, phases)
+    if window.any():
+        ax.set_xlim(t[window][0] - 0.5, t[window][-1] + 0.5)
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
 def _servo_window(run: Run) -> np.ndarray:
     return np.array([p in ("approach", "grasp", "close") and bool(run.trace.stage["left"][k])
                      for k, p in enumerate(run.trace.phase)])
@@ -77,19 +94,9 @@ def plot_tcp_distances(run: Run, path: Path) -> Path:
         fixed = np.array(trace.fixed[side]) & window
         y = -top * (0.04 + 0.05 * k)
         ax.scatter(t[fixed], np.full(fixed.sum(), y), marker="|", s=60, color=COLOURS[side], lw=1)
-    _phase_marks(ax, t, trace.phase)
-    if window.any():
-        ax.set_xlim(t[window][0] - 0.5, t[window][-1] + 0.5)
     ax.set_ylim(-top * 0.15, top * 1.05)
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel("distance to target [mm]")
-    ax.set_title("TCP distances to the pre- and grasp poses; bars: visual updates (cf. paper Fig. 8)")
-    ax.legend(fontsize=8)
-    ax.grid(alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return _finish(fig, ax, t, trace.phase, window, "distance to target [mm]",
+                   "TCP distances to the pre- and grasp poses; bars: visual updates (cf. paper Fig. 8)", path)
 
 
 def plot_left_hand(run: Run, path: Path) -> Path:
@@ -102,15 +109,5 @@ def plot_left_hand(run: Run, path: Path) -> Path:
     fig, ax = plt.subplots(figsize=(8, 3.6))
     for k, axis in enumerate("xyz"):
         ax.plot(t, vectors[:, k], label=axis)
-    _phase_marks(ax, t, trace.phase)
-    if window.any():
-        ax.set_xlim(t[window][0] - 0.5, t[window][-1] + 0.5)
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel("target - TCP [mm]")
-    ax.set_title("Left hand: x, y, z distances to its target, world axes (cf. paper Fig. 9)")
-    ax.legend(fontsize=8)
-    ax.grid(alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return _finish(fig, ax, t, trace.phase, window, "target - TCP [mm]",
+                   "Left hand: x, y, z distances to its target, world axes (cf. paper Fig. 9)", path)
