@@ -230,8 +230,10 @@ def run(experiment: str, out: Path, open_loop: bool, no_video: bool, task_file: 
 @click.option("--first-seed", type=click.IntRange(min=0), default=0, show_default=True)
 @click.option("--open-loop", is_flag=True, help="Run the kinematics-only baseline instead.")
 @click.option("--gap", type=click.Choice(["off", "default", "large"]), default=None)
+@click.option("--calibrate", is_flag=True, help="Calibrate each robot's head first (dualservo calibrate head).")
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), required=True)
-def trials(experiment: str, seeds: int, first_seed: int, open_loop: bool, gap: str | None, out: Path) -> None:
+def trials(experiment: str, seeds: int, first_seed: int, open_loop: bool, gap: str | None, calibrate: bool,
+           out: Path) -> None:
     """Randomized trials: each seed is a different robot (reality gap), scene and start."""
     from dualservo.evaluation.trials import run_trials, write_table
 
@@ -241,7 +243,9 @@ def trials(experiment: str, seeds: int, first_seed: int, open_loop: bool, gap: s
                    f" (grasp error left {e['left']['grasp']}, right {e['right']['grasp']} mm)"
                    f"{'; ' + metrics['failure'] if metrics.get('failure') else ''}")
 
-    table = run_trials(_scenario(experiment), range(first_seed, first_seed + seeds), open_loop, gap, progress)
+    out.mkdir(parents=True, exist_ok=True)
+    table = run_trials(_scenario(experiment), range(first_seed, first_seed + seeds), open_loop, gap, progress,
+                       out if calibrate else None)
     click.echo(table.text())
     for path in write_table(table, out):
         click.echo(f"wrote {path}")

@@ -24,12 +24,12 @@ from dualservo.model import NominalModel
 from dualservo.perception import HeadEyeModel, Percept, Perception
 from dualservo.perception.table import TableEdgeDetector, TableEstimate
 from dualservo.robot.profile import SIDES, Side
-from dualservo.robot.types import Command, SensorReading
+from dualservo.robot.types import Command, SensorReading, StereoFrame
 from dualservo.settings import Settings
 from dualservo.tasks.base import Task, TaskOutput, TickContext
 
 
-@dataclass(slots=True)
+@dataclass(frozen=True, slots=True)
 class TickRecord:
     """What happened in one tick, for plots, metrics and tests."""
 
@@ -77,6 +77,7 @@ class Controller:
         self._platform = self.profile.index(self.profile.platform.joints)
         self._head = self.profile.index(self.profile.head.joints)
         self._last_output: TaskOutput | None = None
+        self._hip_still = np.zeros(len(self.profile.hip.joints))
 
     # --- one tick ---------------------------------------------------------------------------
 
@@ -94,19 +95,15 @@ class Controller:
         self._last_output = output
         for side in output.tare:
             self.forces[side].tare(self._R_sensor(side), reading.wrenches[side].force)
-        record = TickRecord(now, output.phase, output, Command.zero(self.profile), fixed=fixed, percept=percept,
-                            gated=gated, forces=forces)
-        arms = self._arms(q, output, estimate.hands, forces, record)
+        arms, errors = self._arms(q, output, estimate.hands, forces)
         head = self._gaze_command(q, output.gaze)
-        twist = self._platform_twist(q, output.platform_target, record)
-        command = Command(arms=arms, head=head, hip=np.zeros(len(self.profile.hip.joints)), platform_twist=twist,
-                          hands=output.hands)
+        twist, platform_distance = self._platform_twist(q, output.platform_target)
+        command = Command(arms=arms, head=head, hip=self._hip_still, platform_twist=twist, hands=output.hands)
         gaze_velocity = np.zeros(self.profile.nq)
         gaze_velocity[self._head] = head
         self.gate.record(now, np.r_[gaze_velocity[self._gaze], twist[2]])
-        record.command = command
-        record.seconds = wallclock.perf_counter() - start
-        return record
+        return TickRecord(now, output.phase, output, command, {s: float(np.linalg.norm(e)) for s, e in errors.items()},
+                          errors, fixed, percept, gated, forces, platform_distance, wallclock.perf_counter() - start)
 
     # --- parts ------------------------------------------------------------------------------
 
@@ -130,10 +127,9 @@ class Controller:
             self._update_table(frame, percept)
         return percept, update.hands_fixed, False
 
-    def _update_table(self, frame: object, percept: Percept) -> None:
-        from dualservo.robot.types import StereoFrame
-
-        assert isinstance(frame, StereoFrame) and percept.stereo is not None
+    def _update_table(self, frame: StereoFrame, percept: Percept) -> None:
+        """The counter's edge, cast onto the height of the objects standing on it."""
+        assert percept.stereo is not None
         heights = [o.T_world_object[2, 3] for o in self.estimator.estimate(frame.q_capture, frame.capture_time)
                    .objects.values()]
         if not heights:
@@ -150,7 +146,8 @@ class Controller:
                                                np.asarray(reading.wrenches[side].force)) for side in SIDES}
 
     def _arms(self, q: np.ndarray, output: TaskOutput, hands: dict, forces: dict[Side, np.ndarray],
-              record: TickRecord) -> dict[Side, np.ndarray]:
+              ) -> tuple[dict[Side, np.ndarray], dict[Side, np.ndarray]]:
+        """Joint velocities of both arms, and each servoed hand's error vector (target - estimate) [m]."""
         settings = self.settings.control.force
         offsets = {side: np.zeros(3) for side in SIDES}
         velocities = {side: output.feedforward.get(side, np.zeros(3)) for side in SIDES}
@@ -164,20 +161,18 @@ class Controller:
             left, right, _ = internal_offsets(forces["left"], forces["right"], hands["left"].position,
                                               hands["right"].position, settings)
             offsets = {"left": left, "right": right}
-        arms = {}
+        arms, errors = {}, {}
         for side in SIDES:
             target = output.arm_targets.get(side)
-            n = len(self.profile.arms[side].joints)
             if target is None:
-                arms[side] = np.zeros(n)
+                arms[side] = np.zeros(len(self.profile.arms[side].joints))
                 continue
             adjusted = np.array(target)
             adjusted[:3, 3] += offsets[side]
             step = self.servos[side].step(q, adjusted, hands[side].position, velocities[side], weights[side])
             arms[side] = step.qd
-            record.position_error[side] = float(np.linalg.norm(target[:3, 3] - hands[side].position))
-            record.error_vector[side] = target[:3, 3] - hands[side].position
-        return arms
+            errors[side] = target[:3, 3] - hands[side].position
+        return arms, errors
 
     def _gaze_arrived(self, q: np.ndarray, now: float) -> bool:
         if self._fixation_q is None:
@@ -201,9 +196,9 @@ class Controller:
         assert self._fixation_q is not None
         return self.head.command(q, self._fixation_q)
 
-    def _platform_twist(self, q: np.ndarray, target: np.ndarray | None, record: TickRecord) -> np.ndarray:
+    def _platform_twist(self, q: np.ndarray, target: np.ndarray | None) -> tuple[np.ndarray, np.ndarray | None]:
+        """The platform's twist, and how far it still has to go (x, y [m], yaw [rad])."""
         if target is None:
-            return np.zeros(3)
+            return np.zeros(3), None
         step = self.platform.step(q[self._platform], target)
-        record.platform_distance = step.distance
-        return step.twist
+        return step.twist, step.distance

@@ -88,7 +88,7 @@ def random_scene(backend: SimBackend, nominal: NominalModel, rng: np.random.Gene
     q[pitch] = np.radians(rng.uniform(-32, -18))
     q[yaw_] = np.radians(rng.uniform(-12, 12))
     q[tilt] = np.radians(rng.uniform(32, 45))
-    common, vergence = np.radians(rng.uniform(-1, 1) * 8 - q[yaw_] * 0.0), np.radians(rng.uniform(0, 10))
+    common, vergence = np.radians(rng.uniform(-1, 1) * 8), np.radians(rng.uniform(0, 10))
     q[pan_l] = common + vergence / 2 - q[yaw_]
     q[pan_r] = common - vergence / 2 - q[yaw_]
     operator.place_robot(nominal.clip(q))

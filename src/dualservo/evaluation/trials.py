@@ -41,6 +41,10 @@ class TrialTable:
 
     def text(self) -> str:
         mode = "open loop (kinematics only)" if self.open_loop else "visual servoing"
+        if self.rows and self.rows[0].get("head_calibrated"):
+            mode += ", heads calibrated"
+        gaps = sorted({str(r.get("gap")) for r in self.rows})
+        mode += f", gap {'/'.join(gaps)}"
         lines = [f"{self.scenario}, {mode}: {self.successes}/{len(self.rows)} succeeded",
                  f"{'seed':>5} {'ok':>3} {'left grasp':>11} {'right grasp':>12} {'lift':>7} {'tilt':>6} "
                  f"{'time':>7}  note"]
@@ -55,16 +59,37 @@ class TrialTable:
         return "\n".join(lines)
 
 
+def calibrate_robot(seed: int, gap: str | None, folder: Path, views: int = 24) -> Path:
+    """Head-eye calibration of the robot a seed stands for (its reality gap), written to ``folder``."""
+    from dualservo.calibration.run import calibrate_head
+    from dualservo.model import NominalModel
+    from dualservo.sim import SimBackend
+
+    overrides: dict[str, Any] = {"seed": seed, "scene.board": {}, "scene.objects": {}}
+    if gap is not None:
+        overrides["sim.gap.preset"] = gap
+    settings = load_settings(overrides=overrides)
+    with SimBackend(settings) as backend:
+        run = calibrate_head(backend, NominalModel(backend.profile), settings.objects.board, views,
+                             np.random.default_rng(seed))
+    return run.result.calibration.save(folder / f"head_seed{seed}.toml")
+
+
 def run_trials(scenario: Scenario, seeds: Iterable[int], open_loop: bool = False, gap: str | None = None,
-               progress: Callable[[dict[str, Any]], None] | None = None) -> TrialTable:
+               progress: Callable[[dict[str, Any]], None] | None = None,
+               calibration_folder: Path | None = None) -> TrialTable:
+    """One run per seed. With ``calibration_folder`` each robot's head is calibrated first (II-C)."""
     table = TrialTable(scenario.name, open_loop)
     for seed in seeds:
         overrides: dict[str, Any] = {**scenario.scene(), "seed": seed}
         if gap is not None:
             overrides["sim.gap.preset"] = gap
+        if calibration_folder is not None:
+            overrides["perception.calibration"] = str(calibrate_robot(seed, gap, calibration_folder))
         run = prepare(scenario, load_settings(overrides=overrides), open_loop=open_loop)
         metrics = execute(run)
         run.backend.close()
+        metrics["head_calibrated"] = calibration_folder is not None
         table.rows.append(metrics)
         if progress is not None:
             progress(metrics)
@@ -73,7 +98,9 @@ def run_trials(scenario: Scenario, seeds: Iterable[int], open_loop: bool = False
 
 def write_table(table: TrialTable, out: Path) -> list[Path]:
     out.mkdir(parents=True, exist_ok=True)
-    stem = f"{table.scenario}_{'open_loop' if table.open_loop else 'servo'}"
+    gap = table.rows[0].get("gap", "") if table.rows else ""
+    calibrated = "_calibrated" if table.rows and table.rows[0].get("head_calibrated") else ""
+    stem = f"{table.scenario}_{'open_loop' if table.open_loop else 'servo'}_{gap}{calibrated}"
     json_path = out / f"{stem}.json"
     json_path.write_text(json.dumps(table.rows, indent=2) + "\n")
     text_path = out / f"{stem}.txt"

@@ -222,7 +222,6 @@ def _trace(run: Run, record: TickRecord) -> None:
     trace, truth = run.trace, run.truth
     trace.time.append(record.time)
     trace.phase.append(record.phase)
-    T_K_W = _T_kitchen_world(run)
     for side in SIDES:
         trace.estimated_error[side].append(record.position_error.get(side, np.nan))
         trace.error_vector[side].append(record.error_vector.get(side, np.full(3, np.nan)))
@@ -234,7 +233,6 @@ def _trace(run: Run, record: TickRecord) -> None:
         else:
             trace.true_error[side].append(float(np.linalg.norm(truth.T_world_tcp(side)[:3, 3] - target[:3, 3])))
         trace.force[side].append(float(np.linalg.norm(record.forces.get(side, np.zeros(3)))))
-    del T_K_W
     trace.platform_distance.append(record.platform_distance)
     for name, start in run.start_heights.items():
         T = truth.T_world_object(name)
@@ -242,15 +240,6 @@ def _trace(run: Run, record: TickRecord) -> None:
         trace.object_tilt.setdefault(name, []).append(float(np.arccos(np.clip(T[2, 2], -1.0, 1.0))))
     trace.tick_seconds.append(record.seconds)
     trace.perception_seconds.append(record.percept.seconds if record.percept is not None else 0.0)
-
-
-def _T_kitchen_world(run: Run) -> np.ndarray:
-    """The controller's world (odometry frame) in the kitchen: the platform's true start pose."""
-    x, y, yaw = run.backend.world.robot_start
-    T = np.eye(4)
-    T[:2, :2] = [[np.cos(yaw), -np.sin(yaw)], [np.sin(yaw), np.cos(yaw)]]
-    T[:2, 3] = (x, y)
-    return T
 
 
 def with_seed(settings: Settings, seed: int) -> Settings:
