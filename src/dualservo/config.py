@@ -166,6 +166,43 @@ def _convert(tp: Any, value: Any, where: str) -> Any:
     raise TypeError(f"config.build does not support field type {tp!r} at {where}")
 
 
+def dumps(obj: Any, header: str = "") -> str:
+    """TOML text of a settings dataclass, readable back by :func:`build` (fields of ``init=False`` left out).
+
+    Scalars and lists first, then one ``[table]`` per nested dataclass; a dataclass
+    inside a table becomes an inline table.
+    """
+    lines = [f"# {line}" for line in header.splitlines()]
+    tables = []
+    for name, value in _fields(obj):
+        if dataclasses.is_dataclass(value):
+            tables.append((name, value))
+        else:
+            lines.append(f"{name} = {_toml(value)}")
+    for name, table in tables:
+        lines += ["", f"[{name}]"]
+        lines += [f"{key} = {_toml(value)}" for key, value in _fields(table)]
+    return "\n".join(lines) + "\n"
+
+
+def _fields(obj: Any) -> list[tuple[str, Any]]:
+    return [(f.name, getattr(obj, f.name)) for f in dataclasses.fields(obj) if f.init]
+
+
+def _toml(value: Any) -> str:
+    if dataclasses.is_dataclass(value):
+        return "{ " + ", ".join(f"{k} = {_toml(v)}" for k, v in _fields(value)) + " }"
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int | float):
+        return repr(float(value)) if isinstance(value, float) else str(value)
+    if isinstance(value, str):
+        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(value, list | tuple):
+        return "[" + ", ".join(_toml(v) for v in value) + "]"
+    raise TypeError(f"cannot write {type(value).__name__} to TOML")
+
+
 def _show(value: Any) -> str:
     text = repr(value)
     return text if len(text) <= 40 else text[:37] + "..."

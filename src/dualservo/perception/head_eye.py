@@ -73,27 +73,10 @@ class HeadEyeCalibration:
     def save(self, path: Path | str) -> Path:
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
-        lines = [
-            "# Head-eye calibration written by `dualservo calibrate head` (paper II-C).",
-            f'robot = "{self.robot}"',
-            f"views = {self.views}",
-            f"rms_before_px = {self.rms_before_px:.6f}",
-            f"rms_after_px = {self.rms_after_px:.6f}",
-        ]
-        for side in SIDES:
-            eye = self.eye(side)
-            lines += [
-                "",
-                f"[{side}]",
-                f'link_frame = "{eye.link_frame}"',
-                f"translation = [{', '.join(f'{v:.9f}' for v in eye.translation)}]  # T_link_camera [m]",
-                f"rotation_vector = [{', '.join(f'{v:.9f}' for v in eye.rotation_vector)}]  # [rad]",
-                f"fx = {eye.fx:.6f}",
-                f"fy = {eye.fy:.6f}",
-                f"cx = {eye.cx:.6f}",
-                f"cy = {eye.cy:.6f}",
-            ]
-        path.write_text("\n".join(lines) + "\n")
+        header = ("Head-eye calibration written by `dualservo calibrate head` (paper II-C).\n"
+                  "Per eye: the camera's pose on its eye link (translation [m], rotation vector [rad]) "
+                  "and intrinsics [px].")
+        path.write_text(config.dumps(self, header))
         return path
 
 

@@ -46,11 +46,6 @@ class RelativePose:
         r = Rotation.from_matrix(T[:3, :3]).as_rotvec()
         return cls((float(t[0]), float(t[1]), float(t[2])), (float(r[0]), float(r[1]), float(r[2])))
 
-    def toml(self) -> str:
-        t = ", ".join(f"{v:.6f}" for v in self.translation)
-        r = ", ".join(f"{v:.6f}" for v in self.rotation_vector)
-        return f"{{ translation = [{t}], rotation_vector = [{r}] }}"
-
 
 @dataclass(frozen=True, slots=True)
 class HandPoses:
@@ -89,18 +84,10 @@ class TaughtTask:
     def save(self, path: Path | str) -> Path:
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
-        lines = [
-            "# Object-relative hand poses (paper IV-C, eq. 3-4), measured visually by `dualservo teach`.",
-            f'task = "{self.task}"',
-            f'robot = "{self.robot}"',
-            f'taught = "{self.taught}"',
-            f"approach = [{self.approach[0]:.4f}, {self.approach[1]:.4f}]  # grasp centre in the platform frame [m]",
-        ]
-        for side in SIDES:
-            hand = self.hand(side)
-            lines += ["", f"[{side}]", f'object = "{hand.object}"', f"pre = {hand.pre.toml()}",
-                      f"grasp = {hand.grasp.toml()}"]
-        path.write_text("\n".join(lines) + "\n")
+        header = ("Object-relative hand poses (paper IV-C, eq. 3-4), measured visually by `dualservo teach`.\n"
+                  "Poses: the TCP in the object's frame (translation [m], rotation vector [rad]); approach: the\n"
+                  "grasp targets' centre in the platform frame after the platform approach [m].")
+        path.write_text(config.dumps(self, header))
         return path
 
 
