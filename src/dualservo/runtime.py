@@ -78,6 +78,7 @@ class Controller:
         self._head = self.profile.index(self.profile.head.joints)
         self._last_output: TaskOutput | None = None
         self._hip_still = np.zeros(len(self.profile.hip.joints))
+        self._hold: dict[Side, np.ndarray | None] = {side: None for side in SIDES}  # pose a hand without a task keeps
 
     # --- one tick ---------------------------------------------------------------------------
 
@@ -98,6 +99,9 @@ class Controller:
         arms, errors = self._arms(q, output, estimate.hands, forces)
         head = self._gaze_command(q, output.gaze)
         twist, platform_distance = self._platform_twist(q, output.platform_target)
+        limit = self.settings.control.force.safety_threshold
+        if output.force_mode == "safety" and max(float(np.linalg.norm(f)) for f in forces.values()) > limit:
+            twist = np.zeros(3)  # a hand meets something: the platform stops until it is clear again
         command = Command(arms=arms, head=head, hip=self._hip_still, platform_twist=twist, hands=output.hands)
         gaze_velocity = np.zeros(self.profile.nq)
         gaze_velocity[self._head] = head
@@ -164,9 +168,16 @@ class Controller:
         arms, errors = {}, {}
         for side in SIDES:
             target = output.arm_targets.get(side)
-            if target is None:
-                arms[side] = np.zeros(len(self.profile.arms[side].joints))
+            if target is None:  # no task for this hand: it holds where it is, and still gives way to a push
+                frame = self.profile.arms[side].tcp_frame
+                if self._hold[side] is None:
+                    self._hold[side] = self._state.T_world(frame)
+                hold = self._hold[side]
+                assert hold is not None
+                arms[side] = self.servos[side].step(q, hold, self._state.T_world(frame)[:3, 3], velocities[side],
+                                                    weights[side]).qd
                 continue
+            self._hold[side] = None
             adjusted = np.array(target)
             adjusted[:3, 3] += offsets[side]
             step = self.servos[side].step(q, adjusted, hands[side].position, velocities[side], weights[side])

@@ -61,8 +61,10 @@ class BimanualGrasp:
             self.started = t
             self.phase_started = t
         if t - self.started > s.timeout_s:
-            return TaskOutput(self.phase,
-                              failure=f"grasp not completed within {s.timeout_s:.0f} s (phase {self.phase})")
+            remaining = ", ".join(f"{side} {self.errors[side][0] * 1e3:.0f} mm" for side in SIDES
+                                  if np.isfinite(self.errors[side][0]))
+            return TaskOutput(self.phase, failure=f"grasp not completed within {s.timeout_s:.0f} s (phase "
+                                                  f"{self.phase}; still to go: {remaining or 'not started'})")
         estimate = context.estimate
         centre = self._object_centre(estimate)
         if self.phase == "init":
