@@ -119,8 +119,7 @@ class Controller:
         if not self.gate.allows(frame.capture_time):
             return None, frozenset(), True
         wanted = [name for name in self.task.objects if not (self.open_loop and name in self._located)]
-        priors = {name: o.T_world_object for name, o in self.estimator.estimate(frame.q_capture, frame.capture_time)
-                  .objects.items()}
+        priors = self.estimator.object_poses(frame.capture_time)
         percept = self.perception.perceive(frame, objects=wanted, priors=priors)
         if self.open_loop:  # no hand fixes, and each object only until first located
             percept = Percept(percept.capture_time, percept.sequence, percept.stereo, (), percept.objects,
@@ -134,8 +133,7 @@ class Controller:
     def _update_table(self, frame: StereoFrame, percept: Percept) -> None:
         """The counter's edge, cast onto the height of the objects standing on it."""
         assert percept.stereo is not None
-        heights = [o.T_world_object[2, 3] for o in self.estimator.estimate(frame.q_capture, frame.capture_time)
-                   .objects.values()]
+        heights = [T[2, 3] for T in self.estimator.object_poses(frame.capture_time).values()]
         if not heights:
             return
         edge = self.table_detector.detect(frame, percept.stereo, float(np.median(heights)))

@@ -64,6 +64,15 @@ class StateEstimator:
                 used.add(name)
         return VisualUpdate(percept.capture_time, allocation, frozenset(allocation.assigned), frozenset(used))
 
+    def object_poses(self, time: float) -> dict[str, np.ndarray]:
+        """(4, 4) predicted pose of every object seen so far, at ``time`` (no other effect)."""
+        poses = {}
+        for name, tracker in self.objects.items():
+            estimate = tracker.estimate(time)
+            if estimate is not None:
+                poses[name] = np.array(estimate.T_world_object)
+        return poses
+
     def estimate(self, q_now: np.ndarray, time: float) -> Estimate:
         """Eq. (2) for both hands and the object tracks, at the readings ``q_now`` of ``time``."""
         hands = {side: hand.estimate(q_now, side in self._fixed_now) for side, hand in self.hands.items()}
