@@ -153,3 +153,35 @@ def test_a_still_object_does_not_drift() -> None:
     assert estimate is not None
     assert np.linalg.norm(estimate.position - [0.8, 0.1, 0.9]) < 0.002
     assert np.all(estimate.velocity == 0.0)
+
+
+def test_a_few_noisy_sightings_do_not_make_an_object_move() -> None:
+    """Three sightings 33 ms apart, one 17 mm off (a far, badly lit wok): no velocity to extrapolate.
+
+    This is what a large-gap robot met at 1.5 m before velocities had to be significant: the track then
+    drifted 20 cm in two seconds, out of view, and the robot drove to the wrong place.
+    """
+    tracker = ObjectTracker("wok", EstimationSettings())
+    offsets = ([0.0, 0.0, 0.0], [0.0, 0.0, 0.001], [-0.016, -0.003, -0.006])
+    for k, offset in enumerate(offsets):
+        T = np.eye(4)
+        T[:3, 3] = np.array([1.6, 0.0, 0.95]) + offset
+        tracker.observe(ObjectObservation("wok", T, quality=0.9), k / 30)
+    estimate = tracker.estimate(2 / 30 + 2.0)
+    assert estimate is not None
+    assert np.all(estimate.velocity == 0.0)
+    assert np.linalg.norm(estimate.position - [1.6, 0.0, 0.95]) < 0.01  # the mean of what was seen
+
+
+def test_a_steadily_moving_object_gets_its_velocity() -> None:
+    """The oracle: 12 sightings over 0.4 s of a pose moving at 4 cm/s with 1 mm noise."""
+    tracker = ObjectTracker("cup", EstimationSettings())
+    rng = np.random.default_rng(9)
+    velocity = np.array([0.04, 0.0, 0.0])
+    for k in range(12):
+        T = np.eye(4)
+        T[:3, 3] = np.array([0.8, 0.1, 0.9]) + velocity * k / 30 + rng.normal(0, 0.001, 3)
+        tracker.observe(ObjectObservation("cup", T, quality=0.9), k / 30)
+    estimate = tracker.estimate(11 / 30)
+    assert estimate is not None
+    assert np.linalg.norm(estimate.velocity - velocity) < 0.01

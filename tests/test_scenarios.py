@@ -3,15 +3,19 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
 
-from dualservo.experiments.runner import execute, prepare
+from dualservo.evaluation.spec import TrialSpec
+from dualservo.evaluation.trial import run_trial, trial_settings
+from dualservo.experiments.report import run_and_report
+from dualservo.experiments.runner import TIMING_KEYS, execute, prepare
 from dualservo.experiments.scenarios import SCENARIOS
 
-PROMISED = {"success", "tcp_error_mm", "lift_height_mm", "phase_durations_s", "sim_time_s", "wall_time_s",
-            "realtime_factor", "seed", "gap"}
+PROMISED = {"success", "failure", "failure_phase", "mode", "tcp_error_mm", "grasp_error", "lift_height_mm",
+            "phase_durations_s", "sim_time_s", "wall_time_s", "realtime_factor", "seed", "gap"}
 
 
 def _first_ticks(name: str, seed: int, ticks: int) -> list[np.ndarray]:
@@ -41,17 +45,16 @@ def test_a_seed_gives_the_same_run_twice(name: str) -> None:
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name", sorted(SCENARIOS))
-def test_a_run_reports_the_promised_metrics(name: str, tmp_path: object) -> None:
-    from pathlib import Path
-
-    from dualservo.experiments.report import run_and_report
-    from dualservo.settings import load_settings
-
+def test_a_run_reports_the_promised_metrics_and_replays_its_trial_exactly(name: str, tmp_path: Path) -> None:
+    """`dualservo run NAME --seed S` with video is the evaluation's trial S without video, metric for metric."""
     scenario = SCENARIOS[name]
-    metrics, written = run_and_report(scenario, load_settings(overrides=dict(scenario.scene())), Path(str(tmp_path)),
-                                      video=True)
+    spec = TrialSpec(name, seed=11)
+    metrics, written = run_and_report(scenario, trial_settings(spec), tmp_path, video=True)
     assert set(metrics) >= PROMISED
-    assert json.loads((Path(str(tmp_path)) / "metrics.json").read_text()) == json.loads(json.dumps(metrics))
+    assert json.loads((tmp_path / "metrics.json").read_text()) == json.loads(json.dumps(metrics))
     names = {p.name for p in written}
     assert {"run.mp4", "metrics.json", "fig8_tcp_distances.png", "fig9_left_hand.png"} <= names
     assert metrics["success"], metrics.get("failure")
+    trial = run_trial(spec)["metrics"]
+    replayed = {k: v for k, v in json.loads(json.dumps(metrics)).items() if k not in TIMING_KEYS}
+    assert replayed == {k: v for k, v in trial.items() if k not in TIMING_KEYS}

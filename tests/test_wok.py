@@ -1,17 +1,20 @@
 """The wok experiment end to end (paper V-A; issue acceptance).
 
-The trials are long; CI runs a reduced number of seeds. Set DUALSERVO_TRIALS=10
-for the full table of the acceptance criteria.
+The trials are long; CI runs a reduced number of seeds (development seeds from 0).
+The reported figures come from `dualservo evaluate` on seeds nobody tuned on
+(docs/results/); DUALSERVO_TRIALS=10 runs more here.
 """
 
 from __future__ import annotations
 
+import json
 import os
+from pathlib import Path
 
 import numpy as np
 import pytest
 
-from dualservo.evaluation.trials import run_trials
+from dualservo.evaluation.evaluate import EvaluationPlan, evaluate
 from dualservo.experiments.runner import Run, execute, prepare
 from dualservo.experiments.scenarios import SCENARIOS
 from dualservo.runtime import TickRecord
@@ -22,18 +25,19 @@ WOK = SCENARIOS["wok"]
 
 
 @pytest.mark.slow
-def test_visual_servoing_beats_the_open_loop_baseline() -> None:
-    """Every tick of every run also asserts joint and velocity limits (runner.execute)."""
-    servo = run_trials(WOK, range(TRIALS))
-    baseline = run_trials(WOK, range(TRIALS), open_loop=True)
-    print("\n" + servo.text() + "\n\n" + baseline.text())
-    assert servo.successes == TRIALS
+def test_visual_servoing_beats_kinematic_hands_on_the_same_draws(tmp_path: Path) -> None:
+    """Every tick of every run also asserts joint and velocity limits (a violation fails the trial)."""
+    plan = EvaluationPlan("wok", TRIALS, first_seed=0, modes=("servo", "kinematic-hands"))
+    summary = evaluate(plan, tmp_path, workers=2, progress=False).summary
+    print("\n" + (tmp_path / "report.md").read_text())
+    servo = summary["modes"]["servo"]
+    assert servo["successes"] == TRIALS, servo["failures"]
     for side in ("left", "right"):
-        assert servo.median_grasp_error(side) <= 6.0
-    open_loop_errors = np.concatenate([baseline.grasp_errors(s) for s in ("left", "right")])
-    assert baseline.successes < servo.successes or np.median(open_loop_errors) >= 15.0
-    if open_loop_errors.size:
-        assert np.median(open_loop_errors) >= 15.0
+        assert servo["grasp_error"][side]["taught_mm"]["median"] <= 6.0
+    results = [json.loads(p.read_text()) for p in (tmp_path / "trials").glob("*kinematic-hands.json")]
+    errors = [r["metrics"]["grasp_error"][s]["taught_mm"] for r in results if r["metrics"]["grasp_error"]
+              for s in ("left", "right")]
+    assert not errors or np.median(errors) >= 10.0  # kinematics alone: about the FK error
 
 
 class Person:

@@ -103,6 +103,10 @@ def perceive(out: Path, settings_path: Path | None, seed: int | None, gap: str |
         images = "+".join(sorted(observation.images))
         click.echo(f"{name}: {at}, seen in {images}, residual {observation.residual_px:.2f} px, "
                    f"quality {observation.quality:.2f}")
+    if percept.unmatched_epipolar_px is not None:
+        click.echo(f"a marker seen in both images matched nothing: {percept.unmatched_epipolar_px:.1f} px from its "
+                   f"epipolar line (tolerance {settings.perception.epipolar_tolerance_px:.1f} px); if this persists, "
+                   f"the eyes' poses are off: calibrate the head (dualservo calibrate head)")
     click.echo(f"perception took {percept.seconds * 1e3:.1f} ms")
     click.echo(f"wrote {write_png(out / 'debug.png', debug_image(frame, percept, settings.objects))}")
 
@@ -199,55 +203,93 @@ def teach(experiment: str, out: Path | None, settings_path: Path | None, seed: i
 @click.argument("experiment")
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), required=True,
               help="Folder for metrics.json, the plots and the video.")
-@click.option("--open-loop", is_flag=True, help="Baseline: locate the objects once, then kinematics only.")
-@click.option("--no-video", is_flag=True, help="Skip the mp4 (faster).")
+@click.option("--mode", type=click.Choice(["servo", "kinematic-hands", "objects-once"]), default="servo",
+              show_default=True, help="Visual servoing, or a baseline: hands from kinematics only, or also the "
+                                      "objects located only once (the open loop).")
+@click.option("--calibrate", is_flag=True, help="Calibrate this robot's head first (as `calibrate head`).")
+@click.option("--no-video", is_flag=True, help="Skip the mp4 (faster; the run is the same).")
+@click.option("--record", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="Also write a recording for the rerun viewer (FILE.rrd; needs dualservo[viz]).")
+@click.option("--time-limit", type=click.FloatRange(min=0, min_open=True), default=None,
+              help="Stop after this many seconds of robot time (shortened runs).")
 @click.option("--task", "task_file", default=None, help="A taught task file instead of the shipped one.")
 @_settings_options
-def run(experiment: str, out: Path, open_loop: bool, no_video: bool, task_file: str | None,
-        settings_path: Path | None, seed: int | None, gap: str | None) -> None:
-    """Run an experiment of the paper (V-A: wok) and write its metrics, plots and video."""
+def run(experiment: str, out: Path, mode: str, calibrate: bool, no_video: bool, record: Path | None,
+        time_limit: float | None, task_file: str | None, settings_path: Path | None, seed: int | None,
+        gap: str | None) -> None:
+    """Run an experiment of the paper (V-A: wok) and write its metrics, plots and video.
+
+    A trial of `dualservo evaluate` is replayed exactly by the command its report lists.
+    """
+    from dualservo.evaluation.trial import calibrate_robot
     from dualservo.experiments.report import run_and_report
 
     scenario = _scenario(experiment)
     overrides = {**scenario.scene(), **_overrides(seed, gap)}
     settings = load_settings(settings_path, overrides)
-    metrics, written = run_and_report(scenario, settings, out, open_loop=open_loop, video=not no_video,
-                                      task_file=task_file)
+    if calibrate:
+        out.mkdir(parents=True, exist_ok=True)
+        path = calibrate_robot(settings.seed, settings.sim.gap.preset, out,
+                               str(settings_path) if settings_path else None)
+        click.echo(f"calibrated the head: {path}")
+        settings = load_settings(settings_path, {**overrides, "perception.calibration": str(path)})
+    metrics, written = run_and_report(scenario, settings, out, mode=mode, video=not no_video, task_file=task_file,
+                                      record=record, time_limit_s=time_limit)
     verdict = "succeeded" if metrics.get("success") else f"failed ({metrics.get('failure') or 'criteria not met'})"
-    click.echo(f"{experiment}: {verdict} in {metrics['sim_time_s']:.1f} s of robot time "
+    click.echo(f"{experiment} ({mode}): {verdict} in {metrics['sim_time_s']:.1f} s of robot time "
                f"({metrics['realtime_factor']:.1f}x real time)")
-    for side, errors in metrics["tcp_error_mm"].items():
-        pre, grasp = errors["pre"], errors["grasp"]
-        fmt = lambda v: "-" if v is None else f"{v:.1f} mm"  # noqa: E731
-        click.echo(f"  {side} hand true TCP error: pre {fmt(pre)}, grasp {fmt(grasp)}")
+    for side, errors in (metrics.get("grasp_error") or {}).items():
+        click.echo(f"  {side} hand at the grasp: {errors['taught_mm']:.1f} mm, {errors['taught_deg']:.1f} deg from "
+                   f"the taught pose (its own FK was off by {errors['fk_mm']:.1f} mm)")
     for path in written:
         click.echo(f"wrote {path}")
 
 
 @cli.command()
 @click.argument("experiment")
-@click.option("--seeds", type=click.IntRange(min=1), default=10, show_default=True, help="Trials, seeds 0..N-1.")
+@click.option("--trials", type=int, default=20, show_default=True, help="Robot draws (seeds), each run in every mode.")
 @click.option("--first-seed", type=click.IntRange(min=0), default=0, show_default=True)
-@click.option("--open-loop", is_flag=True, help="Run the kinematics-only baseline instead.")
-@click.option("--gap", type=click.Choice(["off", "default", "large"]), default=None)
-@click.option("--calibrate", is_flag=True, help="Calibrate each robot's head first (dualservo calibrate head).")
+@click.option("--gap", type=click.Choice(["off", "default", "large"]), default="default", show_default=True)
+@click.option("--calibrate", is_flag=True, help="Calibrate each robot's head first (II-C).")
+@click.option("--baselines", is_flag=True, help="Also run the objects-once baseline (the open loop).")
+@click.option("--workers", type=int, default=None, help="Local worker processes [default: the cores].")
+@click.option("--ray", "ray_address", default=None, metavar="local|auto|HOST:PORT",
+              help="Run the trials on Ray (pip install 'dualservo[ray]'): start it here, or join a cluster.")
+@click.option("--time-limit", type=click.FloatRange(min=0, min_open=True), default=None,
+              help="Stop every run after this many seconds of robot time (smoke runs).")
+@click.option("--settings", "settings_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="A TOML settings file for every trial (under the scenario's scene).")
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), required=True)
-def trials(experiment: str, seeds: int, first_seed: int, open_loop: bool, gap: str | None, calibrate: bool,
-           out: Path) -> None:
-    """Randomized trials: each seed is a different robot (reality gap), scene and start."""
-    from dualservo.evaluation.trials import run_trials, write_table
+@click.option("--resume", is_flag=True, help="Go on with the evaluation in --out: skip the trials it holds.")
+def evaluate(experiment: str, trials: int, first_seed: int, gap: str, calibrate: bool, baselines: bool,
+             workers: int | None, ray_address: str | None, time_limit: float | None, settings_path: Path | None,
+             out: Path, resume: bool) -> None:
+    """Randomized trials: each seed a robot draw, object placement and start, run in every mode.
 
-    def progress(metrics: dict[str, Any]) -> None:
-        e = metrics["tcp_error_mm"]
-        click.echo(f"seed {metrics['seed']}: {'success' if metrics.get('success') else 'failure'}"
-                   f" (grasp error left {e['left']['grasp']}, right {e['right']['grasp']} mm)"
-                   f"{'; ' + metrics['failure'] if metrics.get('failure') else ''}")
+    Writes one JSON file per trial as it ends (trials/), then report.md with plots and summary.json.
+    """
+    import os
+    import shlex
 
-    out.mkdir(parents=True, exist_ok=True)
-    table = run_trials(_scenario(experiment), range(first_seed, first_seed + seeds), open_loop, gap, progress,
-                       out if calibrate else None)
-    click.echo(table.text())
-    for path in write_table(table, out):
+    from dualservo.evaluation.evaluate import EvaluationPlan
+    from dualservo.evaluation.evaluate import evaluate as run_evaluation
+
+    modes = ("servo", "kinematic-hands", "objects-once") if baselines else ("servo", "kinematic-hands")
+    plan = EvaluationPlan(experiment, trials, first_seed, gap, calibrate, modes,
+                          str(settings_path) if settings_path else None, time_limit)
+    if workers is None:
+        workers = os.cpu_count() or 1
+    if workers < 1:
+        raise DualservoError(f"--workers must be at least 1, got {workers}")
+    command = shlex.join(["dualservo", *sys.argv[1:]]) if sys.argv[1:2] == ["evaluate"] else \
+        f"dualservo evaluate {experiment} --trials {trials} --first-seed {first_seed} --gap {gap} --out {out}"
+    outcome = run_evaluation(plan, out, workers, ray_address, resume, command)
+    for mode, m in outcome.summary["modes"].items():
+        low, high = m["ci95"]
+        click.echo(f"{mode}: {m['successes']}/{m['trials']} succeeded ({100 * m['rate']:.1f} %, "
+                   f"95 % {100 * low:.1f}-{100 * high:.1f} %)")
+    click.echo(f"ran {outcome.ran} trials, kept {outcome.skipped} already done")
+    for path in outcome.written:
         click.echo(f"wrote {path}")
 
 

@@ -6,19 +6,24 @@
                                                                  └────▶ platform servo (III-C)
 
 The controller holds the robot's profile and its own nominal model; it never
-sees simulator state. ``open_loop`` is the baseline the paper argues against:
-the objects are located once, and the hands are then driven by kinematics only.
+sees simulator state. Its :class:`VisionMode` says which visual feedback it
+uses: all of it (``servo``, the paper), or a baseline that drops a part:
+``kinematic-hands`` drops the hand markers (hands from forward kinematics
+only, objects perceived and tracked as usual), ``objects-once`` also stops
+perceiving each object once it has been located (the open loop the paper
+argues against).
 """
 
 from __future__ import annotations
 
 import time as wallclock
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from dualservo.control import ArmServo, ExternalForce, PlatformServo, internal_offsets, safety_response
-from dualservo.estimation import StateEstimator
+from dualservo.errors import DualservoError, unknown_choice
+from dualservo.estimation import Estimate, StateEstimator
 from dualservo.gaze import AreaOfInterest, FixationIK, HeadVelocityController, UpdateGate
 from dualservo.model import NominalModel
 from dualservo.perception import HeadEyeModel, Percept, Perception
@@ -27,6 +32,29 @@ from dualservo.robot.profile import SIDES, Side
 from dualservo.robot.types import Command, SensorReading, StereoFrame
 from dualservo.settings import Settings
 from dualservo.tasks.base import Task, TaskOutput, TickContext
+
+
+@dataclass(frozen=True, slots=True)
+class VisionMode:
+    """Which visual feedback the controller uses."""
+
+    name: str
+    hand_fixes: bool  # hand markers correct the hands' kinematic estimates (eq. 1-2)
+    objects_tracked: bool  # objects are perceived all along, not only until first located
+    summary: str
+
+
+VISION_MODES: dict[str, VisionMode] = {mode.name: mode for mode in (
+    VisionMode("servo", True, True, "visual servoing: hands and objects from vision (the paper)"),
+    VisionMode("kinematic-hands", False, True, "hands from forward kinematics only, objects tracked by vision"),
+    VisionMode("objects-once", False, False, "objects located once, then kinematics only (open loop)"),
+)}
+
+
+def vision_mode(name: str) -> VisionMode:
+    if name not in VISION_MODES:
+        raise DualservoError(unknown_choice("mode", name, VISION_MODES))
+    return VISION_MODES[name]
 
 
 @dataclass(frozen=True, slots=True)
@@ -41,6 +69,7 @@ class TickRecord:
     error_vector: dict[Side, np.ndarray] = field(default_factory=dict)  # (3,) target - estimate [m]
     fixed: frozenset[Side] = frozenset()  # hands that got a visual fix this tick
     percept: Percept | None = None  # the frame perceived this tick, if any
+    estimate: Estimate | None = None  # the fused hands and objects the task saw
     gated: bool = False  # a new frame was dropped by the gaze gate
     forces: dict[Side, np.ndarray] = field(default_factory=dict)
     platform_distance: np.ndarray | None = None  # (3,) x, y [m], yaw [rad] still to go
@@ -49,12 +78,12 @@ class TickRecord:
 
 class Controller:
     def __init__(self, nominal: NominalModel, settings: Settings, task: Task, head_eye: HeadEyeModel | None = None,
-                 open_loop: bool = False) -> None:
+                 mode: str = "servo") -> None:
         self.nominal = nominal
         self.profile = nominal.profile
         self.settings = settings
         self.task = task
-        self.open_loop = open_loop
+        self.mode = vision_mode(mode)
         self.head_eye = head_eye if head_eye is not None else HeadEyeModel(nominal)
         self.perception = Perception(nominal, settings.perception, settings.objects, self.head_eye)
         self.table_detector = TableEdgeDetector(settings.perception)
@@ -79,6 +108,8 @@ class Controller:
         self._last_output: TaskOutput | None = None
         self._hip_still = np.zeros(len(self.profile.hip.joints))
         self._hold: dict[Side, np.ndarray | None] = {side: None for side in SIDES}  # pose a hand without a task keeps
+        self.perceived_frames = 0
+        self.stereo_mismatch_frames = 0  # frames with a marker pair that failed only the epipolar check
 
     # --- one tick ---------------------------------------------------------------------------
 
@@ -107,7 +138,8 @@ class Controller:
         gaze_velocity[self._head] = head
         self.gate.record(now, np.r_[gaze_velocity[self._gaze], twist[2]])
         return TickRecord(now, output.phase, output, command, {s: float(np.linalg.norm(e)) for s, e in errors.items()},
-                          errors, fixed, percept, gated, forces, platform_distance, wallclock.perf_counter() - start)
+                          errors, fixed, percept, estimate, gated, forces, platform_distance,
+                          wallclock.perf_counter() - start)
 
     # --- parts ------------------------------------------------------------------------------
 
@@ -118,12 +150,13 @@ class Controller:
         self._last_sequence = frame.sequence
         if not self.gate.allows(frame.capture_time):
             return None, frozenset(), True
-        wanted = [name for name in self.task.objects if not (self.open_loop and name in self._located)]
+        wanted = [name for name in self.task.objects if self.mode.objects_tracked or name not in self._located]
         priors = self.estimator.object_poses(frame.capture_time)
         percept = self.perception.perceive(frame, objects=wanted, priors=priors)
-        if self.open_loop:  # no hand fixes, and each object only until first located
-            percept = Percept(percept.capture_time, percept.sequence, percept.stereo, (), percept.objects,
-                              percept.usable, percept.seconds)
+        self.perceived_frames += 1
+        self.stereo_mismatch_frames += percept.unmatched_epipolar_px is not None
+        if not self.mode.hand_fixes:
+            percept = replace(percept, markers=())
         update = self.estimator.visual_update(percept, frame.q_capture)
         self._located |= set(update.objects_used)
         if self._last_output is not None and self._last_output.wants_table and percept.stereo is not None:
@@ -166,6 +199,10 @@ class Controller:
         arms, errors = {}, {}
         for side in SIDES:
             target = output.arm_targets.get(side)
+            if output.guided:  # a person moves the arm; it stays where they leave it
+                self._hold[side] = None
+                arms[side] = np.zeros(len(self.profile.arms[side].joints))
+                continue
             if target is None:  # no task for this hand: it holds where it is, and still gives way to a push
                 frame = self.profile.arms[side].tcp_frame
                 if self._hold[side] is None:

@@ -31,6 +31,7 @@ class ObjectEstimate:
     last_seen: float  # capture time of the last observation used [s]
     age: float  # [s] since then
     sigma: float  # [m] position uncertainty
+    misses: int = 0  # frames in a row that looked for it and did not see it where predicted
     parts: dict[str, np.ndarray] = field(default_factory=dict)  # last observed part positions (not predicted)
 
     def __post_init__(self) -> None:
@@ -63,6 +64,7 @@ class ObjectTracker:
         self._parts: dict[str, np.ndarray] = {}
         self._outliers: list[tuple[float, np.ndarray]] = []
         self.rejected = 0
+        self.misses = 0
         self._fitted: tuple[np.ndarray, float, np.ndarray, float] | None = None  # cleared by new observations
 
     @property
@@ -70,7 +72,15 @@ class ObjectTracker:
         return bool(self._history)
 
     def observe(self, observation: ObjectObservation, capture_time: float) -> bool:
-        """Take an observation; returns whether it was used (complete and good enough)."""
+        """Take an observation; returns whether it was used (complete and good enough).
+
+        A frame that looked for the object and did not use it counts as a miss; a used one ends the run.
+        """
+        used = self._take(observation, capture_time)
+        self.misses = 0 if used else self.misses + 1
+        return used
+
+    def _take(self, observation: ObjectObservation, capture_time: float) -> bool:
         if observation.T_world_object is None or observation.quality < self.settings.object_min_quality:
             return False
         if self._history and capture_time <= self._history[-1][0]:
@@ -122,18 +132,30 @@ class ObjectTracker:
         T = _rotate_z(T, anchor_yaw - _yaw(last_pose) + yaw_rate * horizon)
         # Uncertainty: the observation's, plus half the distance extrapolated, plus growth once stale.
         sigma = self.settings.visual_sigma + 0.5 * float(np.linalg.norm(velocity)) * horizon + (age - horizon) * 0.05
-        return ObjectEstimate(self.name, T, velocity, yaw_rate, last_time, age, sigma, dict(self._parts))
+        return ObjectEstimate(self.name, T, velocity, yaw_rate, last_time, age, sigma, self.misses, dict(self._parts))
 
     def _fit(self, last_time: float, last_pose: np.ndarray) -> tuple[np.ndarray, float, np.ndarray, float]:
-        """Velocity and yaw rate by least squares over the window; the fitted pose at the last time."""
-        if len(self._history) < 3:
-            return np.zeros(3), 0.0, last_pose[:3, 3].copy(), _yaw(last_pose)
+        """Velocity and yaw rate by least squares over the window; the fitted pose at the last time.
+
+        A velocity is believed only when the observations show it: enough of them, over a long enough
+        stretch, and faster than both the dead band and three standard errors of the fit. Three noisy
+        poses 60 ms apart otherwise make a standing object "move" at 10 cm/s, and extrapolating that
+        for two seconds puts it 20 cm away, out of view and never seen again.
+        """
+        s = self.settings
         times = np.array([h[0] for h in self._history]) - last_time
         positions = np.array([h[1][:3, 3] for h in self._history])
         yaws = np.unwrap([_yaw(h[1]) for h in self._history])
+        still = (np.zeros(3), 0.0, positions.mean(axis=0), float(np.mean(yaws)))
+        spread = float(np.sum((times - times.mean()) ** 2))
+        if len(times) < s.velocity_min_observations or times[-1] - times[0] < s.velocity_min_span_s:
+            return still
         A = np.c_[times, np.ones_like(times)]
-        (velocity, anchor), *_ = np.linalg.lstsq(A, positions, rcond=None)
+        (velocity, anchor), residuals, *_ = np.linalg.lstsq(A, positions, rcond=None)
+        noise = max(float(np.sum(residuals)) / (3 * (len(times) - 2)), s.visual_sigma**2)  # per axis [m^2]
+        standard_error = np.sqrt(3 * noise / spread)  # of the speed [m/s]
+        speed = float(np.linalg.norm(velocity))
+        if speed < max(s.velocity_deadband, 3 * standard_error):
+            return still
         (yaw_rate, anchor_yaw), *_ = np.linalg.lstsq(A, yaws, rcond=None)
-        if np.linalg.norm(velocity) < self.settings.velocity_deadband:
-            return np.zeros(3), 0.0, positions.mean(axis=0), float(np.mean(yaws))
         return velocity, float(yaw_rate), anchor, float(anchor_yaw)

@@ -16,6 +16,8 @@ class EstimationSettings:
     object_min_quality: float = 0.3  # observations of lower quality do not update a track
     max_prediction_s: float = 2.0  # [s] beyond this age a track is stale and stops extrapolating
     velocity_deadband: float = 0.015  # [m/s] slower than this an object is taken to stand still
+    velocity_min_observations: int = 6  # fewer observations in the window give no velocity
+    velocity_min_span_s: float = 0.3  # [s] nor do observations over a shorter stretch than this
     outlier_distance: float = 0.04  # [m] an observation this far from the prediction is an outlier
     outlier_yaw_deg: float = 15.0
     outlier_run: int = 15  # this many agreeing outliers in a row restart the track
@@ -24,6 +26,8 @@ class EstimationSettings:
         for name in ("allocation_radius", "visual_sigma", "object_window_s", "max_prediction_s"):
             if getattr(self, name) <= 0:
                 raise ValueError(f"{name} must be positive")
+        if self.velocity_min_observations < 3 or self.velocity_min_span_s <= 0:
+            raise ValueError("velocity_min_observations must be at least 3 and velocity_min_span_s positive")
         if self.average_radius < 0 or self.average_fixes < 1:
             raise ValueError("average_radius must not be negative and average_fixes at least 1")
         if self.travel_sigma < 0 or self.velocity_deadband < 0 or not 0 <= self.object_min_quality <= 1:

@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from dualservo.experiments.scenario import Scenario
 from dualservo.model import NominalModel
@@ -43,6 +44,26 @@ class Trace:
     perception_seconds: list[float] = field(default_factory=list)
 
 
+@dataclass(frozen=True, slots=True)
+class GraspSnapshot:
+    """One hand when the fingers began to close: true poses and the robot's own kinematics (evaluation only)."""
+
+    T_world_tcp: np.ndarray  # (4, 4) true TCP, K
+    T_world_object: np.ndarray  # (4, 4) true object, K
+    T_platform_tcp_true: np.ndarray  # (4, 4) true TCP relative to the true platform
+    T_platform_tcp_fk: np.ndarray  # (4, 4) the nominal model's TCP from the encoders, relative to the platform
+
+
+def pose_error(T_a: np.ndarray, T_b: np.ndarray) -> tuple[float, float]:
+    """(position [mm], rotation [deg]) between two poses."""
+    position = float(np.linalg.norm(T_a[:3, 3] - T_b[:3, 3])) * 1e3
+    rotation = float(np.degrees(np.linalg.norm(Rotation.from_matrix(T_a[:3, :3].T @ T_b[:3, :3]).as_rotvec())))
+    return position, rotation
+
+
+TIMING_KEYS = ("wall_time_s", "realtime_factor")  # the only metrics that depend on the machine, not on the seed
+
+
 @dataclass(slots=True)
 class Run:
     scenario: Scenario
@@ -57,6 +78,7 @@ class Run:
     wall_seconds: float = 0.0
     start_heights: dict[str, float] = field(default_factory=dict)
     events: dict[str, Any] = field(default_factory=dict)
+    grasp_snapshot: dict[Side, GraspSnapshot] | None = None  # truth when the fingers began to close
 
     # --- truth ---------------------------------------------------------------------------
 
@@ -103,6 +125,22 @@ class Run:
             out[side] = {"pre": pre, "grasp": grasp}
         return out
 
+    def grasp_errors(self) -> dict[str, Any] | None:
+        """True grasp error per hand when the fingers began to close: against the taught pose on the true
+        object, against the pose the teaching was designed for, and the robot's own FK error there."""
+        if self.grasp_snapshot is None:
+            return None
+        _, design = self.scenario.teaching_design(self.settings)
+        out: dict[str, Any] = {}
+        for side, shot in self.grasp_snapshot.items():
+            taught = shot.T_world_object @ self.taught.hand(side).grasp.matrix
+            designed = shot.T_world_object @ design[side][1]
+            rows = {"taught": pose_error(shot.T_world_tcp, taught), "design": pose_error(shot.T_world_tcp, designed),
+                    "fk": pose_error(shot.T_platform_tcp_fk, shot.T_platform_tcp_true)}
+            out[side] = {f"{name}_{unit}": round(value, 3) for name, (mm, deg) in rows.items()
+                         for unit, value in (("mm", mm), ("deg", deg))}
+        return out
+
     def phase_durations(self) -> dict[str, float]:
         durations: dict[str, float] = {}
         dt = self.backend.control_period
@@ -135,24 +173,28 @@ class Run:
             "scenario": self.scenario.name,
             "seed": self.settings.seed,
             "gap": self.settings.sim.gap.preset,
-            "open_loop": self.controller.open_loop,
+            "mode": self.controller.mode.name,
+            "head_calibrated": bool(self.settings.perception.calibration),
             "failure": self.failure,
+            "failure_phase": (self.trace.phase[-1] if self.trace.phase else None) if self.failure else None,
             "tcp_error_mm": self.tcp_errors(),
+            "grasp_error": self.grasp_errors(),
             "phase_durations_s": self.phase_durations(),
             "sim_time_s": round(sim_time, 3),
             "wall_time_s": round(self.wall_seconds, 3),
             "realtime_factor": round(sim_time / max(self.wall_seconds, 1e-9), 3),
             "velocity_clips": self.backend.stats.velocity_clips,
             "visual_updates": {"used": self.controller.gate.passed, "blocked": self.controller.gate.blocked},
+            "stereo_mismatch_frames": self.controller.stereo_mismatch_frames,
             "max_force_n": {s: round(max(self.trace.force[s] or [0.0]), 2) for s in SIDES},
         }
         base.update(self.scenario.judge(self))
         return base
 
 
-def prepare(scenario: Scenario, settings: Settings | None = None, open_loop: bool = False,
+def prepare(scenario: Scenario, settings: Settings | None = None, mode: str = "servo",
             task_file: str | None = None, seed: int | None = None, gap: str | None = None) -> Run:
-    """Build the backend, the controller and the scenario's task."""
+    """Build the backend, the controller (in vision ``mode``, see ``runtime.VISION_MODES``) and the task."""
     if settings is None:
         overrides: dict[str, Any] = dict(scenario.scene())
         if seed is not None:
@@ -165,21 +207,26 @@ def prepare(scenario: Scenario, settings: Settings | None = None, open_loop: boo
     nominal = NominalModel(backend.profile)
     head_eye = load_head_eye(nominal, settings.perception.calibration)
     task = scenario.build_task(nominal, settings, taught)
-    controller = Controller(nominal, settings, task, head_eye, open_loop=open_loop)
+    controller = Controller(nominal, settings, task, head_eye, mode=mode)
     run = Run(scenario, settings, backend, SimTruth(backend), controller, taught)
     for name in settings.scene.objects:
         run.start_heights[name] = float(run.truth.T_world_object(name)[2, 3])
     return run
 
 
-def execute(run: Run, on_tick: Any = None, limit_check: bool = True) -> dict[str, Any]:
-    """Run to the end (done, failure or timeout); returns the metrics. ``on_tick(run, record)`` sees every tick."""
+def execute(run: Run, on_tick: Any = None, limit_check: bool = True, time_limit_s: float | None = None,
+            ) -> dict[str, Any]:
+    """Run to the end (done, failure or timeout); returns the metrics. ``on_tick(run, record)`` sees every tick.
+
+    ``time_limit_s`` stops the run earlier than the scenario's timeout (short runs for tests and smoke checks).
+    """
     backend, controller, trace = run.backend, run.controller, run.trace
     profile = backend.profile
     lower, upper = controller.nominal.lower, controller.nominal.upper
     arm_index = {side: profile.index(profile.arms[side].joints) for side in SIDES}
     start = wallclock.perf_counter()
-    while backend.time < run.scenario.timeout_s:
+    timeout = run.scenario.timeout_s if time_limit_s is None else min(time_limit_s, run.scenario.timeout_s)
+    while backend.time < timeout:
         reading = backend.read()
         record = controller.tick(reading)
         if limit_check:
@@ -189,6 +236,8 @@ def execute(run: Run, on_tick: Any = None, limit_check: bool = True) -> dict[str
         _trace(run, record)
         if on_tick is not None:
             on_tick(run, record)
+        if record.phase == "close" and run.grasp_snapshot is None:
+            run.grasp_snapshot = _grasp_snapshot(run, reading.q)
         if record.output.failure is not None:
             run.failure = record.output.failure
             break
@@ -197,9 +246,24 @@ def execute(run: Run, on_tick: Any = None, limit_check: bool = True) -> dict[str
             break
     else:
         phase = trace.phase[-1] if trace.phase else "?"
-        run.failure = f"timed out after {run.scenario.timeout_s:.0f} s (phase {phase})"
+        run.failure = f"timed out after {timeout:.0f} s (phase {phase})"
     run.wall_seconds = wallclock.perf_counter() - start
+    if run.failure is not None and controller.stereo_mismatch_frames > 0.5 * max(controller.perceived_frames, 1):
+        run.failure += (f"; in {controller.stereo_mismatch_frames} of {controller.perceived_frames} frames a marker "
+                        "failed only the epipolar check: the eyes' poses are off, calibrate the head")
     return run.metrics()
+
+
+def _grasp_snapshot(run: Run, q: np.ndarray) -> dict[Side, GraspSnapshot]:
+    truth, profile = run.truth, run.backend.profile
+    state = run.controller.nominal.state(q)
+    T_W_platform = state.T_world(profile.base_frame)
+    shots = {}
+    for side in SIDES:
+        tcp = profile.arms[side].tcp_frame
+        shots[side] = GraspSnapshot(truth.T_world_tcp(side), truth.T_world_object(run.taught.hand(side).object),
+                                    truth.T_platform(tcp), np.linalg.solve(T_W_platform, state.T_world(tcp)))
+    return shots
 
 
 def _check_limits(q: np.ndarray, record: TickRecord, lower: np.ndarray, upper: np.ndarray,

@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from dualservo.experiments.scenario import Scenario
+from dualservo.gaze import GazeSearch
 from dualservo.model import NominalModel
 from dualservo.perception import load_head_eye
 from dualservo.robot.profile import SIDES, Side
@@ -28,10 +29,9 @@ def teach_scenario(scenario: Scenario, settings: Settings, out: Path | None) -> 
 
         session = TeachingSession(backend, nominal, settings, objects,
                                   load_head_eye(nominal, settings.perception.calibration))
-        T_K_W = np.linalg.inv(guide.truth.T_world_platform())  # W: the platform frame at start (it has not moved)
-        look_at = (T_K_W @ guide.object_pose(objects["left"]))[:3, 3] + [0.0, 0.0, 0.05]
         note = f"dualservo teach {scenario.name}; robot seed {settings.seed}, gap {settings.sim.gap.preset}"
-        taught = teach(session, place, design, look_at, scenario.name, backend.profile.name, note)
+        taught = teach(session, place, design, GazeSearch(settings.gaze.search), scenario.name, backend.profile.name,
+                       note)
         lines = ["taught pose against where the guide put the hand (position mm, rotation deg):"]
         for side in SIDES:
             for stage, k in (("pre", 0), ("grasp", 1)):

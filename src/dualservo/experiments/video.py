@@ -37,7 +37,7 @@ class VideoRecorder:
         self._next += self.period
         width, height = self.size
         overview = self._renderer.render(run.backend.data, OVERVIEW_CAMERA)
-        frame = run.backend.read().stereo
+        frame = run.backend.latest_frame  # not read(): that draws sensor noise and changes the run
         eyes = np.zeros((height, width // 2, 3), np.uint8)
         if frame is not None:
             small = [cv2.resize(np.asarray(frame.image(s)), (width // 2, height // 2)) for s in ("left", "right")]

@@ -51,7 +51,9 @@ class WokScenario(Scenario):
 
     def teaching_scene(self) -> Mapping[str, Any]:
         return {"scene.robot.pose": [0.05, 0.0, 0.0], "scene.robot.posture": "tucked",
-                "scene.objects": {"wok": {"position": list(WOK_AT)}}}
+                "scene.objects": {"wok": {"position": list(WOK_AT)}},
+                # the wok is found by looking over the counter in front of the robot, as during servoing
+                "gaze.search": {"x": [0.5, 0.8], "y": [-0.2, 0.2], "z": 0.95, "columns": 3, "rows": 2}}
 
     def teaching_design(self, settings: Settings) -> tuple[dict[Side, str], dict[Side, tuple[np.ndarray, np.ndarray]]]:
         wok = settings.objects.wok

@@ -40,6 +40,10 @@ class GazeSearch:
         point = None if exhausted else self.points[self.index]
         return SearchStatus(point, self.index, len(self.points), exhausted)
 
+    def restart(self) -> None:
+        """Sweep again from the first point."""
+        self.index = 0
+
     def next(self) -> SearchStatus:
         self.index += 1
         return self.status()

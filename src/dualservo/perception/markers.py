@@ -56,6 +56,10 @@ class MarkerDetector:
     def __init__(self, settings: PerceptionSettings, marker_radius: float) -> None:
         self.settings = settings
         self.marker_radius = marker_radius
+        # Of the last frame: the epipolar distance [px] of the best pairing open to a ball seen in both images
+        # that matched nothing, if the epipolar check was what failed it (None otherwise). Consistently a few
+        # pixels above the tolerance, it says the eyes' model is off: calibrate the head.
+        self.unmatched_epipolar_px: float | None = None
 
     def blobs(self, segmentation: Segmentation) -> list[Blob]:
         s = self.settings
@@ -64,13 +68,16 @@ class MarkerDetector:
 
     def detect(self, left: Segmentation, right: Segmentation, stereo: StereoPair) -> list[MarkerCandidate]:
         s = self.settings
+        self.unmatched_epipolar_px = None
         blobs_left, blobs_right = self.blobs(left), self.blobs(right)
         if not blobs_left or not blobs_right:
             return []
         pairs = []
+        nearest = np.full(len(blobs_left), np.inf)  # smallest epipolar distance of each left ball
         for i, bl in enumerate(blobs_left):
             for j, br in enumerate(blobs_right):
                 epipolar = float(stereo.epipolar_distance(bl.centroid, br.centroid)[0])
+                nearest[i] = min(nearest[i], epipolar)
                 if epipolar > s.epipolar_tolerance_px:
                     continue
                 point = stereo.triangulate(bl.centroid, br.centroid)[0]
@@ -96,4 +103,8 @@ class MarkerDetector:
             bl, br = blobs_left[i], blobs_right[j]
             candidates.append(MarkerCandidate(point, {"left": bl.centroid, "right": br.centroid},
                                               {"left": bl.radius, "right": br.radius}, reprojection, epipolar))
+        unmatched = [nearest[i] for i in range(len(blobs_left))
+                     if i not in used_left and nearest[i] > s.epipolar_tolerance_px]
+        if unmatched:
+            self.unmatched_epipolar_px = float(min(unmatched))
         return candidates

@@ -36,6 +36,8 @@ class Percept:
     objects: dict[str, ObjectObservation] = field(default_factory=dict)  # only those seen
     usable: dict[Side, bool] = field(default_factory=dict)  # which images could be processed
     seconds: float = 0.0  # wall time of perception [s]
+    # a ball seen in both images whose pairing failed only the epipolar check: its distance [px] (see markers)
+    unmatched_epipolar_px: float | None = None
 
 
 class Perception:
@@ -67,9 +69,11 @@ class Perception:
             segmentations[side] = Segmentation(image) if image is not None else None
         usable = {side: segmentations[side] is not None for side in SIDES}
         markers: list[MarkerCandidate] = []
+        mismatch = None
         left, right = segmentations["left"], segmentations["right"]
         if left is not None and right is not None:
             markers = self.markers.detect(left, right, stereo)
+            mismatch = self.markers.unmatched_epipolar_px
         found: dict[str, ObjectObservation] = {}
         names = list(self.localizers) if objects is None else list(objects)
         for name in names:
@@ -78,4 +82,4 @@ class Perception:
             if observation is not None:
                 found[name] = observation
         return Percept(frame.capture_time, frame.sequence, stereo, tuple(markers), found, usable,
-                       time.perf_counter() - start)
+                       time.perf_counter() - start, mismatch)

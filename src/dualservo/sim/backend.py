@@ -108,6 +108,15 @@ class SimBackend:
             stereo=self._latest_frame,
         )
 
+    @property
+    def latest_frame(self) -> StereoFrame | None:
+        """The newest delivered stereo frame, without taking a reading (no sensor noise is drawn).
+
+        For observers beside the loop (videos, recordings): calling :meth:`read` would draw encoder and
+        wrench noise and so change the run they watch.
+        """
+        return self._latest_frame
+
     def send(self, command: Command) -> None:
         command.check_shapes(self._profile)
         qd = np.zeros(self._profile.nq)

@@ -5,7 +5,11 @@ located (and says so when it has not). Then the platform servos to a pose
 offset from the centre of both hands' grasp targets, its heading square to the
 counter's front edge, not to the object: the arms' redundancy takes up the
 object's own orientation later. The target is recomputed from every new visual
-estimate, so odometry drift is corrected as the robot drives.
+estimate, so odometry drift is corrected as the robot drives. An object that
+goes unseen for a while although the gaze is on it is not where the track says:
+the platform stops and the search starts again. (Unseen means looked for in
+frames the gaze gate let through: while the platform turns, no frame passes,
+and the track's prediction carries the drive.)
 """
 
 from __future__ import annotations
@@ -35,9 +39,16 @@ class PlatformApproach:
         self.started: float | None = None
         self.looked_since: float | None = None
         self.target: np.ndarray | None = None
+        self.relocations = 0  # times an object was lost while driving and searched for again
 
     def _known(self, context: TickContext) -> bool:
-        return all(name in context.estimate.objects for name in self.taught.objects)
+        """Every object the task needs seen just now (not only predicted from an old sighting)."""
+        objects = context.estimate.objects
+        return all(name in objects and objects[name].age <= self.settings.fresh_s for name in self.taught.objects)
+
+    def _lost(self, context: TickContext) -> list[str]:
+        objects = context.estimate.objects
+        return [name for name in self.taught.objects if objects[name].misses >= self.settings.lost_after_frames]
 
     def grasp_centre(self, context: TickContext) -> np.ndarray:
         """Centre of both hands' grasp targets (eq. 3), W."""
@@ -56,7 +67,7 @@ class PlatformApproach:
             normal = context.table.yaw + np.pi / 2
             if np.cos(wrap(normal - towards)) < 0:
                 normal += np.pi
-            if abs(wrap(normal - towards)) < np.radians(60):
+            if abs(wrap(normal - towards)) < np.radians(self.settings.counter_normal_tolerance_deg):
                 heading = normal
         c, s = np.cos(heading), np.sin(heading)
         ax, ay = self.taught.approach
@@ -68,6 +79,11 @@ class PlatformApproach:
             self.started = t
         if t - self.started > self.settings.timeout_s:
             return TaskOutput(self.phase, failure=f"approach not completed within {self.settings.timeout_s:.0f} s")
+        if self.phase == "drive" and self._lost(context):
+            self.phase = "search"
+            self.search.restart()
+            self.looked_since = None
+            self.relocations += 1
         if self.phase == "search":
             if self._known(context):
                 self.phase = "drive"
@@ -88,8 +104,10 @@ class PlatformApproach:
     def _search(self, context: TickContext) -> TaskOutput:
         status = self.search.status()
         if status.exhausted:
-            missing = [n for n in self.taught.objects if n not in context.estimate.objects]
-            return TaskOutput("search", failure=f"searched the workspace; not found: {', '.join(missing)}")
+            objects = context.estimate.objects
+            missing = [n for n in self.taught.objects if n not in objects or objects[n].age > self.settings.fresh_s]
+            again = f" (lost {self.relocations}x while driving)" if self.relocations else ""
+            return TaskOutput("search", failure=f"searched the workspace; not found: {', '.join(missing)}{again}")
         assert status.point is not None
         if context.gaze_arrived:
             if self.looked_since is None:

@@ -45,6 +45,7 @@ class TaskOutput:
     wants_table: bool = False  # perceive the counter's edge
     stages: dict[Side, str] = field(default_factory=dict)  # which taught pose each hand is heading for
     feedforward: dict[Side, np.ndarray] = field(default_factory=dict)  # (3,) target velocity [m/s] of moving targets
+    guided: bool = False  # a person guides the arms (zero-force teaching, IV-C): command them no motion
     done: bool = False
     failure: str | None = None  # why the task gave up
 

@@ -46,8 +46,10 @@ class BimanualGrasp:
         self.phase = phase
         self.phase_started = time
 
-    def _objects_known(self, estimate: Estimate) -> bool:
-        return all(name in estimate.objects for name in self.taught.objects)
+    def _objects_seen_now(self, estimate: Estimate) -> bool:
+        """Every object seen just now, in the initialization view (not only predicted)."""
+        fresh = self.settings.object_fresh_s
+        return all(name in estimate.objects and estimate.objects[name].age <= fresh for name in self.taught.objects)
 
     def _target(self, side: Side, estimate: Estimate, stage: str) -> np.ndarray:
         hand = self.taught.hand(side)
@@ -70,8 +72,13 @@ class BimanualGrasp:
         if self.phase == "init":
             if centre is None:
                 return TaskOutput("init", failure="the objects to grasp are not known (not seen yet)")
-            if t - self.phase_started >= s.init_view_s and context.gaze_arrived and self._objects_known(estimate):
+            if t - self.phase_started >= s.init_view_s and context.gaze_arrived and self._objects_seen_now(estimate):
                 self._enter("approach", t)
+            elif t - self.phase_started > s.init_view_s + s.init_wait_s:
+                unseen = [n for n in self.taught.objects
+                          if n not in estimate.objects or estimate.objects[n].age > s.object_fresh_s]
+                return TaskOutput("init", failure=f"not where last seen: {', '.join(unseen)} (not in the "
+                                                  f"initialization view for {s.init_wait_s:.0f} s)")
             return TaskOutput("init", gaze=point_area(centre, "initialization"))
         if self.phase in ("approach", "grasp"):
             areas = {}

@@ -23,6 +23,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from dualservo.errors import DualservoError
+from dualservo.gaze import GazeSearch
 from dualservo.model import NominalModel
 from dualservo.perception import HeadEyeModel
 from dualservo.robot.backend import RobotBackend
@@ -57,7 +58,7 @@ class LookTask:
         if point is None:
             self._state.update(context.q)
             point = np.mean([self._state.T_world(frame)[:3, 3] for frame in self._tcps.values()], axis=0)
-        return TaskOutput("look", gaze=point_area(point, "teach"), force_mode="off")
+        return TaskOutput("look", gaze=point_area(point, "teach"), force_mode="off", guided=True)
 
 
 @dataclass(frozen=True, slots=True)
@@ -93,15 +94,32 @@ class TeachingSession:
             records.append(record)
         return records
 
-    def locate_objects(self, look_at: np.ndarray, seconds: float = 1.5) -> dict[str, np.ndarray]:
-        """Look at the objects until each has a tracked pose; returns them (W)."""
-        self.task.point = np.asarray(look_at, dtype=float)
+    def locate_objects(self, search: GazeSearch, dwell_s: float = 0.9, seconds: float = 1.5) -> dict[str, np.ndarray]:
+        """Sweep the gaze over ``search``'s points until every object is tracked, then look at them for
+        ``seconds`` more; returns their tracked poses (W)."""
+        status = search.status()
+        while not status.exhausted:
+            assert status.point is not None
+            self.task.point = status.point
+            self.run(dwell_s)
+            if not self._missing():
+                break
+            status = search.next()
+        if missing := self._missing():
+            raise DualservoError(f"teaching: searched {status.total} gaze points and did not find "
+                                 f"{', '.join(missing)}; put it in front of the robot")
+        poses = self._tracked()
+        self.task.point = np.mean([T[:3, 3] for T in poses.values()], axis=0) + [0.0, 0.0, 0.05]
         self.run(seconds)
-        estimate = self.controller.estimator.estimate(self.backend.read().q, self.backend.read().time)
-        missing = [n for n in self.task.objects if n not in estimate.objects]
-        if missing:
-            raise DualservoError(f"teaching: cannot see {', '.join(missing)} from the teaching position")
-        return {n: np.array(estimate.objects[n].T_world_object) for n in self.task.objects}
+        return self._tracked()
+
+    def _tracked(self) -> dict[str, np.ndarray]:
+        estimates = self.controller.estimator.object_poses(self.backend.read().time)
+        return {name: estimates[name] for name in self.task.objects if name in estimates}
+
+    def _missing(self) -> list[str]:
+        tracked = self._tracked()
+        return [name for name in self.task.objects if name not in tracked]
 
     def measure(self, objects_W: dict[str, np.ndarray], seconds: float = 1.5) -> Measurement:
         """Look at the hands; average T_object_tcp over the frames in which both hands were fixed."""
@@ -125,9 +143,9 @@ class TeachingSession:
 
 
 def teach(session: TeachingSession, guide: Guide, design: dict[Side, tuple[np.ndarray, np.ndarray]],
-          look_at: np.ndarray, task: str, robot: str, note: str) -> TaughtTask:
-    """Guide each hand to its designed pre- and grasp pose, measure both visually, return the taught task."""
-    objects_W = session.locate_objects(look_at)
+          search: GazeSearch, task: str, robot: str, note: str) -> TaughtTask:
+    """Find the objects, guide each hand to its designed pre- and grasp pose, measure both visually."""
+    objects_W = session.locate_objects(search)
     measured: dict[str, dict[Side, np.ndarray]] = {}
     for stage in ("pre", "grasp"):
         for side in SIDES:

@@ -1,0 +1,90 @@
+"""One trial: build the robot a seed stands for, run the scenario in a vision mode, judge it against truth.
+
+``run_trial`` is what every executor calls (in this process, in a pool worker,
+on a Ray node). It never raises for what happens inside the run: a limit that
+the controller broke or an error deep inside is a failed trial with its
+reason, so one bad draw does not lose an evaluation.
+"""
+
+from __future__ import annotations
+
+import tempfile
+import time as wallclock
+import traceback
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from dualservo import __version__
+from dualservo.evaluation.spec import TrialSpec
+from dualservo.settings import Settings, load_settings
+
+
+def trial_settings(spec: TrialSpec, calibration: Path | None = None) -> Settings:
+    """The settings of a trial: the scenario's scene over the settings file, then the seed and the gap."""
+    from dualservo.experiments.scenarios import SCENARIOS
+
+    scenario = SCENARIOS[spec.scenario]
+    overrides: dict[str, Any] = {**scenario.scene(), "seed": spec.seed, "sim.gap.preset": spec.gap}
+    if calibration is not None:
+        overrides["perception.calibration"] = str(calibration)
+    return load_settings(spec.settings_file, overrides)
+
+
+def calibrate_robot(seed: int, gap: str, folder: Path, settings_file: str | None = None, views: int = 24) -> Path:
+    """Head-eye calibration (II-C) of the robot a seed stands for, as `dualservo calibrate head` does it."""
+    from dualservo.calibration.run import calibrate_head
+    from dualservo.model import NominalModel
+    from dualservo.sim import SimBackend
+
+    overrides: dict[str, Any] = {"seed": seed, "sim.gap.preset": gap, "scene.board": {}, "scene.objects": {}}
+    settings = load_settings(settings_file, overrides)
+    with SimBackend(settings) as backend:
+        run = calibrate_head(backend, NominalModel(backend.profile), settings.objects.board, views,
+                             np.random.default_rng(seed))
+    return run.result.calibration.save(folder / f"head_seed{seed}.toml")
+
+
+def run_trial(spec: TrialSpec) -> dict[str, Any]:
+    """Run one trial; returns ``{"spec", "metrics", "version", "wall_time_s"}`` (metrics: ``runner.Run.metrics``)."""
+    from dualservo.experiments.runner import execute, prepare
+    from dualservo.experiments.scenarios import SCENARIOS
+
+    _one_thread()
+    start = wallclock.perf_counter()
+    with tempfile.TemporaryDirectory(prefix="dualservo-trial-") as tmp:
+        run = None
+        try:
+            calibration = calibrate_robot(spec.seed, spec.gap, Path(tmp), spec.settings_file) if spec.calibrate \
+                else None
+            run = prepare(SCENARIOS[spec.scenario], trial_settings(spec, calibration), mode=spec.mode)
+            metrics = execute(run, time_limit_s=spec.time_limit_s)
+        except Exception as e:  # the trial failed; the evaluation goes on and reports why
+            metrics = _crashed(run, spec, e)
+        finally:
+            if run is not None:
+                run.backend.close()
+    return {"spec": spec.to_dict(), "metrics": metrics, "version": __version__,
+            "wall_time_s": round(wallclock.perf_counter() - start, 3)}  # the whole trial, calibration included
+
+
+def _crashed(run: Any, spec: TrialSpec, error: Exception) -> dict[str, Any]:
+    where = traceback.extract_tb(error.__traceback__)[-1]
+    kind = "limit violated" if isinstance(error, AssertionError) else f"error ({type(error).__name__})"
+    reason = f"{kind}: {error} [{Path(where.filename).name}:{where.lineno}]"
+    if run is None:  # before the run existed (calibration, settings)
+        return {"scenario": spec.scenario, "seed": spec.seed, "gap": spec.gap, "mode": spec.mode, "success": False,
+                "failure": reason, "failure_phase": "setup", "tcp_error_mm": None, "grasp_error": None,
+                "phase_durations_s": {}, "sim_time_s": 0.0, "wall_time_s": 0.0, "realtime_factor": 0.0}
+    run.failure = reason
+    metrics: dict[str, Any] = run.metrics()
+    metrics["success"] = False
+    return metrics
+
+
+def _one_thread() -> None:
+    """One core per trial: executors run one trial per core, and threads inside one would only contend."""
+    import cv2
+
+    cv2.setNumThreads(1)

@@ -1,0 +1,180 @@
+"""`dualservo evaluate`: intervals, atomic per-trial files, resume after a kill, executors that agree, bad input.
+
+Trials here are shortened (``--time-limit``): what is checked is the machinery,
+which treats a 2 s trial exactly as a 60 s one. Seeds 300-309 are used nowhere else.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from dualservo.errors import DualservoError
+from dualservo.evaluation.evaluate import EvaluationPlan, evaluate
+from dualservo.evaluation.executors import PoolExecutor, RayExecutor, SerialExecutor
+from dualservo.evaluation.spec import TrialSpec
+from dualservo.evaluation.store import ResultStore, identity
+from dualservo.evaluation.summary import summarize, wilson_interval
+from dualservo.evaluation.trial import run_trial
+from dualservo.experiments.runner import TIMING_KEYS
+
+DUALSERVO = [sys.executable, "-m", "dualservo.cli"]
+SHORT = 1.5  # [s] of robot time per trial
+
+
+def _wilson_by_hand(k: int, n: int, z: float = 1.959963984540054) -> tuple[float, float]:
+    """The Wilson score interval from its textbook formula (the oracle for scipy's)."""
+    p = k / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z / (1 + z * z / n) * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n))
+    return centre - half, centre + half
+
+
+@pytest.mark.parametrize(("k", "n"), [(0, 2), (10, 10), (7, 25), (193, 200), (1, 1)])
+def test_the_wilson_interval_is_the_textbook_one(k: int, n: int) -> None:
+    low, high = wilson_interval(k, n)
+    expected = _wilson_by_hand(k, n)
+    assert abs(low - max(expected[0], 0.0)) < 1e-9 and abs(high - min(expected[1], 1.0)) < 1e-9
+    assert low <= k / n <= high
+
+
+def _deterministic(result: dict[str, Any]) -> dict[str, Any]:
+    """A trial result without what depends on the machine (wall-clock times)."""
+    metrics = {k: v for k, v in result["metrics"].items() if k not in TIMING_KEYS}
+    return {"spec": result["spec"], "metrics": metrics}
+
+
+def _report_without_timing(folder: Path) -> dict[str, Any]:
+    summary = json.loads((folder / "summary.json").read_text())
+    summary.pop("throughput")
+    summary.pop("executor")
+    summary.pop("command")
+    return summary
+
+
+def _trials(folder: Path) -> dict[str, dict[str, Any]]:
+    return {p.name: _deterministic(json.loads(p.read_text())) for p in sorted((folder / "trials").glob("*.json"))}
+
+
+def _cli(*args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([*DUALSERVO, *args], capture_output=True, text=True, timeout=300)
+
+
+def test_a_trial_file_is_whole_or_absent_and_a_foreign_folder_is_refused(tmp_path: Path) -> None:
+    evaluation = identity("wok", "default", False, SHORT, None)
+    store = ResultStore(tmp_path / "ev", evaluation, resume=False)
+    spec = TrialSpec("wok", 300, time_limit_s=SHORT)
+    store.write({"spec": spec.to_dict(), "metrics": {"success": False}})
+    assert store.done(spec) and store.load(spec)["metrics"] == {"success": False}
+    assert [p.name for p in (tmp_path / "ev" / "trials").iterdir()] == [f"{spec.key}.json"]  # no temporary left
+    with pytest.raises(DualservoError, match="another evaluation"):
+        ResultStore(tmp_path / "ev", identity("wok", "large", False, SHORT, None), resume=True)
+    with pytest.raises(DualservoError, match="--resume"):
+        ResultStore(tmp_path / "ev", evaluation, resume=False)
+    (tmp_path / "other").mkdir()
+    (tmp_path / "other" / "notes.txt").write_text("mine")
+    with pytest.raises(DualservoError, match="not empty"):
+        ResultStore(tmp_path / "other", evaluation, resume=False)
+    ResultStore(tmp_path / "ev", evaluation, resume=True)  # the same evaluation goes on
+    assert store.load(spec)["metrics"] == {"success": False}
+
+
+@pytest.mark.slow
+def test_a_killed_evaluation_resumed_gives_the_same_report(tmp_path: Path) -> None:
+    args = ["evaluate", "wok", "--trials", "3", "--first-seed", "300", "--time-limit", str(SHORT), "--workers", "1"]
+    whole = _cli(*args, "--out", str(tmp_path / "whole"))
+    assert whole.returncode == 0, whole.stderr
+    killed = tmp_path / "killed"
+    process = subprocess.Popen([*DUALSERVO, *args, "--out", str(killed)], stdout=subprocess.DEVNULL,
+                               stderr=subprocess.DEVNULL, start_new_session=True)
+    deadline = time.monotonic() + 120
+    while len(list((killed / "trials").glob("*.json"))) < 2 and time.monotonic() < deadline:
+        time.sleep(0.05)
+    os.killpg(process.pid, signal.SIGKILL)
+    process.wait()
+    done = len(list((killed / "trials").glob("*.json")))
+    assert 2 <= done < 6, "the kill should fall between the first trials and the last"
+    refused = _cli(*args, "--out", str(killed))
+    assert refused.returncode == 2 and "--resume" in refused.stderr  # not resumed by accident
+    resumed = _cli(*args, "--out", str(killed), "--resume")
+    assert resumed.returncode == 0, resumed.stderr
+    assert f"ran {6 - done} trials, kept {done}" in resumed.stdout
+    assert _trials(killed) == _trials(tmp_path / "whole")
+    assert _report_without_timing(killed) == _report_without_timing(tmp_path / "whole")
+    assert (killed / "report.md").exists()
+
+
+@pytest.mark.slow
+def test_serial_pool_and_ray_give_identical_trials() -> None:
+    specs = [TrialSpec("wok", seed, mode, time_limit_s=2.5) for seed in (301, 302) for mode in ("servo",
+                                                                                                   "kinematic-hands")]
+    serial = sorted((_deterministic(r) for r in SerialExecutor().run(run_trial, specs)), key=json.dumps)
+    pool = PoolExecutor(2)
+    try:
+        pooled = sorted((_deterministic(r) for r in pool.run(run_trial, specs)), key=json.dumps)
+    finally:
+        pool.close()
+    ray = RayExecutor("local", workers=2)
+    try:
+        on_ray = sorted((_deterministic(r) for r in ray.run(run_trial, specs)), key=json.dumps)
+    finally:
+        ray.close()
+    assert pooled == serial
+    assert on_ray == serial
+    assert len({json.dumps(r["metrics"], sort_keys=True) for r in serial}) == len(specs)  # the draws differ
+
+
+def test_bad_input_is_one_line_and_loses_no_trial(tmp_path: Path) -> None:
+    cases = [(["evaluate", "pancake", "--trials", "2", "--out", str(tmp_path / "a")], "unknown experiment"),
+             (["evaluate", "wok", "--trials", "0", "--out", str(tmp_path / "b")], "--trials must be at least 1"),
+             (["evaluate", "wok", "--trials", "1", "--ray", "127.0.0.1:1", "--time-limit", "1",
+               "--out", str(tmp_path / "c")], "cannot reach the Ray cluster"),
+             (["evaluate", "wok", "--trials", "1", "--workers", "0", "--out", str(tmp_path / "d")],
+              "--workers must be at least 1")]
+    for args, message in cases:
+        result = _cli(*args)
+        assert result.returncode == 2, (args, result.stderr)
+        lines = result.stderr.strip().splitlines()
+        assert len(lines) == 1 and message in lines[0], result.stderr
+    # An evaluation folder with a finished trial: another evaluation pointed at it is refused, the trial stays.
+    folder = tmp_path / "held"
+    plan = EvaluationPlan("wok", 1, first_seed=303, time_limit_s=0.5, modes=("servo",))
+    evaluate(plan, folder, progress=False)
+    before = (folder / "trials" / "seed000303_servo.json").read_text()
+    result = _cli("evaluate", "wok", "--trials", "1", "--first-seed", "303", "--gap", "large", "--time-limit", "0.5",
+                  "--out", str(folder))
+    assert result.returncode == 2 and "holds another evaluation" in result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1
+    assert (folder / "trials" / "seed000303_servo.json").read_text() == before
+
+
+def test_the_summary_counts_each_mode_on_the_same_draws() -> None:
+    """Made-up results with a known answer."""
+
+    def result(seed: int, mode: str, success: bool) -> dict[str, Any]:
+        errors = {side: {"taught_mm": float(seed), "taught_deg": 1.0, "design_mm": 2.0, "design_deg": 1.0,
+                         "fk_mm": 15.0, "fk_deg": 2.0} for side in ("left", "right")}
+        return {"spec": TrialSpec("wok", seed, mode).to_dict(),
+                "metrics": {"success": success, "failure": None if success else "timed out", "grasp_error": errors,
+                            "phase_durations_s": {"grasp": 2.0}}}
+
+    results = [result(s, "servo", s != 3) for s in range(1, 6)] + [result(s, "kinematic-hands", s in (1, 3))
+                                                                    for s in range(1, 6)]
+    summary = summarize(results)
+    assert list(summary["modes"]) == ["servo", "kinematic-hands"]
+    servo = summary["modes"]["servo"]
+    assert (servo["successes"], servo["trials"]) == (4, 5)
+    assert servo["grasp_error"]["left"]["taught_mm"]["median"] == 3.0
+    assert [f["seed"] for f in servo["failures"]] == [3]
+    assert "--seed 3" in servo["failures"][0]["command"]
+    assert summary["paired"]["kinematic-hands"] == {"draws": 5, "both": 1, "only_servo": 3, "only_baseline": 1,
+                                                    "neither": 0}
