@@ -58,3 +58,15 @@ def test_a_run_reports_the_promised_metrics_and_replays_its_trial_exactly(name: 
     trial = run_trial(spec)["metrics"]
     replayed = {k: v for k, v in json.loads(json.dumps(metrics)).items() if k not in TIMING_KEYS}
     assert replayed == {k: v for k, v in trial.items() if k not in TIMING_KEYS}
+
+
+def test_a_recording_watches_without_changing_the_run(tmp_path: Path) -> None:
+    """`run --record FILE.rrd`: a rerun recording with eye images, estimates and truth; the run is the same."""
+    spec = TrialSpec("wok", seed=12, time_limit_s=4.0)
+    record = tmp_path / "run.rrd"
+    metrics, written = run_and_report(SCENARIOS["wok"], trial_settings(spec), tmp_path, video=False, record=record,
+                                      time_limit_s=spec.time_limit_s)
+    assert record in written and record.stat().st_size > 50_000  # eye images were logged
+    trial = run_trial(spec)["metrics"]
+    recorded = {k: v for k, v in json.loads(json.dumps(metrics)).items() if k not in TIMING_KEYS}
+    assert recorded == {k: v for k, v in trial.items() if k not in TIMING_KEYS}

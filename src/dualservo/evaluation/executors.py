@@ -34,9 +34,13 @@ class Executor(Protocol):
 
 
 class SerialExecutor:
-    """One trial after another, in this process."""
+    """One trial after another, in this process (on one core, as a pool worker would be)."""
 
     name = "serial"
+
+    def __init__(self) -> None:
+        for key, value in WORKER_ENV.items():  # read by Mesa when this process first renders
+            os.environ.setdefault(key, value)
 
     def run(self, function: TrialFunction, specs: Sequence[TrialSpec]) -> Iterator[dict[str, Any]]:
         for spec in specs:

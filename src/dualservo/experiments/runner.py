@@ -157,10 +157,22 @@ class Run:
         hold_heights = heights[hold] if hold else np.array([0.0])
         hold_tilts = tilts[hold] if hold else np.array([90.0])
         lifted = float(hold_heights.min())
-        success = bool(self.done and held and lifted >= 0.08 and hold_tilts.max() <= 10.0
-                       and len(hold) * self.backend.control_period >= self.settings.tasks.lift.hold_s - 0.05)
+        held_s = len(hold) * self.backend.control_period
+        unmet = []
+        for side, (fingers, thumb) in grips.items():
+            off = " and ".join(part for part, touch in (("fingers", fingers), ("thumb", thumb)) if not touch)
+            if off:
+                unmet.append(f"{side} handle not held ({off} off it)")
+        if lifted < 0.08:
+            unmet.append(f"held only {lifted * 1e3:.0f} mm up (80 mm needed)")
+        if hold and hold_tilts.max() > 10.0:
+            unmet.append(f"tilted {hold_tilts.max():.1f} deg (10 deg allowed)")
+        if held_s < self.settings.tasks.lift.hold_s - 0.05:
+            unmet.append(f"held for {held_s:.1f} s ({self.settings.tasks.lift.hold_s:.0f} s needed)")
+        success = bool(self.done and held and not unmet)
         return {
             "success": success,
+            "unmet": unmet if self.done else None,  # the success criteria a finished task did not meet
             "handles_held": {side: {"fingers": grips[side][0], "thumb": grips[side][1]} for side in SIDES},
             "lift_height_mm": round(float(heights.max()) * 1e3, 1),
             "lift_height_held_mm": round(lifted * 1e3, 1),
@@ -189,6 +201,9 @@ class Run:
             "max_force_n": {s: round(max(self.trace.force[s] or [0.0]), 2) for s in SIDES},
         }
         base.update(self.scenario.judge(self))
+        if self.done and not base["success"] and base["failure"] is None:
+            base["failure"] = "finished, but " + "; ".join(base.get("unmet") or ["the success criteria were not met"])
+            base["failure_phase"] = self.trace.phase[-1] if self.trace.phase else None
         return base
 
 

@@ -98,8 +98,8 @@ class PlatformApproach:
             self.phase = "done"
         gaze = point_area(centre, "objects")
         if self.phase == "done":
-            return TaskOutput("approach", gaze=gaze, done=True)
-        return TaskOutput("approach", gaze=gaze, platform_target=self.target, wants_table=True)
+            return TaskOutput("drive", gaze=gaze, done=True)
+        return TaskOutput("drive", gaze=gaze, platform_target=self.target, wants_table=True)
 
     def _search(self, context: TickContext) -> TaskOutput:
         status = self.search.status()
