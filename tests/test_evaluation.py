@@ -56,7 +56,6 @@ def _deterministic(result: dict[str, Any]) -> dict[str, Any]:
 def _report_without_timing(folder: Path) -> dict[str, Any]:
     summary = json.loads((folder / "summary.json").read_text())
     summary.pop("throughput")
-    summary.pop("executor")
     summary.pop("command")
     return summary
 

@@ -281,7 +281,8 @@ def evaluate(experiment: str, trials: int, first_seed: int, gap: str, calibrate:
         workers = os.cpu_count() or 1
     if workers < 1:
         raise DualservoError(f"--workers must be at least 1, got {workers}")
-    command = shlex.join(["dualservo", *sys.argv[1:]]) if sys.argv[1:2] == ["evaluate"] else \
+    command = shlex.join(["dualservo", *(a for a in sys.argv[1:] if a != "--resume")]) \
+        if sys.argv[1:2] == ["evaluate"] else \
         f"dualservo evaluate {experiment} --trials {trials} --first-seed {first_seed} --gap {gap} --out {out}"
     outcome = run_evaluation(plan, out, workers, ray_address, resume, command)
     for mode, m in outcome.summary["modes"].items():

@@ -88,16 +88,16 @@ def evaluate(plan: EvaluationPlan, out: Path, workers: int = 1, ray_address: str
         if executor is not None:
             executor.close()
     elapsed = wallclock.perf_counter() - start
+    if todo:
+        assert executor is not None
+        store.log_invocation({"ran": len(todo), "workers": workers, "executor": executor.name,
+                              "elapsed_s": round(elapsed, 1),
+                              "trials_per_minute": round(60.0 * len(todo) / elapsed, 2)})
     results = [store.load(spec) for spec in specs]
     summary = summarize(results)
-    ran = [r for r in results if TrialSpec.from_dict(r["spec"]) in set(todo)]
-    rate = throughput(ran, elapsed if todo else None, workers)
-    rate["ran"] = len(todo)
-    if todo:
-        rate["trials_per_minute"] = round(60.0 * len(todo) / elapsed, 2)
     header = {"evaluation": plan.identity(), "command": command, "version": __version__,
               "seeds": [plan.seeds[0], plan.seeds[-1]], "trials": plan.trials, "modes": list(plan.modes),
-              "executor": "none" if executor is None else executor.name, "throughput": rate}
+              "throughput": throughput(results, store.invocations())}
     written = write_report(out, results, summary, header)
     return EvaluationOutcome(summary, written, len(todo), len(specs) - len(todo))
 

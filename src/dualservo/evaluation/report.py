@@ -79,7 +79,8 @@ def _markdown(summary: dict[str, Any], header: dict[str, Any], plots: list[str])
               "| mode | " + " | ".join(PHASES) + " |", "|---|" + "---|" * len(PHASES)]
     for mode, m in summary["modes"].items():
         lines.append(f"| {mode} | " + " | ".join(_fmt(m["phase_s"].get(p, {}).get("median")) for p in PHASES) + " |")
-    lines += ["", "## Failures", ""]
+    lines += ["", "## Failures", "", "Each with the command that replays it exactly; add `--record FILE.rrd` to look "
+              "inside with the rerun viewer.", ""]
     any_failure = False
     for mode, m in summary["modes"].items():
         if not m["failures"]:
@@ -92,15 +93,15 @@ def _markdown(summary: dict[str, Any], header: dict[str, Any], plots: list[str])
         lines.append("")
     if not any_failure:
         lines += ["None.", ""]
-    t = header.get("throughput", {})
+    t = header["throughput"]
     lines += ["## Throughput", ""]
-    if t.get("trial_wall_s", {}).get("n"):
+    if t["trial_wall_s"]["n"]:
         lines.append(f"Trial wall time median {_fmt(t['trial_wall_s']['median'])} s (max "
                      f"{_fmt(t['trial_wall_s']['max'])} s): {_fmt(t.get('trials_per_minute_per_worker'), 2)} trials "
-                     f"per minute per worker. The last invocation ran {t.get('ran', 0)} trials on {t['workers']} "
-                     f"worker(s) ({header.get('executor')}) in {_fmt(t.get('elapsed_s'))} s"
-                     + (f": {_fmt(t['trials_per_minute'], 2)} trials per minute." if t.get("trials_per_minute")
-                        else "."))
+                     "per minute per worker.")
+    for run in t["invocations"]:
+        lines.append(f"- ran {run['ran']} trials on {run['workers']} worker(s) ({run['executor']}) in "
+                     f"{_fmt(run['elapsed_s'] / 60)} min: {_fmt(run['trials_per_minute'], 2)} trials per minute")
     lines += ["", "## Plots", ""] + [f"![{name}]({name})" for name in plots]
     return "\n".join(lines) + "\n"
 

@@ -21,6 +21,7 @@ from dualservo.evaluation.spec import TrialSpec
 
 MANIFEST = "evaluation.json"
 TRIALS = "trials"
+INVOCATIONS = "invocations.jsonl"  # one line per invocation that ran trials: how many, how fast
 
 
 def identity(scenario: str, gap: str, calibrate: bool, time_limit_s: float | None,
@@ -38,6 +39,7 @@ def write_atomic(path: Path, text: str) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
+        os.chmod(tmp, 0o644)  # mkstemp makes it private; results are for everyone to read
         with os.fdopen(fd, "w") as f:
             f.write(text)
             f.flush()
@@ -84,3 +86,13 @@ class ResultStore:
 
     def load(self, spec: TrialSpec) -> dict[str, Any]:
         return dict(json.loads(self.path(spec).read_text()))
+
+    def log_invocation(self, entry: dict[str, Any]) -> None:
+        with (self.folder / INVOCATIONS).open("a") as f:
+            f.write(json.dumps(entry) + "\n")
+
+    def invocations(self) -> list[dict[str, Any]]:
+        path = self.folder / INVOCATIONS
+        if not path.exists():
+            return []
+        return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]

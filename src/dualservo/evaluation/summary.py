@@ -101,12 +101,10 @@ def _paired(results: Sequence[dict[str, Any]]) -> dict[str, dict[str, int]]:
     return out
 
 
-def throughput(results: Sequence[dict[str, Any]], elapsed_s: float | None, workers: int) -> dict[str, Any]:
-    """Wall-clock figures (these alone depend on the machine)."""
+def throughput(results: Sequence[dict[str, Any]], invocations: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """Wall-clock figures (these alone depend on the machine): per trial, and per invocation of the evaluation."""
     walls = [float(r.get("wall_time_s", 0.0)) for r in results]
-    out: dict[str, Any] = {"workers": workers, "trial_wall_s": _stats(walls)}
+    out: dict[str, Any] = {"trial_wall_s": _stats(walls), "invocations": list(invocations)}
     if walls:
         out["trials_per_minute_per_worker"] = round(60.0 / float(np.mean(walls)), 2)
-    if elapsed_s:
-        out["elapsed_s"] = round(elapsed_s, 1)
     return out
