@@ -6,7 +6,7 @@ PYTHON ?= python3
 BIN := $(VENV)/bin
 OUT ?= out
 
-.PHONY: demo test lint bench clean
+.PHONY: demo test lint bench evaluate clean
 
 $(BIN)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -18,6 +18,11 @@ demo: $(BIN)/.installed
 	$(BIN)/dualservo scene --out $(OUT)/scene
 	$(BIN)/dualservo perceive --out $(OUT)/perception
 	$(BIN)/dualservo run wok --out $(OUT)/wok
+
+# The committed evaluation behind the README's results (about 70 minutes on 2 cores; --resume goes on after a stop).
+evaluate: $(BIN)/.installed
+	$(BIN)/dualservo evaluate wok --trials 200 --first-seed 20000 --gap default --workers 2 \
+		--out docs/results/wok_default --resume
 
 lint: $(BIN)/.installed
 	$(BIN)/ruff check src tests benchmarks

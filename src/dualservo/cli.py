@@ -153,7 +153,8 @@ def calibrate_head_command(out: Path, views: int, settings_path: Path | None, se
 def _mounting_errors(truth: Any, backend: Any, nominal_model: Any, calibrated: Any) -> str:
     """Simulator truth (evaluation only): how far each model puts each camera on its eye link."""
     import numpy as np
-    from scipy.spatial.transform import Rotation
+
+    from dualservo.experiments.runner import pose_error
 
     lines = ["camera mounting error against simulator truth (position mm, rotation deg):"]
     for side in ("left", "right"):
@@ -162,8 +163,7 @@ def _mounting_errors(truth: Any, backend: Any, nominal_model: Any, calibrated: A
         cells = []
         for label, model in (("nominal", nominal_model), ("calibrated", calibrated)):
             T = model.eyes[side].T_link_camera
-            position = np.linalg.norm(T[:3, 3] - T_true[:3, 3]) * 1e3
-            rotation = np.degrees(np.linalg.norm(Rotation.from_matrix(T_true[:3, :3].T @ T[:3, :3]).as_rotvec()))
+            position, rotation = pose_error(T, T_true)
             cells.append(f"{label} {position:.2f} / {rotation:.3f}")
         lines.append(f"  {side}: " + ", ".join(cells))
     return "\n".join(lines)
@@ -234,7 +234,7 @@ def run(experiment: str, out: Path, mode: str, calibrate: bool, no_video: bool, 
         click.echo(f"calibrated the head: {path}")
         settings = load_settings(settings_path, {**overrides, "perception.calibration": str(path)})
     metrics, written = run_and_report(scenario, settings, out, mode=mode, video=not no_video, task_file=task_file,
-                                      record=record, time_limit_s=time_limit)
+                                      record=record, time_limit_s=time_limit, progress=True)
     verdict = "succeeded" if metrics.get("success") else f"failed ({metrics.get('failure') or 'criteria not met'})"
     click.echo(f"{experiment} ({mode}): {verdict} in {metrics['sim_time_s']:.1f} s of robot time "
                f"({metrics['realtime_factor']:.1f}x real time)")
@@ -261,9 +261,10 @@ def run(experiment: str, out: Path, mode: str, calibrate: bool, no_video: bool, 
               help="A TOML settings file for every trial (under the scenario's scene).")
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), required=True)
 @click.option("--resume", is_flag=True, help="Go on with the evaluation in --out: skip the trials it holds.")
+@click.option("--report-only", is_flag=True, help="Run nothing; rebuild the report from the trials stored so far.")
 def evaluate(experiment: str, trials: int, first_seed: int, gap: str, calibrate: bool, baselines: bool,
              workers: int | None, ray_address: str | None, time_limit: float | None, settings_path: Path | None,
-             out: Path, resume: bool) -> None:
+             out: Path, resume: bool, report_only: bool) -> None:
     """Randomized trials: each seed a robot draw, object placement and start, run in every mode.
 
     Writes one JSON file per trial as it ends (trials/), then report.md with plots and summary.json.
@@ -281,10 +282,10 @@ def evaluate(experiment: str, trials: int, first_seed: int, gap: str, calibrate:
         workers = os.cpu_count() or 1
     if workers < 1:
         raise DualservoError(f"--workers must be at least 1, got {workers}")
-    command = shlex.join(["dualservo", *(a for a in sys.argv[1:] if a != "--resume")]) \
+    command = shlex.join(["dualservo", *(a for a in sys.argv[1:] if a not in ("--resume", "--report-only"))]) \
         if sys.argv[1:2] == ["evaluate"] else \
         f"dualservo evaluate {experiment} --trials {trials} --first-seed {first_seed} --gap {gap} --out {out}"
-    outcome = run_evaluation(plan, out, workers, ray_address, resume, command)
+    outcome = run_evaluation(plan, out, workers, ray_address, resume, command, report_only=report_only)
     for mode, m in outcome.summary["modes"].items():
         low, high = m["ci95"]
         click.echo(f"{mode}: {m['successes']}/{m['trials']} succeeded ({100 * m['rate']:.1f} %, "

@@ -74,10 +74,19 @@ class EvaluationOutcome:
 
 def evaluate(plan: EvaluationPlan, out: Path, workers: int = 1, ray_address: str | None = None, resume: bool = False,
              command: str = "", progress: bool = True, function: TrialFunction = run_trial,
-             on_result: Callable[[dict[str, Any]], None] | None = None) -> EvaluationOutcome:
-    """Run what is not done yet, store each trial as it ends, then write the report."""
-    store = ResultStore(out, plan.identity(), resume)
+             on_result: Callable[[dict[str, Any]], None] | None = None, report_only: bool = False,
+             ) -> EvaluationOutcome:
+    """Run what is not done yet, store each trial as it ends, then write the report.
+
+    ``report_only`` runs nothing: the report covers the trials stored so far (look at an evaluation that is
+    still running, or rebuild a report).
+    """
+    store = ResultStore(out, plan.identity(), resume or report_only)
     specs = plan.specs()
+    if report_only:
+        specs = [spec for spec in specs if store.done(spec)]
+        if not specs:
+            raise DualservoError(f"{out} holds no finished trials of these seeds yet")
     todo = [spec for spec in specs if not store.done(spec)]
     start = wallclock.perf_counter()
     executor: Executor | None = make_executor(workers, ray_address) if todo else None
@@ -95,8 +104,9 @@ def evaluate(plan: EvaluationPlan, out: Path, workers: int = 1, ray_address: str
                               "trials_per_minute": round(60.0 * len(todo) / elapsed, 2)})
     results = [store.load(spec) for spec in specs]
     summary = summarize(results)
+    seeds = sorted({spec.seed for spec in specs})
     header = {"evaluation": plan.identity(), "command": command, "version": __version__,
-              "seeds": [plan.seeds[0], plan.seeds[-1]], "trials": plan.trials, "modes": list(plan.modes),
+              "seeds": [min(seeds), max(seeds)], "trials": len(seeds), "modes": list(plan.modes),
               "throughput": throughput(results, store.invocations())}
     written = write_report(out, results, summary, header)
     return EvaluationOutcome(summary, written, len(todo), len(specs) - len(todo))

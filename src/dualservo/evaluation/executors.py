@@ -15,6 +15,7 @@ import os
 import socket
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 from typing import Any, Protocol
 
 from dualservo.errors import DualservoError
@@ -72,7 +73,11 @@ class PoolExecutor:
             while pending:
                 finished, pending = wait(pending, return_when=FIRST_COMPLETED)
                 for future in finished:
-                    yield future.result()
+                    try:
+                        yield future.result()
+                    except BrokenProcessPool:
+                        raise DualservoError("a worker process died (out of memory, or killed); the finished "
+                                             "trials are kept: run again with --resume") from None
         finally:
             for future in pending:
                 future.cancel()

@@ -2,13 +2,14 @@
 
 Logged on the robot-time timeline:
 
-* ``eyes/left``, ``eyes/right``: every perceived eye image with its detections
-  drawn (``perception.debug``);
+* ``eyes``: both eye images of a perceived frame (every 0.1 s) with the
+  detections, estimates and epipolar lines drawn (``perception.debug``);
 * ``world/estimate/...``: the controller's hand and object estimates and the
   hands' targets, mapped into the kitchen frame K through the platform's true
   start pose, so that odometry drift shows as it happened;
 * ``world/truth/...``: the true TCPs and objects (simulator truth, for people);
-* ``phase`` as text, ``force/left|right`` and ``error/left|right`` as scalars.
+* ``phase`` as text, ``force/left|right`` [N] and ``error/left|right`` [mm]
+  as scalars (states every 0.05 s).
 
 The recorder only watches: it reads the tick records and truth, never the
 backend's sensors, so a run with a recording is the run without one.
@@ -30,7 +31,7 @@ COLOURS = {"left": (60, 200, 60), "right": (60, 120, 240)}
 
 
 class RerunRecorder:
-    def __init__(self, run: Run, path: Path, image_period_s: float = 0.1) -> None:
+    def __init__(self, run: Run, path: Path, state_period_s: float = 0.05, image_period_s: float = 0.1) -> None:
         try:
             import rerun as rr
         except ImportError:
@@ -44,7 +45,9 @@ class RerunRecorder:
         # W is odometry: the platform's start. Its base frame at zero platform joints is where the true one stood.
         T_W_base = run.controller.nominal.state().T_world(run.backend.profile.base_frame)
         self.T_K_W = run.truth.T_world_platform() @ np.linalg.inv(T_W_base)
+        self.state_period_s = state_period_s
         self.image_period_s = image_period_s
+        self._next_state = 0.0
         self._next_image = 0.0
         self._phase = ""
         self.stream.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
@@ -58,6 +61,10 @@ class RerunRecorder:
         if record.phase != self._phase:
             self._phase = record.phase
             stream.log("phase", rr.TextLog(record.phase))
+        self._images(run, record)
+        if record.time + 1e-9 < self._next_state:
+            return
+        self._next_state = record.time + self.state_period_s
         for side in SIDES:
             stream.log(f"force/{side}", rr.Scalars(float(np.linalg.norm(record.forces.get(side, np.zeros(3))))))
             if side in record.position_error:
@@ -80,13 +87,15 @@ class RerunRecorder:
         for name in run.start_heights:
             T = run.truth.T_world_object(name)
             stream.log(f"world/truth/objects/{name}", rr.Points3D(T[:3, 3], colors=(160, 160, 160), radii=0.02))
+
+    def _images(self, run: Run, record: TickRecord) -> None:
         percept = record.percept
         if percept is not None and record.time + 1e-9 >= self._next_image:
             self._next_image = record.time + self.image_period_s
             frame = run.backend.latest_frame
             if frame is not None and frame.sequence == percept.sequence:
                 picture = debug_image(frame, percept, run.settings.objects)
-                stream.log("eyes", rr.Image(picture).compress(jpeg_quality=80))
+                self.stream.log("eyes", self.rr.Image(picture).compress(jpeg_quality=80))
 
     def close(self) -> Path:
         self.stream.flush()

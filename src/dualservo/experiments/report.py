@@ -15,8 +15,8 @@ from dualservo.settings import Settings
 
 def run_and_report(scenario: Scenario, settings: Settings, out: Path, mode: str = "servo", video: bool = True,
                    task_file: str | None = None, record: Path | None = None,
-                   time_limit_s: float | None = None) -> tuple[dict[str, Any], list[Path]]:
-    """One run with its observers. The video and the recording watch; neither changes the run."""
+                   time_limit_s: float | None = None, progress: bool = False) -> tuple[dict[str, Any], list[Path]]:
+    """One run with its observers. The video, the recording and the progress bar watch; none changes the run."""
     out.mkdir(parents=True, exist_ok=True)
     run = prepare(scenario, settings, mode=mode, task_file=task_file)
     observers: list[Any] = []
@@ -29,13 +29,23 @@ def run_and_report(scenario: Scenario, settings: Settings, out: Path, mode: str 
 
         observers.append(RerunRecorder(run, record))
 
+    from tqdm import tqdm
+
+    end = scenario.timeout_s if time_limit_s is None else min(scenario.timeout_s, time_limit_s)
+    bar = tqdm(total=round(end), unit="s", desc="robot time", disable=not progress, leave=False,
+               bar_format="{desc}: {n:.0f}/{total:.0f} s |{bar}| {elapsed} (at most {remaining} left){postfix}")
+
     def on_tick(run: Run, tick: TickRecord) -> None:
         for observer in observers:
             observer(run, tick)
+        if tick.time >= bar.n + 1.0:
+            bar.set_postfix_str(tick.phase, refresh=False)
+            bar.update(int(tick.time - bar.n))
 
     try:
-        metrics = execute(run, on_tick=on_tick if observers else None, time_limit_s=time_limit_s)
+        metrics = execute(run, on_tick=on_tick if observers or progress else None, time_limit_s=time_limit_s)
     finally:
+        bar.close()
         written = [observer.close() for observer in observers]
     metrics_path = out / "metrics.json"
     metrics_path.write_text(json.dumps(metrics, indent=2) + "\n")

@@ -13,9 +13,9 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from dualservo.experiments.scenario import Scenario
+from dualservo.geometry import pose_distance
 from dualservo.model import NominalModel
 from dualservo.perception import load_head_eye
 from dualservo.robot.profile import SIDES, Side
@@ -55,10 +55,9 @@ class GraspSnapshot:
 
 
 def pose_error(T_a: np.ndarray, T_b: np.ndarray) -> tuple[float, float]:
-    """(position [mm], rotation [deg]) between two poses."""
-    position = float(np.linalg.norm(T_a[:3, 3] - T_b[:3, 3])) * 1e3
-    rotation = float(np.degrees(np.linalg.norm(Rotation.from_matrix(T_a[:3, :3].T @ T_b[:3, :3]).as_rotvec())))
-    return position, rotation
+    """(position [mm], rotation [deg]) between two poses, for people."""
+    position, rotation = pose_distance(T_a, T_b)
+    return position * 1e3, float(np.degrees(rotation))
 
 
 TIMING_KEYS = ("wall_time_s", "realtime_factor")  # the only metrics that depend on the machine, not on the seed

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
+from dualservo.experiments.runner import pose_error
 from dualservo.experiments.scenario import Scenario
 from dualservo.gaze import GazeSearch
 from dualservo.model import NominalModel
@@ -36,10 +37,7 @@ def teach_scenario(scenario: Scenario, settings: Settings, out: Path | None) -> 
         for side in SIDES:
             for stage, k in (("pre", 0), ("grasp", 1)):
                 measured = (taught.hand(side).pre if stage == "pre" else taught.hand(side).grasp).matrix
-                wanted = design[side][k]
-                position = np.linalg.norm(measured[:3, 3] - wanted[:3, 3]) * 1e3
-                cosine = (np.trace(measured[:3, :3].T @ wanted[:3, :3]) - 1) / 2
-                rotation = np.degrees(np.arccos(np.clip(cosine, -1, 1)))
+                position, rotation = pose_error(measured, design[side][k])
                 lines.append(f"  {side} {stage}: {position:.1f} mm, {rotation:.2f} deg")
     path = taught.save(out if out is not None else TASKS_DIR / f"{scenario.task_file}.toml")
     return taught, path, "\n".join(lines)
