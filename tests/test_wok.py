@@ -34,6 +34,10 @@ def test_visual_servoing_beats_kinematic_hands_on_the_same_draws(tmp_path: Path)
     assert servo["successes"] == TRIALS, servo["failures"]
     for side in ("left", "right"):
         assert servo["grasp_error"][side]["taught_mm"]["median"] <= 6.0
+    for path in (tmp_path / "trials").glob("*.json"):  # the baseline never used a marker, servo did
+        result = json.loads(path.read_text())
+        fixes = sum(result["metrics"]["hand_fixes"].values())
+        assert fixes == 0 if result["spec"]["mode"] == "kinematic-hands" else fixes > 100, path.name
     results = [json.loads(p.read_text()) for p in (tmp_path / "trials").glob("*kinematic-hands.json")]
     errors = [r["metrics"]["grasp_error"][s]["taught_mm"] for r in results if r["metrics"]["grasp_error"]
               for s in ("left", "right")]

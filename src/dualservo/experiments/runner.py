@@ -196,6 +196,7 @@ class Run:
             "realtime_factor": round(sim_time / max(self.wall_seconds, 1e-9), 3),
             "velocity_clips": self.backend.stats.velocity_clips,
             "visual_updates": {"used": self.controller.gate.passed, "blocked": self.controller.gate.blocked},
+            "hand_fixes": {s: int(sum(self.trace.fixed[s])) for s in SIDES},  # ticks with a marker fix (eq. 1)
             "stereo_mismatch_frames": self.controller.stereo_mismatch_frames,
             "max_force_n": {s: round(max(self.trace.force[s] or [0.0]), 2) for s in SIDES},
         }
