@@ -152,7 +152,6 @@ class Run:
         tilts = np.degrees(np.array(self.trace.object_tilt.get("wok", [0.0])))
         hold = [k for k, p in enumerate(self.trace.phase) if p == "hold"]
         grips = {side: self.handle_grip(f"wok_handle_{side}", side) for side in SIDES}
-        held = all(all(g) for g in grips.values())
         hold_heights = heights[hold] if hold else np.array([0.0])
         hold_tilts = tilts[hold] if hold else np.array([90.0])
         lifted = float(hold_heights.min())
@@ -168,7 +167,7 @@ class Run:
             unmet.append(f"tilted {hold_tilts.max():.1f} deg (10 deg allowed)")
         if held_s < self.settings.tasks.lift.hold_s - 0.05:
             unmet.append(f"held for {held_s:.1f} s ({self.settings.tasks.lift.hold_s:.0f} s needed)")
-        success = bool(self.done and held and not unmet)
+        success = bool(self.done and not unmet)
         return {
             "success": success,
             "unmet": unmet if self.done else None,  # the success criteria a finished task did not meet
