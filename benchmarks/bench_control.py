@@ -13,26 +13,72 @@ import numpy as np
 from dualservo.control import ArmServo, ArmServoSettings
 from dualservo.experiments.runner import execute, prepare
 from dualservo.experiments.scenarios import SCENARIOS
-from dualservo.model import NominalModel
+from dualservo.model import KinematicState, NominalModel
 from dualservo.robot import load_profile
+from visp_anchor import visp_step_us
 
 
-def servo_step(repeats: int = 20000) -> None:
+def _servo_case(at_limit: bool) -> tuple[ArmServo, KinematicState, np.ndarray, np.ndarray]:
+    """The left arm in its tucked posture reaching for a target 9 cm away; ``at_limit`` puts the elbow at its
+    margin with the target asking it to bend on, so the step holds a joint and re-solves."""
     profile = load_profile("armar3")
     nominal = NominalModel(profile)
     servo = ArmServo(nominal, "left", ArmServoSettings())
     q = profile.posture("tucked")
+    frame = profile.arms["left"].tcp_frame
+    offset = np.array([0.08, -0.03, -0.02])
+    if at_limit:
+        joint = int(servo.columns[3])
+        q[joint] = servo.position_limit.lower[3] + 1e-3
+        J = nominal.state(q).jacobian(frame, servo.columns)
+        offset = -0.09 * J[:3, 3] / np.linalg.norm(J[:3, 3])  # where bending the elbow further would go
     state = nominal.state(q)
-    target = state.T_world(profile.arms["left"].tcp_frame).copy()
-    target[:3, 3] += [0.08, -0.03, -0.02]
-    p = state.T_world(profile.arms["left"].tcp_frame)[:3, 3].copy()
+    target = state.T_world(frame).copy()
+    target[:3, 3] += offset
+    estimate = state.T_world(frame)
+    step = servo.step(state, target, estimate)
+    assert step.limited == at_limit, "the benchmark case is not what it claims"
+    return servo, state, target, estimate
+
+
+def _time_step(case: tuple[ArmServo, KinematicState, np.ndarray, np.ndarray], repeats: int) -> float:
+    """[us] per step: the kinematic state moved to the readings (FK and the arm's Jacobian) plus the law."""
+    servo, state, target, estimate = case
+    q = state.q.copy()
     for _ in range(1000):
-        servo.step(q, target, p)
+        state.update(q)
+        servo.step(state, target, estimate)
     start = time.perf_counter()
     for _ in range(repeats):
-        servo.step(q, target, p)
-    per_step = (time.perf_counter() - start) / repeats * 1e6
-    print(f"single-arm servo step (FK, Jacobian, eq. 5 law with limits): {per_step:.1f} us (goal 8 us)")
+        state.update(q)
+        servo.step(state, target, estimate)
+    return (time.perf_counter() - start) / repeats * 1e6
+
+
+def servo_step(repeats: int = 50000, rounds: int = 5) -> None:
+    """Ours free and at a joint limit, and ViSP's step, interleaved in rounds; medians and ratios."""
+    free, limit = _servo_case(False), _servo_case(True)
+    ours: dict[str, list[float]] = {"free": [], "at a joint limit": []}
+    visp: list[float] = []
+    note = ""
+    for _ in range(rounds):
+        ours["free"].append(_time_step(free, repeats))
+        ours["at a joint limit"].append(_time_step(limit, repeats))
+        value, note = visp_step_us(repeats * 2)
+        if value is not None:
+            visp.append(value)
+    anchor = float(np.median(visp)) if visp else None
+    print("single-arm servo step (state update with FK and the arm's Jacobian, feature, gain, damping, "
+          f"limits, solve), median of {rounds} rounds:")
+    for name, values in ours.items():
+        median = float(np.median(values))
+        ratio = f", {median / anchor:.2f}x ViSP" if anchor else ""
+        print(f"  {name}: {median:.1f} us{ratio}")
+    if anchor:
+        print(f"  ViSP PBVS step (vpServo, 6 features, 7 joints, Jacobian given), same run: {anchor:.1f} us ({note})")
+        print("  goal: <= 1.0x ViSP free, <= 2.0x at a joint limit")
+    else:
+        print(f"  ViSP not measured: {note}")
 
 
 def experiment(seed: int = 0) -> None:

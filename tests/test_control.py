@@ -11,13 +11,20 @@ from dualservo.control import (
     ArmServoSettings,
     ExternalForce,
     ForceSettings,
+    FramePoseFeature,
+    GainSchedule,
+    HeldObjectFeature,
     PlatformServo,
     PlatformServoSettings,
+    SingularDamping,
     internal_offsets,
+    kernel,
     safety_response,
     smooth_saturate,
+    solve,
+    velocity_bounds,
 )
-from dualservo.model import NominalModel
+from dualservo.model import KinematicState, NominalModel
 from dualservo.robot import RobotProfile
 from dualservo.tasks.coupled import minimum_jerk, virtual_frame
 from dualservo.tasks.poses import HandPoses, RelativePose, TaughtTask
@@ -36,7 +43,7 @@ def _integrate(servo: ArmServo, nominal: NominalModel, q: np.ndarray, target: np
         if velocity is not None:
             moving[:3, 3] += velocity * k * DT
         state.update(q)
-        step = servo.step(q, moving, state.T_world(frame)[:3, 3], velocity)
+        step = servo.step(state, moving, state.T_world(frame), velocity)
         q = q.copy()
         q[servo.columns] += step.qd * DT
         steps.append(step)
@@ -85,7 +92,7 @@ def test_damping_grows_near_a_singularity(profile: RobotProfile, nominal: Nomina
     state = nominal.state(straight)
     target = state.T_world(profile.arms["right"].tcp_frame).copy()
     target[0, 3] += 0.2  # beyond reach along the arm
-    step = servo.step(straight, target, state.T_world(profile.arms["right"].tcp_frame)[:3, 3])
+    step = servo.step(state, target, state.T_world(profile.arms["right"].tcp_frame))
     assert step.damping > ArmServoSettings().damping
     assert np.all(np.isfinite(step.qd)) and np.all(np.abs(step.qd) <= profile.arm_max_velocity("right") + 1e-12)
 
@@ -187,3 +194,126 @@ def test_virtual_frame_moves_both_hands_together() -> None:
         moved = raised @ np.linalg.inv(T) @ hand  # eq. 7 with the virtual frame as the object
         np.testing.assert_allclose(moved[:3, 3] - hand[:3, 3], [0, 0, 0.1], atol=1e-12)
     assert minimum_jerk(0.0) == 0.0 and minimum_jerk(1.0) == 1.0 and 0.4 < minimum_jerk(0.5) < 0.6
+
+
+# --- the law's parts, and the compiled fast path against the readable reference ---------------------------
+
+
+def _random_case(rng: np.random.Generator, profile: RobotProfile, nominal: NominalModel, servo: ArmServo,
+                 ) -> tuple[KinematicState, np.ndarray, np.ndarray, np.ndarray | None, float]:
+    """A random arm configuration (a third of the joints at or beyond their margins), target, estimate,
+    feedforward and task weight."""
+    q = profile.posture("ready")
+    lower, upper = servo.position_limit.lower, servo.position_limit.upper
+    arm = rng.uniform(lower, upper)
+    at_margin = rng.random(arm.size) < 0.33
+    arm[at_margin] = np.where(rng.random(arm.size) < 0.5, lower, upper)[at_margin] + rng.normal(0, 0.01, arm.size)[
+        at_margin]
+    q[servo.columns] = arm
+    state = nominal.state(q)
+    frame = profile.arms[servo.side].tcp_frame
+    estimate = state.T_world(frame)
+    estimate[:3, 3] += rng.normal(0, 0.01, 3)  # the visual estimate differs from FK
+    target = estimate.copy()
+    target[:3, 3] += rng.normal(0, rng.choice([0.005, 0.05, 0.3]), 3)
+    target[:3, :3] = pin.exp3(rng.normal(0, rng.choice([0.01, 0.3, 1.5]), 3)) @ target[:3, :3]
+    feedforward = rng.normal(0, 0.05, 3) if rng.random() < 0.5 else None
+    return state, target, estimate, feedforward, float(rng.choice([1.0, rng.uniform(0, 1)]))
+
+
+@pytest.mark.parametrize("side", ["left", "right"])
+def test_compiled_step_equals_the_reference_law(side: str, profile: RobotProfile, nominal: NominalModel) -> None:
+    """STYLE 17: the kernel solves the very problem :meth:`ArmServo.problem` builds, as :func:`solve` does."""
+    rng = np.random.default_rng(11 if side == "left" else 12)
+    servo = ArmServo(nominal, side, ArmServoSettings())  # type: ignore[arg-type]
+    held_cases = 0
+    for _ in range(400):
+        state, target, estimate, feedforward, weight = _random_case(rng, profile, nominal, servo)
+        problem, error = servo.problem(state, target, estimate, feedforward, weight)
+        reference = solve(problem)
+        step = servo.step(state, target, estimate, feedforward, weight)
+        np.testing.assert_allclose(step.error, error, atol=1e-12)
+        np.testing.assert_allclose(step.dx, problem.dx, atol=1e-12)
+        np.testing.assert_allclose(step.qd, reference.qd, atol=1e-10)
+        assert step.limited == reference.limited
+        np.testing.assert_array_equal(step.held, reference.held)
+        assert step.damping**2 == pytest.approx(problem.damping2, rel=1e-9)
+        held_cases += int(step.held.any())
+    assert held_cases > 40  # the hold-and-re-solve branch was exercised
+
+
+def test_the_reference_solution_keeps_its_bounds_and_holds_joints_at_them(profile: RobotProfile,
+                                                                          nominal: NominalModel) -> None:
+    rng = np.random.default_rng(5)
+    servo = ArmServo(nominal, "left", ArmServoSettings())
+    for _ in range(200):
+        state, target, estimate, feedforward, weight = _random_case(rng, profile, nominal, servo)
+        problem, _ = servo.problem(state, target, estimate, feedforward, weight)
+        low, high = velocity_bounds((servo.velocity_limit, servo.position_limit), state.q[servo.columns])
+        np.testing.assert_array_equal(problem.low, low)
+        solution = solve(problem)
+        assert np.all(solution.qd >= problem.low - 1e-12) and np.all(solution.qd <= problem.high + 1e-12)
+        assert np.all(np.abs(solution.qd) <= problem.max_velocity + 1e-12)
+        if not solution.limited:  # inside the bounds the solution is the damped least-squares one
+            J = problem.J
+            free = J.T @ np.linalg.solve(J @ J.T + problem.damping2 * np.eye(6), problem.dx)
+            np.testing.assert_allclose(solution.qd, servo.velocity_limit.scale(free), atol=1e-12)
+
+
+def test_compiled_log3_and_singular_values_equal_pinocchio_and_numpy() -> None:
+    rng = np.random.default_rng(3)
+    angles = np.r_[rng.uniform(0, np.pi, 300), rng.uniform(0, 1e-6, 30), np.pi - rng.uniform(0, 2e-2, 30), 0.0]
+    for angle in angles:
+        axis = rng.normal(size=3)
+        R = pin.exp3(axis / np.linalg.norm(axis) * angle)
+        T_target = np.eye(4)
+        T_target[:3, :3] = R
+        np.testing.assert_allclose(kernel.pose_error(T_target, np.eye(4))[3:], pin.log3(R), atol=1e-9)
+    for _ in range(50):
+        J = rng.normal(size=(6, 7)) * rng.choice([1.0, 1e-3])
+        np.testing.assert_allclose(kernel.singular_values(J), np.linalg.svd(J, compute_uv=False), atol=1e-10)
+
+
+@pytest.mark.parametrize("held", [False, True])
+def test_feature_jacobians_match_finite_differences(held: bool, profile: RobotProfile, nominal: NominalModel) -> None:
+    """dx = J qd for the hand's TCP and for an object held in the hand, against numerical differentiation."""
+    side = "right"
+    frame = profile.arms[side].tcp_frame
+    hand = FramePoseFeature(nominal, frame, profile.index(profile.arms[side].joints))
+    T_frame_object = pin.SE3(pin.exp3(np.array([0.3, -0.2, 0.5])), np.array([0.05, 0.12, -0.03])).homogeneous
+    feature = HeldObjectFeature(hand, T_frame_object) if held else hand
+    q = profile.posture("ready")
+    qd = np.random.default_rng(1).normal(0, 0.5, hand.joints.size)
+
+    def pose(q: np.ndarray) -> np.ndarray:
+        T = nominal.state(q).T_world(frame)
+        return T @ T_frame_object if held else T
+
+    state = nominal.state(q)
+    _, J = feature.error(state, pose(q), pose(q))
+    h = 1e-6
+    q_after = q.copy()
+    q_after[hand.joints] += qd * h
+    T0, T1 = pose(q), pose(q_after)
+    numeric = np.r_[(T1[:3, 3] - T0[:3, 3]) / h, pin.log3(T1[:3, :3] @ T0[:3, :3].T) / h]  # world-axes twist
+    np.testing.assert_allclose(J @ qd, numeric, atol=1e-5)
+
+
+def test_damping_schedule_and_its_recheck() -> None:
+    damping = SingularDamping(0.02, 0.08, 0.04, recheck_every=5)
+    assert damping.schedule(0.1) == pytest.approx(0.02**2)
+    assert damping.schedule(0.0) == pytest.approx(0.08**2)
+    assert damping.schedule(0.02) == pytest.approx(0.02**2 + 0.75 * (0.08**2 - 0.02**2))
+    stretched = np.diag([1.0, 1, 1, 1, 1, 0.0])[:, :6]
+    assert damping.update(stretched) == pytest.approx(0.08**2)  # first step: checked
+    for _ in range(4):  # held until the next check
+        assert damping.update(np.eye(6)) == pytest.approx(0.08**2)
+    assert damping.update(np.eye(6)) == pytest.approx(0.02**2)
+
+
+def test_gain_schedule_is_the_smooth_saturation() -> None:
+    schedule = GainSchedule(gain=2.0, limit=0.1)
+    error = np.array([0.3, -0.4, 0.0])
+    np.testing.assert_allclose(schedule(error), smooth_saturate(error, 2.0, 0.1))
+    with pytest.raises(ValueError):
+        GainSchedule(gain=0.0, limit=0.1)

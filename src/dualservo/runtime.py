@@ -209,13 +209,14 @@ class Controller:
                     self._hold[side] = self._state.T_world(frame)
                 hold = self._hold[side]
                 assert hold is not None
-                arms[side] = self.servos[side].step(q, hold, self._state.T_world(frame)[:3, 3], velocities[side],
+                arms[side] = self.servos[side].step(self._state, hold, self._state.T_world(frame), velocities[side],
                                                     weights[side]).qd
                 continue
             self._hold[side] = None
             adjusted = np.array(target)
             adjusted[:3, 3] += offsets[side]
-            step = self.servos[side].step(q, adjusted, hands[side].position, velocities[side], weights[side])
+            step = self.servos[side].step(self._state, adjusted, hands[side].T_world_tcp, velocities[side],
+                                          weights[side])
             arms[side] = step.qd
             errors[side] = target[:3, 3] - hands[side].position
         return arms, errors

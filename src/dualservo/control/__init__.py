@@ -1,7 +1,11 @@
-"""Control: the per-arm PBVS law (eq. 5), limits, force safety and internal forces, platform servoing."""
+"""Control: the per-arm PBVS law (eq. 5) cut into features, gains, damping and limits; force behaviour; platform."""
 
+from dualservo.control.damping import SingularDamping
+from dualservo.control.features import Feature, FramePoseFeature, HeldObjectFeature, pose_error_vector
 from dualservo.control.force import ExternalForce, SafetyResponse, internal_offsets, safety_response
-from dualservo.control.limits import JointLimits, saturate, smooth_saturate
+from dualservo.control.gain import GainSchedule, saturate, smooth_saturate
+from dualservo.control.law import ServoProblem, ServoSolution, solve
+from dualservo.control.limits import JointPositionLimit, JointVelocityLimit, Limit, velocity_bounds
 from dualservo.control.pbvs import ArmServo, ServoStep
 from dualservo.control.platform import PlatformServo, PlatformStep
 from dualservo.control.settings import ArmServoSettings, ControlSettings, ForceSettings, PlatformServoSettings
@@ -11,15 +15,27 @@ __all__ = [
     "ArmServoSettings",
     "ControlSettings",
     "ExternalForce",
+    "Feature",
     "ForceSettings",
-    "JointLimits",
+    "FramePoseFeature",
+    "GainSchedule",
+    "HeldObjectFeature",
+    "JointPositionLimit",
+    "JointVelocityLimit",
+    "Limit",
     "PlatformServo",
     "PlatformServoSettings",
     "PlatformStep",
-    "ServoStep",
     "SafetyResponse",
+    "ServoProblem",
+    "ServoSolution",
+    "ServoStep",
+    "SingularDamping",
     "internal_offsets",
+    "pose_error_vector",
     "safety_response",
     "saturate",
     "smooth_saturate",
+    "solve",
+    "velocity_bounds",
 ]

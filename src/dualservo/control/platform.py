@@ -6,8 +6,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dualservo.control.limits import smooth_saturate
+from dualservo.control.gain import smooth_saturate
 from dualservo.control.settings import PlatformServoSettings
+from dualservo.geometry import wrap_angle
 
 
 @dataclass(frozen=True, slots=True)
@@ -15,10 +16,6 @@ class PlatformStep:
     twist: np.ndarray  # (3,) vx, vy [m/s], wz [rad/s] in the platform frame
     distance: np.ndarray  # (3,) remaining x, y [m] (target frame) and yaw [rad]
     arrived: bool
-
-
-def wrap(angle: float) -> float:
-    return float((angle + np.pi) % (2 * np.pi) - np.pi)
 
 
 class PlatformServo:
@@ -33,7 +30,7 @@ class PlatformServo:
         c, si = np.cos(pose[2]), np.sin(pose[2])
         d_world = target[:2] - pose[:2]
         d_platform = np.array([c * d_world[0] + si * d_world[1], -si * d_world[0] + c * d_world[1]])
-        d_yaw = wrap(target[2] - pose[2])
+        d_yaw = wrap_angle(target[2] - pose[2])
         v = smooth_saturate(d_platform, s.gain, float(self.max_twist[0]))
         w = float(smooth_saturate(np.array([d_yaw]), s.angular_gain, float(self.max_twist[2]))[0])
         ct, st = np.cos(target[2]), np.sin(target[2])

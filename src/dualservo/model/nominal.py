@@ -55,12 +55,19 @@ class NominalModel:
 
 
 class KinematicState:
-    """Forward kinematics of one joint vector, always up to date."""
+    """Forward kinematics of one joint vector, always up to date (mink's and pink's ``Configuration``).
+
+    Work is done when first asked for and then kept until the next :meth:`update`:
+    all frame placements on the first pose request, and a frame's Jacobian (with
+    the placements of its own chain) on the first request for that frame. So a
+    tick that moves both arms and reads a few poses runs each kinematic pass once.
+    """
 
     def __init__(self, nominal: NominalModel, q: np.ndarray) -> None:
         self.nominal = nominal
+        self._model = nominal.model
         self._data = nominal.model.createData()
-        self._jacobians_fresh = False
+        self._jacobians: dict[int, np.ndarray] = {}
         self.update(q)
 
     @property
@@ -69,23 +76,30 @@ class KinematicState:
         return self._q
 
     def update(self, q: np.ndarray) -> None:
-        """Move to ``q`` and recompute forward kinematics."""
+        """Move to ``q``; poses and Jacobians asked for from now on belong to it."""
         q = np.array(q, dtype=float)
-        if q.shape != (self.nominal.model.nq,):
-            raise ModelError(f"expected a joint vector of {self.nominal.model.nq}, got shape {q.shape}")
-        q.setflags(write=False)
+        if q.shape != (self._model.nq,):
+            raise ModelError(f"expected a joint vector of {self._model.nq}, got shape {q.shape}")
+        q.flags.writeable = False
         self._q = q
-        pin.framesForwardKinematics(self.nominal.model, self._data, q)
-        self._jacobians_fresh = False
+        self._placements_fresh = False
+        self._jacobians.clear()
+
+    def _placements(self) -> pin.StdVec_SE3:
+        if not self._placements_fresh:
+            pin.framesForwardKinematics(self._model, self._data, self._q)
+            self._placements_fresh = True
+        return self._data.oMf
 
     def T_world(self, frame: str) -> np.ndarray:
         """(4, 4) pose of ``frame`` in the world W."""
-        return np.array(self._data.oMf[self.nominal.frame_id(frame)].homogeneous)
+        return np.array(self._placements()[self.nominal.frame_id(frame)].homogeneous)
 
     def T(self, base: str, frame: str) -> np.ndarray:
         """(4, 4) pose of ``frame`` in ``base``: T_base_frame."""
-        oMb = self._data.oMf[self.nominal.frame_id(base)]
-        oMf = self._data.oMf[self.nominal.frame_id(frame)]
+        placements = self._placements()
+        oMb = placements[self.nominal.frame_id(base)]
+        oMf = placements[self.nominal.frame_id(frame)]
         return np.array((oMb.actInv(oMf)).homogeneous)
 
     def jacobian(self, frame: str, columns: np.ndarray | None = None) -> np.ndarray:
@@ -93,10 +107,14 @@ class KinematicState:
 
         ``columns`` selects joint coordinates (for example one arm's); default all.
         """
-        if not self._jacobians_fresh:
-            pin.computeJointJacobians(self.nominal.model, self._data, self._q)
-            self._jacobians_fresh = True
-        J = pin.getFrameJacobian(
-            self.nominal.model, self._data, self.nominal.frame_id(frame), pin.LOCAL_WORLD_ALIGNED
-        )
+        J = self.frame_jacobian(self.nominal.frame_id(frame))
         return J if columns is None else J[:, columns]
+
+    def frame_jacobian(self, frame_id: int) -> np.ndarray:
+        """(6, nq) Jacobian of the frame with Pinocchio id ``frame_id`` (see :meth:`jacobian`); read-only."""
+        J = self._jacobians.get(frame_id)
+        if J is None:  # the frame's chain only; the same placements a full pass gives
+            J = pin.computeFrameJacobian(self._model, self._data, self._q, frame_id, pin.LOCAL_WORLD_ALIGNED)
+            J.flags.writeable = False
+            self._jacobians[frame_id] = J
+        return J
