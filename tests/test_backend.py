@@ -104,12 +104,12 @@ def test_platform_odometry_drifts_from_truth_by_the_slip(profile: RobotProfile) 
     zero = Command.zero(profile)
     drive = Command(arms=zero.arms, head=zero.head, hip=zero.hip, platform_twist=np.array([0.2, 0.0, 0.0]),
                     hands=zero.hands)
-    start = truth.T_world_platform()[:3, 3]
+    start = truth.T_kitchen_platform()[:3, 3]
     for _ in range(200):  # 2 s at 0.2 m/s
         sim.send(drive)
         sim.step()
     odometry = sim.read().q[profile.index(profile.platform.joints)]
-    travelled = truth.T_world_platform()[:3, 3] - start
+    travelled = truth.T_kitchen_platform()[:3, 3] - start
     assert abs(odometry[0] - 0.4) < 1e-9
     expected = 0.4 * (1 + sim.gap.platform_slip[0])
     assert abs(travelled[0] - expected) < 0.01  # servo lag of the heavy platform

@@ -23,7 +23,7 @@ def test_board_corners_come_in_the_model_order(profile: RobotProfile, nominal: N
     backend = SimBackend(settings(**{"sim.gap.preset": "off", **BOARD_SCENE}), profile)
     frame = next_frame(backend)
     board = backend.settings.objects.board
-    T = backend.world.T_world_board
+    T = backend.world.T_kitchen_board
     assert T is not None
     corners_W = board.corners_B @ T[:3, :3].T + T[:3, 3]
     stereo = HeadEyeModel(nominal).stereo(nominal.state(frame.q_capture))

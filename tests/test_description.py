@@ -63,7 +63,7 @@ def test_gap_off_nominal_fk_equals_truth_over_50_configurations(profile: RobotPr
             worst_rotation = max(worst_rotation, _angle(T_nominal[:3, :3].T @ T_true[:3, :3]))
         for side in SIDES:
             T_nominal = state.T(profile.base_frame, profile.cameras[side].frame)
-            T_true = np.linalg.inv(truth.T_world_platform()) @ truth.T_world_camera(side)
+            T_true = np.linalg.inv(truth.T_kitchen_platform()) @ truth.T_kitchen_camera(side)
             worst_position = max(worst_position, float(np.linalg.norm(T_nominal[:3, 3] - T_true[:3, 3])))
             worst_rotation = max(worst_rotation, _angle(T_nominal[:3, :3].T @ T_true[:3, :3]))
     backend.close()

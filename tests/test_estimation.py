@@ -26,8 +26,8 @@ def test_allocation_goes_to_the_nearest_hand_within_the_radius() -> None:
 def _record(rig: Rig, truth: SimTruth, side: Side, estimated: list[float], kinematic: list[float]) -> None:
     """True TCP errors [mm] of the fused estimate and of nominal FK alone."""
     estimate = rig.estimator.estimate(rig.backend.read().q, rig.backend.time).hands[side]
-    T_K_W = truth.T_world_platform()  # the platform has not moved: W is its frame
-    true_tcp = np.linalg.solve(T_K_W, np.r_[truth.T_world_tcp(side)[:3, 3], 1])[:3]
+    T_K_W = truth.T_kitchen_platform()  # the platform has not moved: W is its frame
+    true_tcp = np.linalg.solve(T_K_W, np.r_[truth.T_kitchen_tcp(side)[:3, 3], 1])[:3]
     estimated.append(float(np.linalg.norm(estimate.position - true_tcp)) * 1e3)
     kinematic.append(float(np.linalg.norm(estimate.T_world_tcp_kinematic[:3, 3] - true_tcp)) * 1e3)
 
@@ -81,7 +81,7 @@ def test_no_marker_goes_to_the_wrong_hand(profile: RobotProfile, nominal: Nomina
         target = state.T_world(profile.arms[side].tcp_frame)[:3, 3]
         rig.move_tcp(side, np.array([0.05, (0.05 if side == "left" else -0.05) - target[1], 0.0]), speed=0.1)
     wrong = allocated = 0
-    T_K_W = truth.T_world_platform()
+    T_K_W = truth.T_kitchen_platform()
     for k in range(12):
         rig.look_at(np.array([0.55, 0.25 * (-1) ** k, 1.0]))
         for _ in range(40):
@@ -111,7 +111,7 @@ def test_a_moving_object_hidden_for_half_a_second_is_predicted(profile: RobotPro
     rig = Rig(backend, nominal)
     rig.look_at(np.array([0.75, 0.06, 0.95]))  # the stretch the cup slides along
     rig.run(0.6)
-    T = truth.T_world_object("cup").copy()
+    T = truth.T_kitchen_object("cup").copy()
     velocity = np.array([0.0, -0.05, 0.0])
     tracker = rig.estimator.objects["cup"]
     dt = backend.control_period
@@ -131,8 +131,8 @@ def test_a_moving_object_hidden_for_half_a_second_is_predicted(profile: RobotPro
         backend.step()
     estimate = tracker.estimate(backend.time)
     assert estimate is not None
-    T_K_W = truth.T_world_platform()
-    true = np.linalg.solve(T_K_W, np.r_[truth.T_world_object("cup")[:3, 3], 1])[:3]
+    T_K_W = truth.T_kitchen_platform()
+    true = np.linalg.solve(T_K_W, np.r_[truth.T_kitchen_object("cup")[:3, 3], 1])[:3]
     error = float(np.linalg.norm(estimate.position - true))
     errors.append(error)
     print(f"\ncup at 5 cm/s, hidden {estimate.age:.2f} s: prediction error {error * 1e3:.1f} mm, "

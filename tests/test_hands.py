@@ -57,7 +57,7 @@ def test_a_closed_hand_holds_the_wok_handle_from_both_sides(profile: RobotProfil
     T_tcp[:3, 3] = [0.52, -0.2, 0.97]  # hand level, pointing forward: fingers above, thumb below
     _reach(backend, nominal, T_tcp)
     T_wok = np.eye(4)
-    T_wok[:3, 3] = truth.T_world_tcp(SIDE)[:3, 3] - backend.settings.objects.wok.handle_centres_O[1]
+    T_wok[:3, 3] = truth.T_kitchen_tcp(SIDE)[:3, 3] - backend.settings.objects.wok.handle_centres_O[1]
     operator.place_object("wok", T_wok)
     _hold(backend, Command.zero(profile), 30)
     assert _touching(backend, "wok_handle_right") & {"finger_a_r", "finger_a2_r", "thumb_r"} == set()
@@ -70,7 +70,7 @@ def test_a_closed_hand_holds_the_wok_handle_from_both_sides(profile: RobotProfil
     _hold(backend, _lift_command(profile), 80)
     _hold(backend, Command.zero(profile, hands={"left": 0.0, "right": 1.0}), 50)
     # One hand lifts one side of the wok (the far rim stays on the counter) and still holds the handle.
-    handle = truth.T_world_object("wok") @ np.r_[backend.settings.objects.wok.handle_centres_O[1], 1]
+    handle = truth.T_kitchen_object("wok") @ np.r_[backend.settings.objects.wok.handle_centres_O[1], 1]
     print(f"handle raised by {(handle[2] - T_tcp[2, 3]) * 1e3:.0f} mm")
     assert handle[2] - T_tcp[2, 3] > 0.05
     touching = _touching(backend, "wok_handle_right")
@@ -90,17 +90,17 @@ def test_a_cup_grasped_and_lifted_moves_with_the_hand(profile: RobotProfile, nom
     T_away[:3, 3] = [0.75, 0.3, 0.9]
     operator.place_object("wok", T_away)
     T_cup = np.eye(4)
-    T_tcp_true = truth.T_world_tcp(SIDE)
+    T_tcp_true = truth.T_kitchen_tcp(SIDE)
     T_cup[:3, 3] = T_tcp_true[:3, 3] + 0.02 * T_tcp_true[:3, 0]
     T_cup[2, 3] = backend.settings.scene.counter.height
     operator.place_object("cup", T_cup)
     _hold(backend, Command.zero(profile, hands={"left": 0.0, "right": 1.0}), 60)
-    hand_to_cup = np.linalg.inv(truth.T_world_tcp(SIDE)) @ truth.T_world_object("cup")
-    start_z = truth.T_world_object("cup")[2, 3]
+    hand_to_cup = np.linalg.inv(truth.T_kitchen_tcp(SIDE)) @ truth.T_kitchen_object("cup")
+    start_z = truth.T_kitchen_object("cup")[2, 3]
     _hold(backend, _lift_command(profile), 80)
     _hold(backend, Command.zero(profile, hands={"left": 0.0, "right": 1.0}), 100)
-    lifted = truth.T_world_object("cup")[2, 3] - start_z
-    moved = np.linalg.inv(truth.T_world_tcp(SIDE)) @ truth.T_world_object("cup")
+    lifted = truth.T_kitchen_object("cup")[2, 3] - start_z
+    moved = np.linalg.inv(truth.T_kitchen_tcp(SIDE)) @ truth.T_kitchen_object("cup")
     slip = float(np.linalg.norm(moved[:3, 3] - hand_to_cup[:3, 3]))
     print(f"\ncup lifted {lifted * 1e3:.0f} mm, slipped {slip * 1e3:.1f} mm in the hand")
     assert lifted > 0.05

@@ -87,7 +87,7 @@ def test_a_partly_hidden_cup_is_rejected_not_misplaced(profile: RobotProfile, no
         assert Segmentation(frame.image(side)).blobs(backend.settings.perception.cup, 50)
     cup = percept.objects.get("cup")  # type: ignore[attr-defined]
     if cup is not None:
-        error = np.linalg.norm(cup.T_world_object[:3, 3] - truth.T_world_object("cup")[:3, 3])
+        error = np.linalg.norm(cup.T_world_object[:3, 3] - truth.T_kitchen_object("cup")[:3, 3])
         assert error < 0.005
     backend.close()
 

@@ -64,12 +64,12 @@ class Person:
             if record.phase == "approach" and record.output.stages.get("left") == "pre" and \
                     record.position_error.get("left", 1.0) < 0.08:
                 self.start = record.time
-                self.contact = run.truth.T_world_tcp("left")[:3, 3].copy()
+                self.contact = run.truth.T_kitchen_tcp("left")[:3, 3].copy()
             return
         elapsed = record.time - self.start
         advance = self.speed * min(elapsed, self.duration) - self.speed * max(elapsed - self.duration, 0.0)
         assert self.contact is not None
-        moved = (run.truth.T_world_tcp("left")[:3, 3] - self.contact) @ self.direction
+        moved = (run.truth.T_kitchen_tcp("left")[:3, 3] - self.contact) @ self.direction
         force = self.stiffness * max(advance - moved, 0.0)
         operator.push("hand_l", force * self.direction)
         if elapsed < 2 * self.duration + 0.5:

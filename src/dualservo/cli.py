@@ -154,16 +154,16 @@ def _mounting_errors(truth: Any, backend: Any, nominal_model: Any, calibrated: A
     """Simulator truth (evaluation only): how far each model puts each camera on its eye link."""
     import numpy as np
 
-    from dualservo.experiments.runner import pose_error
+    from dualservo.experiments.runner import pose_distance_mm_deg
 
     lines = ["camera mounting error against simulator truth (position mm, rotation deg):"]
     for side in ("left", "right"):
         link = nominal_model.eyes[side].link_frame
-        T_true = np.linalg.inv(truth.T_world_body(link)) @ truth.T_world_camera(side)
+        T_true = np.linalg.inv(truth.T_kitchen_body(link)) @ truth.T_kitchen_camera(side)
         cells = []
         for label, model in (("nominal", nominal_model), ("calibrated", calibrated)):
             T = model.eyes[side].T_link_camera
-            position, rotation = pose_error(T, T_true)
+            position, rotation = pose_distance_mm_deg(T, T_true)
             cells.append(f"{label} {position:.2f} / {rotation:.3f}")
         lines.append(f"  {side}: " + ", ".join(cells))
     return "\n".join(lines)

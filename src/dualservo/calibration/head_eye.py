@@ -22,9 +22,9 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 from scipy.optimize import least_squares
-from scipy.spatial.transform import Rotation
 
 from dualservo.errors import DualservoError
+from dualservo.geometry import pose_from_vector, pose_vector, transform
 from dualservo.model.nominal import NominalModel
 from dualservo.objects import CalibrationBoard
 from dualservo.perception.head_eye import EyeCalibration, HeadEyeCalibration, HeadEyeModel
@@ -46,17 +46,6 @@ class CalibrationResult:
     rms_after_px: float
     views: int
     T_world_board: np.ndarray  # (4, 4) estimated board pose
-
-
-def _pose(vector: np.ndarray) -> np.ndarray:
-    T = np.eye(4)
-    T[:3, :3] = Rotation.from_rotvec(vector[:3]).as_matrix()
-    T[:3, 3] = vector[3:6]
-    return T
-
-
-def _vector(T: np.ndarray) -> np.ndarray:
-    return np.r_[Rotation.from_matrix(T[:3, :3]).as_rotvec(), T[:3, 3]]
 
 
 class _Problem:
@@ -125,15 +114,11 @@ def calibrate_head_eye(views: list[BoardView], nominal: NominalModel, board: Cal
             t_link.append(T_world_link[:3, 3])
         R_camera_link, t_camera_link = cv2.calibrateHandEye(R_link, t_link, [cv2.Rodrigues(r)[0] for r in rvecs],
                                                             list(tvecs), method=cv2.CALIB_HAND_EYE_PARK)
-        T_link_camera = np.eye(4)
-        T_link_camera[:3, :3] = R_camera_link
-        T_link_camera[:3, 3] = np.ravel(t_camera_link)
+        T_link_camera = transform(R_camera_link, np.ravel(t_camera_link))
         initial[side] = (T_link_camera, np.array([K[0, 0], K[1, 1], K[0, 2], K[1, 2]]))
         for view, r, t in zip(usable, rvecs, tvecs, strict=True):
             state.update(view.q)
-            T_camera_board = np.eye(4)
-            T_camera_board[:3, :3] = cv2.Rodrigues(r)[0]
-            T_camera_board[:3, 3] = np.ravel(t)
+            T_camera_board = transform(cv2.Rodrigues(r)[0], np.ravel(t))
             T_world_board_guesses.append(state.T_world(links[side]) @ T_link_camera @ T_camera_board)
     T_board0 = T_world_board_guesses[0]
 
@@ -141,17 +126,20 @@ def calibrate_head_eye(views: list[BoardView], nominal: NominalModel, board: Cal
     nominal_eyes = {side: (nominal_model.eyes[side].T_link_camera,
                            np.array([nominal_model.eyes[side].fx, nominal_model.eyes[side].fy,
                                      nominal_model.eyes[side].cx, nominal_model.eyes[side].cy])) for side in SIDES}
-    before = least_squares(lambda b: problem.residuals(nominal_eyes, _pose(b)), _vector(T_board0), method="lm")
+    before = least_squares(lambda b: problem.residuals(nominal_eyes, pose_from_vector(b)), pose_vector(T_board0),
+                           method="lm")
     rms_before = float(np.sqrt(np.mean(before.fun**2)))
 
     n = 10 if fit_intrinsics else 6  # parameters per eye
 
     def unpack(x: np.ndarray) -> tuple[dict[Side, tuple[np.ndarray, np.ndarray]], np.ndarray]:
-        eyes = {side: (_pose(x[n * k : n * k + 6]), x[n * k + 6 : n * k + 10] if fit_intrinsics else initial[side][1])
+        eyes = {side: (pose_from_vector(x[n * k : n * k + 6]),
+                       x[n * k + 6 : n * k + 10] if fit_intrinsics else initial[side][1])
                 for k, side in enumerate(SIDES)}
-        return eyes, _pose(x[2 * n : 2 * n + 6])
+        return eyes, pose_from_vector(x[2 * n : 2 * n + 6])
 
-    x0 = np.concatenate([np.r_[_vector(initial[s][0]), initial[s][1]][:n] for s in SIDES] + [_vector(T_board0)])
+    x0 = np.concatenate([np.r_[pose_vector(initial[s][0]), initial[s][1]][:n] for s in SIDES]
+                        + [pose_vector(T_board0)])
     after = least_squares(lambda x: problem.residuals(*unpack(x)), x0, method="lm", x_scale="jac")
     eyes, T_world_board = unpack(after.x)
     rms_after = float(np.sqrt(np.mean(after.fun**2)))

@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from dualservo.estimation.settings import EstimationSettings
+from dualservo.geometry import rotation_z, wrap_angle, yaw
 from dualservo.perception.objects import ObjectObservation
 from dualservo.robot.types import frozen_array
 
@@ -43,14 +44,10 @@ class ObjectEstimate:
         return self.T_world_object[:3, 3]
 
 
-def _yaw(T: np.ndarray) -> float:
-    return float(np.arctan2(T[1, 0], T[0, 0]))
-
-
 def _rotate_z(T: np.ndarray, angle: float) -> np.ndarray:
-    c, s = np.cos(angle), np.sin(angle)
+    """A copy of ``T`` with its orientation turned by ``angle`` [rad] about W's z axis (position kept)."""
     out = T.copy()
-    out[:3, :3] = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]) @ T[:3, :3]
+    out[:3, :3] = rotation_z(angle) @ T[:3, :3]
     return out
 
 
@@ -108,7 +105,7 @@ class ObjectTracker:
         if predicted is None or predicted.age > self.settings.max_prediction_s:
             return True
         distance = float(np.linalg.norm(T[:3, 3] - predicted.position))
-        turn = abs((_yaw(T) - _yaw(predicted.T_world_object) + np.pi) % (2 * np.pi) - np.pi)
+        turn = abs(wrap_angle(yaw(T) - yaw(predicted.T_world_object)))
         return distance <= self.settings.outlier_distance and turn <= np.radians(self.settings.outlier_yaw_deg)
 
     def _outliers_agree(self) -> bool:
@@ -129,7 +126,7 @@ class ObjectTracker:
         horizon = min(age, self.settings.max_prediction_s)
         T = last_pose.copy()
         T[:3, 3] = anchor + velocity * horizon
-        T = _rotate_z(T, anchor_yaw - _yaw(last_pose) + yaw_rate * horizon)
+        T = _rotate_z(T, anchor_yaw - yaw(last_pose) + yaw_rate * horizon)
         # Uncertainty: the observation's, plus half the distance extrapolated, plus growth once stale.
         sigma = self.settings.visual_sigma + 0.5 * float(np.linalg.norm(velocity)) * horizon + (age - horizon) * 0.05
         return ObjectEstimate(self.name, T, velocity, yaw_rate, last_time, age, sigma, self.misses, dict(self._parts))
@@ -145,7 +142,7 @@ class ObjectTracker:
         s = self.settings
         times = np.array([h[0] for h in self._history]) - last_time
         positions = np.array([h[1][:3, 3] for h in self._history])
-        yaws = np.unwrap([_yaw(h[1]) for h in self._history])
+        yaws = np.unwrap([yaw(h[1]) for h in self._history])
         still = (np.zeros(3), 0.0, positions.mean(axis=0), float(np.mean(yaws)))
         spread = float(np.sum((times - times.mean()) ** 2))
         if len(times) < s.velocity_min_observations or times[-1] - times[0] < s.velocity_min_span_s:

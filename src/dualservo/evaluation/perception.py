@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from dualservo.geometry import planar_pose, wrap_angle, yaw
 from dualservo.model import NominalModel
 from dualservo.perception import HeadEyeModel, Perception, PinholeCamera
 from dualservo.robot import SIDES, Command
@@ -54,13 +55,9 @@ class PerceptionErrors:
         return "\n".join(lines)
 
 
-def _angle_deg(a: float, b: float, period: float) -> float:
-    d = (a - b + period / 2) % period - period / 2
-    return float(np.degrees(d))
-
-
-def _yaw(T: np.ndarray) -> float:
-    return float(np.arctan2(T[1, 0], T[0, 0]))
+def _yaw_error_deg(T: np.ndarray, T_true: np.ndarray, period: float) -> float:
+    """Yaw error [deg] of a pose, for an object whose yaw is defined up to ``period`` [rad]."""
+    return float(np.degrees(wrap_angle(yaw(T) - yaw(T_true), period)))
 
 
 def random_scene(backend: SimBackend, nominal: NominalModel, rng: np.random.Generator) -> None:
@@ -72,11 +69,9 @@ def random_scene(backend: SimBackend, nominal: NominalModel, rng: np.random.Gene
               "carton": ((0.84, -0.15), (0.03, 0.03), 45.0)}
     for name in backend.settings.scene.objects:
         (x, y), (dx, dy), dyaw = layout[name]
-        yaw = np.radians(rng.uniform(-dyaw, dyaw))
-        T = np.eye(4)
-        T[:3, :3] = [[np.cos(yaw), -np.sin(yaw), 0], [np.sin(yaw), np.cos(yaw), 0], [0, 0, 1]]
-        T[:3, 3] = [x + rng.uniform(-dx, dx), y + rng.uniform(-dy, dy), height + 0.001]
-        operator.place_object(name, T)
+        heading = np.radians(rng.uniform(-dyaw, dyaw))
+        operator.place_object(name, planar_pose(x + rng.uniform(-dx, dx), y + rng.uniform(-dy, dy), heading,
+                                                height + 0.001))
     q = profile.posture(backend.settings.scene.robot.posture)
     for side in SIDES:
         index = profile.index(profile.arms[side].joints)
@@ -130,7 +125,7 @@ def _score(percept: object, truth: SimTruth, backend: SimBackend, errors: Percep
     from dualservo.perception import Percept
 
     assert isinstance(percept, Percept) and percept.stereo is not None
-    T_K_W = truth.T_world_platform()  # the platform has not moved: W is the platform frame
+    T_K_W = truth.T_kitchen_platform()  # the platform has not moved: W is the platform frame
     stereo = percept.stereo
     true_markers = [truth.marker_position(side) for side in SIDES]
     true_markers_W = [np.linalg.solve(T_K_W, np.r_[p, 1])[:3] for p in true_markers]
@@ -145,7 +140,7 @@ def _score(percept: object, truth: SimTruth, backend: SimBackend, errors: Percep
             errors.marker_mm.append(float(distances[k]) * 1e3)
             errors.marker_depth_m.append(depth)
     for name, observation in percept.objects.items():
-        T_true = np.linalg.inv(T_K_W) @ truth.T_world_object(name)
+        T_true = np.linalg.inv(T_K_W) @ truth.T_kitchen_object(name)
         if observation.T_world_object is None:
             continue
         T = observation.T_world_object
@@ -157,10 +152,10 @@ def _score(percept: object, truth: SimTruth, backend: SimBackend, errors: Percep
             continue  # seen in one image only: not part of the stereo accuracy figures
         if name == "wok":
             errors.wok_position_mm.append(position_error * 1e3)
-            errors.wok_yaw_deg.append(_angle_deg(_yaw(T), _yaw(T_true), 2 * np.pi))
+            errors.wok_yaw_deg.append(_yaw_error_deg(T, T_true, 2 * np.pi))
         elif name == "cup":
             errors.cup_position_mm.append(position_error * 1e3)
         elif name == "carton":
             errors.carton_position_mm.append(position_error * 1e3)
-            errors.carton_yaw_deg.append(_angle_deg(_yaw(T), _yaw(T_true), np.pi / 2))
+            errors.carton_yaw_deg.append(_yaw_error_deg(T, T_true, np.pi / 2))
     del backend

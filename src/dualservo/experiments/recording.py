@@ -44,7 +44,7 @@ class RerunRecorder:
         self.stream.save(str(path))
         # W is odometry: the platform's start. Its base frame at zero platform joints is where the true one stood.
         T_W_base = run.controller.nominal.state().T_world(run.backend.profile.base_frame)
-        self.T_K_W = run.truth.T_world_platform() @ np.linalg.inv(T_W_base)
+        self.T_K_W = run.truth.T_kitchen_platform() @ np.linalg.inv(T_W_base)
         self.state_period_s = state_period_s
         self.image_period_s = image_period_s
         self._next_state = 0.0
@@ -69,7 +69,7 @@ class RerunRecorder:
             stream.log(f"force/{side}", rr.Scalars(float(np.linalg.norm(record.forces.get(side, np.zeros(3))))))
             if side in record.position_error:
                 stream.log(f"error/{side}", rr.Scalars(record.position_error[side] * 1e3))
-            true_tcp = run.truth.T_world_tcp(side)
+            true_tcp = run.truth.T_kitchen_tcp(side)
             stream.log(f"world/truth/hands/{side}", rr.Points3D(true_tcp[:3, 3], colors=COLOURS[side], radii=0.008))
             target = record.output.arm_targets.get(side)
             if target is not None:
@@ -85,7 +85,7 @@ class RerunRecorder:
                 T = self._K(np.asarray(obj.T_world_object))
                 stream.log(f"world/estimate/objects/{name}", rr.Points3D(T[:3, 3], colors=(240, 80, 80), radii=0.02))
         for name in run.start_heights:
-            T = run.truth.T_world_object(name)
+            T = run.truth.T_kitchen_object(name)
             stream.log(f"world/truth/objects/{name}", rr.Points3D(T[:3, 3], colors=(160, 160, 160), radii=0.02))
 
     def _images(self, run: Run, record: TickRecord) -> None:

@@ -48,13 +48,13 @@ class Trace:
 class GraspSnapshot:
     """One hand when the fingers began to close: true poses and the robot's own kinematics (evaluation only)."""
 
-    T_world_tcp: np.ndarray  # (4, 4) true TCP, K
-    T_world_object: np.ndarray  # (4, 4) true object, K
+    T_kitchen_tcp: np.ndarray  # (4, 4) true TCP, K
+    T_kitchen_object: np.ndarray  # (4, 4) true object, K
     T_platform_tcp_true: np.ndarray  # (4, 4) true TCP relative to the true platform
     T_platform_tcp_fk: np.ndarray  # (4, 4) the nominal model's TCP from the encoders, relative to the platform
 
 
-def pose_error(T_a: np.ndarray, T_b: np.ndarray) -> tuple[float, float]:
+def pose_distance_mm_deg(T_a: np.ndarray, T_b: np.ndarray) -> tuple[float, float]:
     """(position [mm], rotation [deg]) between two poses, for people."""
     position, rotation = pose_distance(T_a, T_b)
     return position * 1e3, float(np.degrees(rotation))
@@ -89,7 +89,7 @@ class Run:
             return None
         hand = self.taught.hand(side)
         relative = hand.pre.matrix if stage == "pre" else hand.grasp.matrix
-        return self.truth.T_world_object(hand.object) @ relative
+        return self.truth.T_kitchen_object(hand.object) @ relative
 
     def handle_grip(self, handle: str, side: Side) -> tuple[bool, bool]:
         """(fingers touch it, thumb touches it) for one hand and one object geom."""
@@ -132,10 +132,11 @@ class Run:
         _, design = self.scenario.teaching_design(self.settings)
         out: dict[str, Any] = {}
         for side, shot in self.grasp_snapshot.items():
-            taught = shot.T_world_object @ self.taught.hand(side).grasp.matrix
-            designed = shot.T_world_object @ design[side][1]
-            rows = {"taught": pose_error(shot.T_world_tcp, taught), "design": pose_error(shot.T_world_tcp, designed),
-                    "fk": pose_error(shot.T_platform_tcp_fk, shot.T_platform_tcp_true)}
+            taught = shot.T_kitchen_object @ self.taught.hand(side).grasp.matrix
+            designed = shot.T_kitchen_object @ design[side][1]
+            rows = {"taught": pose_distance_mm_deg(shot.T_kitchen_tcp, taught),
+                    "design": pose_distance_mm_deg(shot.T_kitchen_tcp, designed),
+                    "fk": pose_distance_mm_deg(shot.T_platform_tcp_fk, shot.T_platform_tcp_true)}
             out[side] = {f"{name}_{unit}": round(value, 3) for name, (mm, deg) in rows.items()
                          for unit, value in (("mm", mm), ("deg", deg))}
         return out
@@ -224,7 +225,7 @@ def prepare(scenario: Scenario, settings: Settings | None = None, mode: str = "s
     controller = Controller(nominal, settings, task, head_eye, mode=mode)
     run = Run(scenario, settings, backend, SimTruth(backend), controller, taught)
     for name in settings.scene.objects:
-        run.start_heights[name] = float(run.truth.T_world_object(name)[2, 3])
+        run.start_heights[name] = float(run.truth.T_kitchen_object(name)[2, 3])
     return run
 
 
@@ -275,7 +276,7 @@ def _grasp_snapshot(run: Run, q: np.ndarray) -> dict[Side, GraspSnapshot]:
     shots = {}
     for side in SIDES:
         tcp = profile.arms[side].tcp_frame
-        shots[side] = GraspSnapshot(truth.T_world_tcp(side), truth.T_world_object(run.taught.hand(side).object),
+        shots[side] = GraspSnapshot(truth.T_kitchen_tcp(side), truth.T_kitchen_object(run.taught.hand(side).object),
                                     truth.T_platform(tcp), np.linalg.solve(T_W_platform, state.T_world(tcp)))
     return shots
 
@@ -309,11 +310,11 @@ def _trace(run: Run, record: TickRecord) -> None:
         if target is None:
             trace.true_error[side].append(np.nan)
         else:
-            trace.true_error[side].append(float(np.linalg.norm(truth.T_world_tcp(side)[:3, 3] - target[:3, 3])))
+            trace.true_error[side].append(float(np.linalg.norm(truth.T_kitchen_tcp(side)[:3, 3] - target[:3, 3])))
         trace.force[side].append(float(np.linalg.norm(record.forces.get(side, np.zeros(3)))))
     trace.platform_distance.append(record.platform_distance)
     for name, start in run.start_heights.items():
-        T = truth.T_world_object(name)
+        T = truth.T_kitchen_object(name)
         trace.object_height.setdefault(name, []).append(float(T[2, 3] - start))
         trace.object_tilt.setdefault(name, []).append(float(np.arccos(np.clip(T[2, 2], -1.0, 1.0))))
     trace.tick_seconds.append(record.seconds)

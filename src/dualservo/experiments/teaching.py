@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from dualservo.experiments.runner import pose_error
+from dualservo.experiments.runner import pose_distance_mm_deg
 from dualservo.experiments.scenario import Scenario
 from dualservo.gaze import GazeSearch
 from dualservo.model import NominalModel
@@ -37,7 +37,7 @@ def teach_scenario(scenario: Scenario, settings: Settings, out: Path | None) -> 
         for side in SIDES:
             for stage, k in (("pre", 0), ("grasp", 1)):
                 measured = (taught.hand(side).pre if stage == "pre" else taught.hand(side).grasp).matrix
-                position, rotation = pose_error(measured, design[side][k])
+                position, rotation = pose_distance_mm_deg(measured, design[side][k])
                 lines.append(f"  {side} {stage}: {position:.1f} mm, {rotation:.2f} deg")
     path = taught.save(out if out is not None else TASKS_DIR / f"{scenario.task_file}.toml")
     return taught, path, "\n".join(lines)

@@ -9,8 +9,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import pinocchio as pin
 
+from dualservo.geometry import pose_error
 from dualservo.model.nominal import KinematicState
 
 
@@ -21,13 +21,6 @@ class IKResult:
     rotation_error: float  # [rad]
     iterations: int
     converged: bool
-
-
-def pose_error(T_world_frame: np.ndarray, T_world_target: np.ndarray) -> np.ndarray:
-    """(6,) position then rotation-vector error from frame to target, world axes."""
-    dp = T_world_target[:3, 3] - T_world_frame[:3, 3]
-    dR = T_world_target[:3, :3] @ T_world_frame[:3, :3].T
-    return np.concatenate([dp, pin.log3(dR)])
 
 
 def solve_ik(state: KinematicState, frame: str, T_world_target: np.ndarray, columns: np.ndarray,

@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
+from dualservo.geometry import transform
 from dualservo.model.nominal import KinematicState
 from dualservo.robot.profile import CameraProfile, Side
 from dualservo.robot.types import frozen_array
@@ -30,9 +31,7 @@ class PinholeCamera:
         object.__setattr__(self, "K", frozen_array(self.K, (3, 3), "K"))
         object.__setattr__(self, "T_world_camera", frozen_array(self.T_world_camera, (4, 4), "T_world_camera"))
         R, t = self.T_world_camera[:3, :3], self.T_world_camera[:3, 3]
-        T = np.eye(4)
-        T[:3, :3] = R.T
-        T[:3, 3] = -R.T @ t
+        T = transform(R.T, -R.T @ t)
         object.__setattr__(self, "T_camera_world", frozen_array(T))
         object.__setattr__(self, "P", frozen_array(self.K @ T[:3, :]))
 

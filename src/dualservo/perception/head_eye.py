@@ -12,10 +12,10 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from dualservo import config
 from dualservo.errors import SettingsError
+from dualservo.geometry import pose_from_vector, pose_vector
 from dualservo.model.nominal import KinematicState, NominalModel
 from dualservo.perception.camera import PinholeCamera, StereoPair
 from dualservo.robot.profile import SIDES, RobotProfile, Side
@@ -35,10 +35,7 @@ class EyeCalibration:
 
     @property
     def T_link_camera(self) -> np.ndarray:
-        T = np.eye(4)
-        T[:3, :3] = Rotation.from_rotvec(self.rotation_vector).as_matrix()
-        T[:3, 3] = self.translation
-        return T
+        return pose_from_vector(np.r_[self.rotation_vector, self.translation])
 
     @property
     def K(self) -> np.ndarray:
@@ -46,10 +43,9 @@ class EyeCalibration:
 
     @classmethod
     def from_pose(cls, link_frame: str, T_link_camera: np.ndarray, K: np.ndarray) -> EyeCalibration:
-        t = T_link_camera[:3, 3]
-        r = Rotation.from_matrix(T_link_camera[:3, :3]).as_rotvec()
-        return cls(link_frame, (float(t[0]), float(t[1]), float(t[2])), (float(r[0]), float(r[1]), float(r[2])),
-                   float(K[0, 0]), float(K[1, 1]), float(K[0, 2]), float(K[1, 2]))
+        r0, r1, r2, t0, t1, t2 = (float(v) for v in pose_vector(T_link_camera))
+        return cls(link_frame, (t0, t1, t2), (r0, r1, r2), float(K[0, 0]), float(K[1, 1]), float(K[0, 2]),
+                   float(K[1, 2]))
 
 
 @dataclass(frozen=True, slots=True)

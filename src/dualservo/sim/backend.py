@@ -242,11 +242,11 @@ class SimBackend:
         # Platform: true motion slips against what odometry integrates.
         twist = self._twist
         slipped = twist * (1.0 + self.gap.platform_slip)
-        v_world = _rotate(self._platform_ref[2], slipped)
-        self._platform_ref += v_world * dt
+        v_kitchen = _rotate(self._platform_ref[2], slipped)
+        self._platform_ref += v_kitchen * dt
         self._odometry += _rotate(self._odometry[2], twist) * dt
         platform = self._platform_index
-        ctrl[self._actuator[platform]] = self._platform_ref + self._feedforward[platform] * v_world
+        ctrl[self._actuator[platform]] = self._platform_ref + self._feedforward[platform] * v_kitchen
         for side in SIDES:
             ctrl[self._actuator[self._hand_index[side]]] = self._hand_target(side)
 
@@ -297,7 +297,7 @@ class SimBackend:
 
 
 def _rotate(yaw: float, twist: np.ndarray) -> np.ndarray:
-    """A planar twist in the platform frame, turned into world axes."""
+    """A planar twist in the platform frame, turned by the heading ``yaw`` into the axes it is measured in (K or W)."""
     c, s = np.cos(yaw), np.sin(yaw)
     return np.array([c * twist[0] - s * twist[1], s * twist[0] + c * twist[1], twist[2]])
 

@@ -12,8 +12,8 @@ from __future__ import annotations
 
 import mujoco
 import numpy as np
-import pinocchio as pin
 
+from dualservo.geometry import rotation_error
 from dualservo.robot.profile import Side
 from dualservo.sim.backend import SimBackend
 from dualservo.sim.operator import SimOperator
@@ -27,10 +27,11 @@ class TeachingGuide:
         self.operator = SimOperator(backend)
 
     def object_pose(self, name: str) -> np.ndarray:
-        return self.truth.T_world_object(name)
+        """The object's true pose T_kitchen_object (4, 4)."""
+        return self.truth.T_kitchen_object(name)
 
-    def move_hand(self, side: Side, T_world_tcp: np.ndarray, iterations: int = 200) -> float:
-        """Move the true arm so that the true TCP reaches ``T_world_tcp`` (kitchen frame); returns the miss [m]."""
+    def move_hand(self, side: Side, T_kitchen_tcp: np.ndarray, iterations: int = 200) -> float:
+        """Move the true arm so that the true TCP reaches ``T_kitchen_tcp``; returns the miss [m]."""
         b = self.backend
         model, profile = b.model, b.profile
         arm = profile.arms[side]
@@ -47,7 +48,7 @@ class TeachingGuide:
             mujoco.mj_comPos(model, data)
             p = data.site_xpos[site]
             R = data.site_xmat[site].reshape(3, 3)
-            error = np.r_[T_world_tcp[:3, 3] - p, 0.3 * pin.log3(T_world_tcp[:3, :3] @ R.T)]
+            error = np.r_[T_kitchen_tcp[:3, 3] - p, 0.3 * rotation_error(R, T_kitchen_tcp[:3, :3])]
             if np.linalg.norm(error[:3]) < 1e-5 and np.linalg.norm(error[3:]) < 1e-4:
                 break
             mujoco.mj_jacSite(model, data, jacp, jacr, site)
@@ -56,4 +57,4 @@ class TeachingGuide:
             data.qpos[adr] = np.clip(data.qpos[adr] + np.clip(step, -0.1, 0.1), lower, upper)
         self.operator.place_robot_true(np.array(data.qpos[adr]), joints)
         mujoco.mj_kinematics(model, data)
-        return float(np.linalg.norm(T_world_tcp[:3, 3] - data.site_xpos[site]))
+        return float(np.linalg.norm(T_kitchen_tcp[:3, 3] - data.site_xpos[site]))

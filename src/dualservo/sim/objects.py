@@ -13,6 +13,7 @@ import mujoco
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from dualservo.geometry import transform
 from dualservo.objects import CalibrationBoard, CartonModel, CupModel, WokModel
 
 WORLD_CONTYPE = 1
@@ -129,7 +130,7 @@ def board_image(board: CalibrationBoard, pixels_per_square: int = 24) -> np.ndar
 
 def add_board(spec: mujoco.MjSpec, board: CalibrationBoard, centre: np.ndarray, facing: np.ndarray,
               name: str = "board") -> np.ndarray:
-    """A fixed, self-lit calibration board; returns its true pose T_world_board (4, 4)."""
+    """A fixed, self-lit calibration board; returns its true pose T_kitchen_board (4, 4)."""
     image = board_image(board)
     texture = spec.add_texture(name=f"{name}_print", type=mujoco.mjtTexture.mjTEXTURE_2D,
                                width=image.shape[1], height=image.shape[0], nchannel=3)
@@ -140,9 +141,7 @@ def add_board(spec: mujoco.MjSpec, board: CalibrationBoard, centre: np.ndarray, 
     x = np.cross([0.0, 0.0, 1.0], z)  # level, to the robot's right as it faces the board
     x /= np.linalg.norm(x)
     y = np.cross(z, x)
-    T = np.eye(4)
-    T[:3, :3] = np.c_[x, y, z]
-    T[:3, 3] = centre
+    T = transform(np.c_[x, y, z], centre)
     sx, sy = board.size
     body = spec.worldbody.add_body(name=name, pos=centre.tolist(), quat=_quat(Rotation.from_matrix(T[:3, :3])))
     body.add_geom(name=f"{name}_face", type=mujoco.mjtGeom.mjGEOM_BOX, size=[sx / 2, sy / 2, 0.002],

@@ -44,13 +44,13 @@ class SimOperator:
         b._drive(0.0)
         mujoco.mj_forward(b.model, b.data)
 
-    def place_object(self, name: str, T_world_object: np.ndarray) -> None:
+    def place_object(self, name: str, T_kitchen_object: np.ndarray) -> None:
         """Put a free object at a pose in the kitchen frame, at rest."""
         b = self._backend
         joint = b.model.joint(f"{name}_free")
         adr, dof = joint.qposadr[0], joint.dofadr[0]
-        b.data.qpos[adr : adr + 3] = T_world_object[:3, 3]
-        b.data.qpos[adr + 3 : adr + 7] = Rotation.from_matrix(T_world_object[:3, :3]).as_quat(scalar_first=True)
+        b.data.qpos[adr : adr + 3] = T_kitchen_object[:3, 3]
+        b.data.qpos[adr + 3 : adr + 7] = Rotation.from_matrix(T_kitchen_object[:3, :3]).as_quat(scalar_first=True)
         b.data.qvel[dof : dof + 6] = 0.0
         mujoco.mj_forward(b.model, b.data)
 

@@ -2,8 +2,11 @@
 
 Metrics, plots and tests read true poses here; the control loop never does
 (it holds a :class:`~dualservo.robot.RobotBackend`, which has no truth).
-Poses are in the kitchen frame K unless a name says otherwise; camera frames
-use OpenCV axes (x right, y down, z forward), like the profile's camera frames.
+Poses are in the kitchen frame K (MuJoCo's world), named ``T_kitchen_*``; the
+controller's world W is odometry (the platform frame at start-up), which only
+the evaluation relates to K. ``T_platform`` is relative to the true platform.
+Camera frames use OpenCV axes (x right, y down, z forward), like the profile's
+camera frames.
 """
 
 from __future__ import annotations
@@ -13,6 +16,7 @@ from typing import TYPE_CHECKING
 import mujoco
 import numpy as np
 
+from dualservo.geometry import transform
 from dualservo.robot.profile import Side
 
 if TYPE_CHECKING:
@@ -23,10 +27,8 @@ _MJ_TO_CV = np.diag([1.0, -1.0, -1.0])
 
 
 def _pose(position: np.ndarray, rotation: np.ndarray) -> np.ndarray:
-    T = np.eye(4)
-    T[:3, :3] = np.asarray(rotation).reshape(3, 3)
-    T[:3, 3] = position
-    return T
+    """(4, 4) pose from MuJoCo's position (3,) and row-major rotation (9,)."""
+    return transform(np.asarray(rotation).reshape(3, 3), position)
 
 
 class SimTruth:
@@ -39,35 +41,35 @@ class SimTruth:
     def _data(self) -> mujoco.MjData:
         return self._backend.data
 
-    def T_world_body(self, name: str) -> np.ndarray:
+    def T_kitchen_body(self, name: str) -> np.ndarray:
         body = self._data.body(name)
         return _pose(body.xpos, body.xmat)
 
-    def T_world_site(self, name: str) -> np.ndarray:
+    def T_kitchen_site(self, name: str) -> np.ndarray:
         site = self._data.site(name)
         return _pose(site.xpos, site.xmat)
 
-    def T_world_camera(self, side: Side) -> np.ndarray:
+    def T_kitchen_camera(self, side: Side) -> np.ndarray:
         """The true pose of an eye camera as rendered, OpenCV axes."""
         camera = self._data.cam(self._backend.profile.cameras[side].device)
         return _pose(camera.xpos, camera.xmat.reshape(3, 3) @ _MJ_TO_CV)
 
-    def T_world_platform(self) -> np.ndarray:
-        return self.T_world_body(self._backend.profile.base_frame)
+    def T_kitchen_platform(self) -> np.ndarray:
+        return self.T_kitchen_body(self._backend.profile.base_frame)
 
     def T_platform(self, frame: str) -> np.ndarray:
         """A site's pose relative to the true platform: T_P_frame."""
-        return np.linalg.inv(self.T_world_platform()) @ self.T_world_site(frame)
+        return np.linalg.inv(self.T_kitchen_platform()) @ self.T_kitchen_site(frame)
 
-    def T_world_tcp(self, side: Side) -> np.ndarray:
-        return self.T_world_site(self._backend.profile.arms[side].tcp_frame)
+    def T_kitchen_tcp(self, side: Side) -> np.ndarray:
+        return self.T_kitchen_site(self._backend.profile.arms[side].tcp_frame)
 
     def marker_position(self, side: Side) -> np.ndarray:
-        """(3,) centre of the hand marker ball [m]."""
+        """(3,) centre of the hand marker ball in K [m]."""
         return np.array(self._data.site(self._backend.profile.arms[side].marker_frame).xpos)
 
-    def T_world_object(self, name: str) -> np.ndarray:
-        return self.T_world_body(name)
+    def T_kitchen_object(self, name: str) -> np.ndarray:
+        return self.T_kitchen_body(name)
 
     def q(self) -> np.ndarray:
         """(nq,) true joint positions, description order (platform: true pose in K)."""

@@ -29,7 +29,7 @@ class World:
     model: mujoco.MjModel
     object_poses: dict[str, tuple[np.ndarray, float]]  # name -> ((3,) base position [m], yaw [rad])
     robot_start: np.ndarray  # (3,) x, y [m], yaw [rad]
-    T_world_board: np.ndarray | None = None  # (4, 4) the calibration board, when the scene has one
+    T_kitchen_board: np.ndarray | None = None  # (4, 4) the calibration board in K, when the scene has one
 
 
 def build_world(settings: Settings, profile: RobotProfile, rng: np.random.Generator) -> World:
@@ -52,16 +52,16 @@ def build_world(settings: Settings, profile: RobotProfile, rng: np.random.Genera
     for k, point in enumerate(settings.scene.probes):
         spec.worldbody.add_geom(name=f"probe{k}", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[0.004, 0, 0],
                                 pos=list(point), material="probe", rgba=[1, 0, 1, 1], contype=0, conaffinity=0)
-    T_world_board = None
+    T_kitchen_board = None
     if settings.scene.board is not None:
         placement = settings.scene.board
-        T_world_board = add_board(spec, settings.objects.board, np.array(placement.centre),
-                                  np.array(placement.facing))
+        T_kitchen_board = add_board(spec, settings.objects.board, np.array(placement.centre),
+                                    np.array(placement.facing))
     try:
         model = spec.compile()
     except Exception as e:
         raise SettingsError(f"the kitchen scene does not compile: {e}") from None
-    return World(model, object_poses, start, T_world_board)
+    return World(model, object_poses, start, T_kitchen_board)
 
 
 def _configure(spec: mujoco.MjSpec, settings: Settings) -> None:

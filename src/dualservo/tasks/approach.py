@@ -16,8 +16,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from dualservo.control.platform import wrap
 from dualservo.gaze import GazeSearch
+from dualservo.geometry import wrap_angle
 from dualservo.robot.profile import SIDES, RobotProfile
 from dualservo.tasks.base import TaskOutput, TickContext, point_area
 from dualservo.tasks.poses import TaughtTask
@@ -65,13 +65,13 @@ class PlatformApproach:
         heading = towards
         if context.table is not None:  # square to the counter: its edge's normal on the object's side
             normal = context.table.yaw + np.pi / 2
-            if np.cos(wrap(normal - towards)) < 0:
+            if np.cos(wrap_angle(normal - towards)) < 0:
                 normal += np.pi
-            if abs(wrap(normal - towards)) < np.radians(self.settings.counter_normal_tolerance_deg):
+            if abs(wrap_angle(normal - towards)) < np.radians(self.settings.counter_normal_tolerance_deg):
                 heading = normal
         c, s = np.cos(heading), np.sin(heading)
         ax, ay = self.taught.approach
-        return np.array([centre[0] - (c * ax - s * ay), centre[1] - (s * ax + c * ay), wrap(heading)])
+        return np.array([centre[0] - (c * ax - s * ay), centre[1] - (s * ax + c * ay), wrap_angle(heading)])
 
     def step(self, context: TickContext) -> TaskOutput:
         t = context.time
@@ -93,7 +93,7 @@ class PlatformApproach:
         self.target = self.platform_target(context)
         pose = context.q[self.platform]
         arrived = bool(np.linalg.norm(self.target[:2] - pose[:2]) < self.tolerance
-                       and abs(wrap(self.target[2] - pose[2])) < self.yaw_tolerance)
+                       and abs(wrap_angle(self.target[2] - pose[2])) < self.yaw_tolerance)
         if arrived:
             self.phase = "done"
         gaze = point_area(centre, "objects")

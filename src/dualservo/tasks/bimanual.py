@@ -18,14 +18,11 @@ import numpy as np
 
 from dualservo.estimation import Estimate
 from dualservo.gaze import AttentionPlanner
+from dualservo.geometry import rotation_angle
 from dualservo.robot.profile import SIDES, Side
 from dualservo.tasks.base import TaskOutput, TickContext, point_area
 from dualservo.tasks.poses import TaughtTask
 from dualservo.tasks.settings import GraspSettings
-
-
-def _rotation_angle(A: np.ndarray, B: np.ndarray) -> float:
-    return float(np.arccos(np.clip((np.trace(A[:3, :3].T @ B[:3, :3]) - 1) / 2, -1.0, 1.0)))
 
 
 class BimanualGrasp:
@@ -87,7 +84,7 @@ class BimanualGrasp:
                 self.targets[side] = target
                 hand = estimate.hands[side]
                 position_error = float(np.linalg.norm(target[:3, 3] - hand.position))
-                rotation_error = _rotation_angle(target, hand.T_world_tcp)
+                rotation_error = rotation_angle(target[:3, :3], hand.T_world_tcp[:3, :3])
                 self.errors[side] = (position_error, rotation_error)
                 if self.stage[side] == "pre" and position_error < s.pre_tolerance and \
                         rotation_error < np.radians(s.pre_rotation_deg):

@@ -18,6 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 from dualservo.estimation import Estimate
+from dualservo.geometry import transform
 from dualservo.robot.profile import SIDES, Side
 from dualservo.tasks.base import TaskOutput, TickContext, point_area
 from dualservo.tasks.settings import LiftSettings
@@ -29,10 +30,7 @@ def virtual_frame(p_left: np.ndarray, p_right: np.ndarray) -> np.ndarray:
     y /= np.linalg.norm(y)
     z = np.array([0.0, 0.0, 1.0]) - y[2] * y
     z /= np.linalg.norm(z)
-    T = np.eye(4)
-    T[:3, :3] = np.c_[np.cross(y, z), y, z]
-    T[:3, 3] = (p_left + p_right) / 2
-    return T
+    return transform(np.c_[np.cross(y, z), y, z], (p_left + p_right) / 2)
 
 
 def minimum_jerk(fraction: float) -> float:

@@ -16,10 +16,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from dualservo import config
 from dualservo.errors import SettingsError, unknown_choice
+from dualservo.geometry import pose_from_vector, pose_vector
 from dualservo.robot.profile import SIDES, Side
 
 TASKS_DIR = Path(__file__).resolve().parent.parent / "data" / "tasks"
@@ -34,17 +34,14 @@ class RelativePose:
     matrix: np.ndarray = field(init=False, repr=False, compare=False)  # (4, 4), read-only
 
     def __post_init__(self) -> None:
-        T = np.eye(4)
-        T[:3, :3] = Rotation.from_rotvec(self.rotation_vector).as_matrix()
-        T[:3, 3] = self.translation
+        T = pose_from_vector(np.r_[self.rotation_vector, self.translation])
         T.setflags(write=False)
         object.__setattr__(self, "matrix", T)
 
     @classmethod
     def from_matrix(cls, T: np.ndarray) -> RelativePose:
-        t = T[:3, 3]
-        r = Rotation.from_matrix(T[:3, :3]).as_rotvec()
-        return cls((float(t[0]), float(t[1]), float(t[2])), (float(r[0]), float(r[1]), float(r[2])))
+        r0, r1, r2, t0, t1, t2 = (float(v) for v in pose_vector(T))
+        return cls((t0, t1, t2), (r0, r1, r2))
 
 
 @dataclass(frozen=True, slots=True)

@@ -24,6 +24,7 @@ from scipy.spatial.transform import Rotation
 
 from dualservo.errors import DualservoError
 from dualservo.gaze import GazeSearch
+from dualservo.geometry import transform
 from dualservo.model import NominalModel
 from dualservo.perception import HeadEyeModel
 from dualservo.robot.backend import RobotBackend
@@ -68,10 +69,8 @@ class Measurement:
 
 
 def _mean_pose(poses: list[np.ndarray]) -> np.ndarray:
-    T = np.eye(4)
-    T[:3, 3] = np.mean([p[:3, 3] for p in poses], axis=0)
-    T[:3, :3] = Rotation.from_matrix(np.array([p[:3, :3] for p in poses])).mean().as_matrix()
-    return T
+    rotation = Rotation.from_matrix(np.array([p[:3, :3] for p in poses])).mean().as_matrix()
+    return transform(rotation, np.mean([p[:3, 3] for p in poses], axis=0))
 
 
 class TeachingSession:

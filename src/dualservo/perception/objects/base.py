@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
+from dualservo.geometry import planar_pose
 from dualservo.perception.camera import PinholeCamera, StereoPair
 from dualservo.perception.segmentation import Blob, Segmentation
 from dualservo.perception.settings import PerceptionSettings
@@ -42,16 +43,8 @@ class ObjectObservation:
 
 
 def pose_from_parameters(p: np.ndarray) -> np.ndarray:
-    """(4, 4) pose from (x, y, z, yaw): upright on a level table."""
-    c, s = np.cos(p[3]), np.sin(p[3])
-    T = np.eye(4)
-    T[:3, :3] = [[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]
-    T[:3, 3] = p[:3]
-    return T
-
-
-def yaw_of(T: np.ndarray) -> float:
-    return float(np.arctan2(T[1, 0], T[0, 0]))
+    """(4, 4) pose from the fit's parameters (x, y, z [m], yaw [rad]): upright on a level table."""
+    return planar_pose(p[0], p[1], p[3], p[2])
 
 
 def least_squares(residuals: Callable[[np.ndarray], np.ndarray], x0: np.ndarray, steps: np.ndarray,

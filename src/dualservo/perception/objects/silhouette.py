@@ -12,6 +12,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
+from dualservo.geometry import wrap_angle, yaw
 from dualservo.objects import CartonModel, CupModel
 from dualservo.perception.camera import PinholeCamera, StereoPair
 from dualservo.perception.objects.base import (
@@ -22,7 +23,6 @@ from dualservo.perception.objects.base import (
     pose_from_parameters,
     quality,
     silhouette_features,
-    yaw_of,
 )
 from dualservo.perception.segmentation import Blob, Segmentation
 from dualservo.perception.settings import ColourClass, PerceptionSettings
@@ -92,7 +92,7 @@ class SilhouetteLocalizer(ObjectLocalizer):
             return None  # the blob is not the whole object: something hides part of it
         parameters = np.r_[x, 0.0] if x.size == 3 else x
         if self.fit_yaw:
-            parameters[3] = (parameters[3] + self.yaw_period / 2) % self.yaw_period - self.yaw_period / 2
+            parameters[3] = wrap_angle(parameters[3], self.yaw_period)
         T = pose_from_parameters(parameters)
         return ObjectObservation(self.name, T, {"body": T[:3, 3] + T[:3, 2] * self.centre_height},
                                  frozenset(seen), rms, quality(len(seen), rms))
@@ -104,7 +104,7 @@ class SilhouetteLocalizer(ObjectLocalizer):
     def _initial(self, blobs: dict[Side, Blob | None], stereo: StereoPair,
                  prior: np.ndarray | None) -> np.ndarray | None:
         """Start from the triangulated blob centroids; with one image, from its ray and apparent size."""
-        yaw = yaw_of(prior) if prior is not None else 0.0
+        heading = yaw(prior) if prior is not None else 0.0
         left, right = blobs["left"], blobs["right"]
         if left is not None and right is not None:
             centre = stereo.triangulate(left.centroid, right.centroid)[0]
@@ -115,20 +115,20 @@ class SilhouetteLocalizer(ObjectLocalizer):
             side: Side = "left" if left is not None else "right"
             blob = left if left is not None else right
             assert blob is not None
-            centre = self._from_one_view(stereo.camera(side), blob, yaw)
+            centre = self._from_one_view(stereo.camera(side), blob, heading)
             if centre is None:
                 return None
         base = centre - np.array([0.0, 0.0, self.centre_height])
-        return np.r_[base, yaw] if self.fit_yaw else base
+        return np.r_[base, heading] if self.fit_yaw else base
 
-    def _from_one_view(self, camera: PinholeCamera, blob: Blob, yaw: float) -> np.ndarray | None:
+    def _from_one_view(self, camera: PinholeCamera, blob: Blob, heading: float) -> np.ndarray | None:
         """The centre on the blob's viewing ray, at the depth where the model shows the blob's size."""
         ray = np.linalg.solve(camera.K, np.r_[blob.centroid, 1.0])  # camera coordinates at depth 1
         R, t = camera.T_world_camera[:3, :3], camera.T_world_camera[:3, 3]
         depth = 1.0
         for _ in range(3):  # the apparent area falls with the square of the depth
             centre = R @ (ray * depth) + t
-            p = np.r_[centre - np.array([0.0, 0.0, self.centre_height]), yaw]
+            p = np.r_[centre - np.array([0.0, 0.0, self.centre_height]), heading]
             area = silhouette_features(camera, self._outline_world(p if self.fit_yaw else p[:3]))[2] ** 2
             depth *= np.sqrt(area / blob.area)
             if not 0 < depth < self.settings.max_range_m:

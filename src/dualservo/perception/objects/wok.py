@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from dualservo.geometry import yaw
 from dualservo.objects import WokModel
 from dualservo.perception.camera import StereoPair
 from dualservo.perception.objects.base import (
@@ -24,7 +25,6 @@ from dualservo.perception.objects.base import (
     least_squares,
     pose_from_parameters,
     quality,
-    yaw_of,
 )
 from dualservo.perception.segmentation import Blob, Segmentation
 from dualservo.perception.settings import PerceptionSettings
@@ -87,7 +87,7 @@ class WokLocalizer(ObjectLocalizer):
             x0 = self._initial_from_parts(parts)
             fit_yaw = True
         elif prior is not None:
-            x0 = np.r_[prior[:3, 3], yaw_of(prior)]
+            x0 = np.r_[prior[:3, 3], yaw(prior)]
             fit_yaw = False
         else:
             return ObjectObservation(self.name, None, parts, seen_images, 0.0, 0.25 * len(seen_images) / 2)
@@ -186,9 +186,9 @@ class WokLocalizer(ObjectLocalizer):
     def _initial_from_parts(self, parts: dict[str, np.ndarray]) -> np.ndarray:
         left, right = parts["handle_left"], parts["handle_right"]
         y_axis = left - right
-        yaw = float(np.arctan2(-y_axis[0], y_axis[1]))
+        heading = float(np.arctan2(-y_axis[0], y_axis[1]))  # the wok's x axis is its handle axis turned -90 deg
         centre = (left + right) / 2 - np.array([0.0, 0.0, self.model.handle_height])
-        return np.r_[centre, yaw]
+        return np.r_[centre, heading]
 
     def _features(self, observed: dict[Side, dict[str, HandleFeatures]], stereo: StereoPair,
                   T: np.ndarray) -> dict[Side, tuple[np.ndarray, np.ndarray, np.ndarray]]:
