@@ -2,8 +2,8 @@
 
 The C++ benchmark ``benchmarks/visp_pbvs.cpp`` (a copy of the workplace's shared anchor) times ViSP's
 PBVS control law in joint space (``vpServo::EYEINHAND_L_cVe_eJe``: pose error -> 7 joint velocities), the
-same problem the project's per-arm servo step solves.  This module compiles it once into a cache directory keyed by the source hash, runs it and
-parses the ``visp_pbvs_arm_step_us X`` line it prints.
+same problem the project's per-arm servo step solves.  This module compiles it once into a cache directory
+keyed by the source hash, runs it and parses the ``visp_pbvs_arm_step_us X`` line it prints.
 
 Every public function returns ``(value, note)``: ``value`` is microseconds per step and ``note`` is
 ``"ViSP <version>"``, or ``value`` is ``None`` and ``note`` says why (missing source, ViSP, compiler, failed

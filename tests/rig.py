@@ -46,7 +46,8 @@ class Rig:
         if frame is not None and frame.sequence != self._last_frame:
             self._last_frame = frame.sequence
             if self.gate.allows(frame.capture_time):
-                update = self.estimator.visual_update(self.perception.perceive(frame), frame.q_capture)
+                percept = self.perception.perceive(frame)
+                update = self.estimator.visual_update(percept, self.nominal.state(frame.q_capture))
                 self.updates.append((frame.capture_time, update.hands_fixed))
         head = self.head.command(reading.q, self.fixation) if self.fixation is not None else None
         command = _command(self.profile, arm_velocities, head)

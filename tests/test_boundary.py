@@ -122,17 +122,32 @@ def _dynamic_import(call: ast.Call, package: str) -> str | None:
     return name
 
 
-def imports_of(path: Path, root: Path) -> set[str]:
+def _type_checking_nodes(tree: ast.AST) -> set[int]:
+    """ids of the nodes inside ``if TYPE_CHECKING:`` blocks (imports for annotations only)."""
+    inside: set[int] = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.If) and (getattr(node.test, "id", None) == "TYPE_CHECKING"
+                                         or getattr(node.test, "attr", None) == "TYPE_CHECKING"):
+            for child in node.body:
+                inside.update(id(n) for n in ast.walk(child))
+    return inside
+
+
+def imports_of(path: Path, root: Path, runtime_only: bool = False) -> set[str]:
     """Every module the source file at ``path`` imports, as absolute dotted names.
 
     ``root`` is the directory that holds the top-level package (``src``); it is
     used to resolve relative imports and to tell submodules from attributes in
-    ``from package import name``.
+    ``from package import name``. With ``runtime_only``, imports for type
+    annotations alone (``if TYPE_CHECKING:``) are left out: they load nothing.
     """
     tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
     package = _package_of(path, root)
+    skip = _type_checking_nodes(tree) if runtime_only else set()
     found: set[str] = set()
     for node in ast.walk(tree):
+        if id(node) in skip:
+            continue
         if isinstance(node, ast.Import):
             found.update(alias.name for alias in node.names)
         elif isinstance(node, ast.ImportFrom):

@@ -25,7 +25,7 @@ def test_allocation_goes_to_the_nearest_hand_within_the_radius() -> None:
 
 def _record(rig: Rig, truth: SimTruth, side: Side, estimated: list[float], kinematic: list[float]) -> None:
     """True TCP errors [mm] of the fused estimate and of nominal FK alone."""
-    estimate = rig.estimator.estimate(rig.backend.read().q, rig.backend.time).hands[side]
+    estimate = rig.estimator.estimate(rig.nominal.state(rig.backend.read().q), rig.backend.time).hands[side]
     T_K_W = truth.T_kitchen_platform()  # the platform has not moved: W is its frame
     true_tcp = np.linalg.solve(T_K_W, np.r_[truth.T_kitchen_tcp(side)[:3, 3], 1])[:3]
     estimated.append(float(np.linalg.norm(estimate.position - true_tcp)) * 1e3)
@@ -89,7 +89,7 @@ def test_no_marker_goes_to_the_wrong_hand(profile: RobotProfile, nominal: Nomina
             frame = reading.stereo
             if frame is not None and frame.sequence != rig._last_frame:
                 percept = rig.perception.perceive(frame)
-                update = rig.estimator.visual_update(percept, frame.q_capture)
+                update = rig.estimator.visual_update(percept, rig.nominal.state(frame.q_capture))
                 rig._last_frame = frame.sequence
                 true = {s: np.linalg.solve(T_K_W, np.r_[truth.marker_position(s), 1])[:3] for s in SIDES}
                 for side, index in update.allocation.assigned.items():

@@ -70,7 +70,7 @@ def package_graph(root: Path) -> dict[tuple[str, str], list[str]]:
     edges: dict[tuple[str, str], list[str]] = {}
     for path in source_files(root):
         source = _node(module_name(path, root))
-        for imported in sorted(imports_of(path, root)):
+        for imported in sorted(imports_of(path, root, runtime_only=True)):
             if not is_within(imported, PACKAGE):
                 continue
             target = _node(imported)

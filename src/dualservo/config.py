@@ -115,36 +115,58 @@ def _convert(tp: Any, value: Any, where: str) -> Any:
     if dataclasses.is_dataclass(tp) and isinstance(tp, type):
         return _build_dataclass(tp, value, where)
     if origin is Literal:
-        choices = get_args(tp)
-        if value not in choices:
-            listed = ", ".join(repr(c) for c in choices)
-            raise _FieldError(where, f"expected one of {listed}, got {_show(value)}")
-        return value
+        return _convert_literal(tp, value, where)
     if origin in (Union, types.UnionType):
-        options = [a for a in get_args(tp) if a is not type(None)]
-        if value is None and len(options) < len(get_args(tp)):
-            return None
-        errors = []
-        for option in options:
-            try:
-                return _convert(option, value, where)
-            except _FieldError as e:
-                errors.append(e.message)
-        raise _FieldError(where, errors[0])
+        return _convert_union(tp, value, where)
     if origin is tuple:
-        args = get_args(tp)
-        if not isinstance(value, list | tuple):
-            raise _FieldError(where, f"expected a list, got {_show(value)}")
-        if len(args) == 2 and args[1] is Ellipsis:
-            return tuple(_convert(args[0], v, _join(where, i)) for i, v in enumerate(value))
-        if len(value) != len(args):
-            raise _FieldError(where, f"expected a list of {len(args)} values, got {len(value)}")
-        return tuple(_convert(a, v, _join(where, i)) for i, (a, v) in enumerate(zip(args, value, strict=True)))
+        return _convert_tuple(tp, value, where)
     if origin is dict:
-        key_tp, val_tp = get_args(tp)
-        if not isinstance(value, Mapping):
-            raise _FieldError(where, f"expected a table, got {_show(value)}")
-        return {str(k): _convert(val_tp, v, _join(where, str(k))) for k, v in value.items()}
+        return _convert_dict(tp, value, where)
+    return _convert_scalar(tp, value, where)
+
+
+def _convert_literal(tp: Any, value: Any, where: str) -> Any:
+    choices = get_args(tp)
+    if value not in choices:
+        listed = ", ".join(repr(c) for c in choices)
+        raise _FieldError(where, f"expected one of {listed}, got {_show(value)}")
+    return value
+
+
+def _convert_union(tp: Any, value: Any, where: str) -> Any:
+    """The first option that accepts ``value``; else the first option's complaint."""
+    options = [a for a in get_args(tp) if a is not type(None)]
+    if value is None and len(options) < len(get_args(tp)):
+        return None
+    errors = []
+    for option in options:
+        try:
+            return _convert(option, value, where)
+        except _FieldError as e:
+            errors.append(e.message)
+    raise _FieldError(where, errors[0])
+
+
+def _convert_tuple(tp: Any, value: Any, where: str) -> tuple[Any, ...]:
+    args = get_args(tp)
+    if not isinstance(value, list | tuple):
+        raise _FieldError(where, f"expected a list, got {_show(value)}")
+    if len(args) == 2 and args[1] is Ellipsis:
+        return tuple(_convert(args[0], v, _join(where, i)) for i, v in enumerate(value))
+    if len(value) != len(args):
+        raise _FieldError(where, f"expected a list of {len(args)} values, got {len(value)}")
+    return tuple(_convert(a, v, _join(where, i)) for i, (a, v) in enumerate(zip(args, value, strict=True)))
+
+
+def _convert_dict(tp: Any, value: Any, where: str) -> dict[str, Any]:
+    key_tp, val_tp = get_args(tp)
+    if not isinstance(value, Mapping):
+        raise _FieldError(where, f"expected a table, got {_show(value)}")
+    return {str(k): _convert(val_tp, v, _join(where, str(k))) for k, v in value.items()}
+
+
+def _convert_scalar(tp: Any, value: Any, where: str) -> Any:
+    """``bool``, ``int``, ``float``, ``str`` or ``Any``; any other type is unsupported."""
     if tp is bool:
         if not isinstance(value, bool):
             raise _FieldError(where, f"expected true or false, got {_show(value)}")

@@ -1,5 +1,8 @@
 """The settings of a dualservo run, loaded from TOML and validated.
 
+The controller gets only :attr:`Settings.controller` (``controller_settings.py``);
+the seed, ``sim`` and ``scene`` go to the simulator and to evaluation.
+
 A settings file only needs the values it changes; everything else keeps the
 defaults of the dataclasses. Example::
 
@@ -19,6 +22,7 @@ from typing import Any
 
 from dualservo import config
 from dualservo.control.settings import ControlSettings
+from dualservo.controller_settings import ControllerSettings
 from dualservo.estimation.settings import EstimationSettings
 from dualservo.gaze.settings import GazeSettings
 from dualservo.objects import ObjectCatalog
@@ -43,6 +47,12 @@ class Settings:
     def __post_init__(self) -> None:
         if self.seed < 0:
             raise ValueError("seed must not be negative")
+
+    @property
+    def controller(self) -> ControllerSettings:
+        """The part the controller is built from: no seed, no simulator, no scene."""
+        return ControllerSettings(self.robot, self.objects, self.perception, self.estimation, self.gaze,
+                                  self.control, self.tasks)
 
 
 def load_settings(path: Path | str | None = None, overrides: Mapping[str, Any] | None = None) -> Settings:

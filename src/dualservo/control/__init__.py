@@ -1,5 +1,6 @@
 """Control: the per-arm PBVS law (eq. 5) cut into features, gains, damping and limits; force behaviour; platform."""
 
+from dualservo.control.arms import FORCE_MODES, ArmsControl
 from dualservo.control.damping import SingularDamping
 from dualservo.control.features import Feature, FramePoseFeature, HeldObjectFeature, pose_error_vector
 from dualservo.control.force import ExternalForce, SafetyResponse, internal_offsets, safety_response
@@ -11,7 +12,9 @@ from dualservo.control.platform import PlatformServo, PlatformStep
 from dualservo.control.settings import ArmServoSettings, ControlSettings, ForceSettings, PlatformServoSettings
 
 __all__ = [
+    "FORCE_MODES",
     "ArmServo",
+    "ArmsControl",
     "ArmServoSettings",
     "ControlSettings",
     "ExternalForce",

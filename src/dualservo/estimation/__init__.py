@@ -3,6 +3,7 @@
 from dualservo.estimation.allocation import Allocation, allocate
 from dualservo.estimation.estimator import Estimate, StateEstimator, VisualUpdate
 from dualservo.estimation.hand import HandEstimate, HandEstimator
+from dualservo.estimation.modes import VISION_MODES, VisionMode, vision_mode
 from dualservo.estimation.objects import ObjectEstimate, ObjectTracker
 from dualservo.estimation.settings import EstimationSettings
 
@@ -15,6 +16,9 @@ __all__ = [
     "ObjectEstimate",
     "ObjectTracker",
     "StateEstimator",
+    "VISION_MODES",
+    "VisionMode",
     "VisualUpdate",
     "allocate",
+    "vision_mode",
 ]

@@ -1,8 +1,10 @@
 """The state estimator: hands and objects, fused from vision and kinematics (paper II-B, IV-B).
 
 Two entry points: :meth:`StateEstimator.visual_update` with a perceived
-frame that the gaze gate let through, and :meth:`StateEstimator.estimate`
-every control tick with the current joint readings.
+frame that the gaze gate let through and the kinematic state of its capture,
+and :meth:`StateEstimator.estimate` every control tick with the state of the
+current readings. Its :class:`~dualservo.estimation.modes.VisionMode` says
+which visual feedback it takes (the paper's, or a baseline's).
 """
 
 from __future__ import annotations
@@ -14,9 +16,10 @@ import numpy as np
 
 from dualservo.estimation.allocation import Allocation, allocate
 from dualservo.estimation.hand import HandEstimate, HandEstimator
+from dualservo.estimation.modes import VISION_MODES, VisionMode
 from dualservo.estimation.objects import ObjectEstimate, ObjectTracker
 from dualservo.estimation.settings import EstimationSettings
-from dualservo.model.nominal import NominalModel
+from dualservo.model.nominal import KinematicState, NominalModel
 from dualservo.perception.perceiver import Percept
 from dualservo.robot.profile import SIDES, Side
 
@@ -41,27 +44,36 @@ class VisualUpdate:
 
 
 class StateEstimator:
-    def __init__(self, nominal: NominalModel, settings: EstimationSettings, objects: Iterable[str]) -> None:
+    def __init__(self, nominal: NominalModel, settings: EstimationSettings, objects: Iterable[str],
+                 mode: VisionMode = VISION_MODES["servo"]) -> None:
         self.nominal = nominal
         self.settings = settings
+        self.mode = mode
         self.hands = {side: HandEstimator(nominal, side, settings) for side in SIDES}
         self.objects = {name: ObjectTracker(name, settings) for name in objects}
-        self._capture = nominal.state()
         self._fixed_now: set[Side] = set()
+        self._located: set[str] = set()
 
-    def visual_update(self, percept: Percept, q_capture: np.ndarray) -> VisualUpdate:
-        """Allocate the frame's markers to hands (IV-B), fix the hands' offsets (eq. 1), track objects."""
-        self._capture.update(q_capture)
-        predicted = {side: hand.predicted_marker(self._capture) for side, hand in self.hands.items()}
-        detections = [m.position for m in percept.markers]
+    def wanted(self) -> list[str]:
+        """The objects to perceive in the next frame (``objects-once``: only those not yet located)."""
+        return [name for name in self.objects if self.mode.objects_tracked or name not in self._located]
+
+    def visual_update(self, percept: Percept, capture: KinematicState) -> VisualUpdate:
+        """Allocate the frame's markers to hands (IV-B), fix the hands' offsets (eq. 1), track objects.
+
+        ``capture`` is the kinematic state of the frame's capture readings.
+        """
+        predicted = {side: hand.predicted_marker(capture) for side, hand in self.hands.items()}
+        detections = [m.position for m in percept.markers] if self.mode.hand_fixes else []
         allocation = allocate(detections, predicted, self.settings.allocation_radius)
         for side, k in allocation.assigned.items():
-            self.hands[side].fix(q_capture, percept.capture_time, detections[k])
+            self.hands[side].fix(capture, percept.capture_time, detections[k])
             self._fixed_now.add(side)
         used = set()
         for name, observation in percept.objects.items():
             if name in self.objects and self.objects[name].observe(observation, percept.capture_time):
                 used.add(name)
+        self._located |= used
         return VisualUpdate(percept.capture_time, allocation, frozenset(allocation.assigned), frozenset(used))
 
     def object_poses(self, time: float) -> dict[str, np.ndarray]:
@@ -73,9 +85,9 @@ class StateEstimator:
                 poses[name] = np.array(estimate.T_world_object)
         return poses
 
-    def estimate(self, q_now: np.ndarray, time: float) -> Estimate:
-        """Eq. (2) for both hands and the object tracks, at the readings ``q_now`` of ``time``."""
-        hands = {side: hand.estimate(q_now, side in self._fixed_now) for side, hand in self.hands.items()}
+    def estimate(self, now: KinematicState, time: float) -> Estimate:
+        """Eq. (2) for both hands and the object tracks, at the readings (state ``now``) of ``time``."""
+        hands = {side: hand.estimate(now, side in self._fixed_now) for side, hand in self.hands.items()}
         self._fixed_now.clear()
         objects = {}
         for name, tracker in self.objects.items():

@@ -72,8 +72,6 @@ class HandEstimator:
         self.marker_frame = arm.marker_frame
         # The marker-to-TCP offset in the hand (TCP) frame: TCP = marker + R_tcp @ marker_to_tcp.
         self.marker_to_tcp = -nominal.state().T(self.tcp_frame, self.marker_frame)[:3, 3]
-        self._capture = nominal.state()
-        self._now = nominal.state()
         self.offset = np.zeros(3)
         self.fix_time: float | None = None
         self._p_kin_at_fix = np.zeros(3)
@@ -83,10 +81,9 @@ class HandEstimator:
         """(3,) where the marker should be for the readings of ``state``, with the current offset."""
         return state.T_world(self.marker_frame)[:3, 3] - self.offset
 
-    def fix(self, q_capture: np.ndarray, capture_time: float, marker_world: np.ndarray) -> None:
-        """Eq. (1): store dp_kin from a marker seen in the frame captured with ``q_capture``."""
-        self._capture.update(q_capture)
-        T_tcp = self._capture.T_world(self.tcp_frame)
+    def fix(self, capture: KinematicState, capture_time: float, marker_world: np.ndarray) -> None:
+        """Eq. (1): store dp_kin from a marker seen in the frame whose capture readings ``capture`` holds."""
+        T_tcp = capture.T_world(self.tcp_frame)
         p_visual = marker_world + T_tcp[:3, :3] @ self.marker_to_tcp
         p_kin = T_tcp[:3, 3].copy()
         here = [(p, o) for p, o in self._recent if np.linalg.norm(p - p_kin) <= self.settings.average_radius]
@@ -95,10 +92,9 @@ class HandEstimator:
         self.fix_time = capture_time
         self._p_kin_at_fix = p_kin
 
-    def estimate(self, q_now: np.ndarray, seen_now: bool = False) -> HandEstimate:
-        """Eq. (2), as intended: the kinematic pose now, corrected by the last offset."""
-        self._now.update(q_now)
-        T_kin = self._now.T_world(self.tcp_frame)
+    def estimate(self, now: KinematicState, seen_now: bool = False) -> HandEstimate:
+        """Eq. (2), as intended: the kinematic pose at the readings ``now``, corrected by the last offset."""
+        T_kin = now.T_world(self.tcp_frame)
         T = T_kin.copy()
         T[:3, 3] -= self.offset
         travel = float(np.linalg.norm(T_kin[:3, 3] - self._p_kin_at_fix)) if self.fix_time is not None else np.inf

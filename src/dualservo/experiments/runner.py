@@ -18,8 +18,9 @@ from dualservo.experiments.scenario import Scenario
 from dualservo.geometry import pose_distance
 from dualservo.model import NominalModel
 from dualservo.perception import load_head_eye
+from dualservo.robot.loop import control_loop
 from dualservo.robot.profile import SIDES, Side
-from dualservo.runtime import Controller, TickRecord
+from dualservo.runtime import Controller, TickRecord, compose
 from dualservo.settings import Settings, load_settings
 from dualservo.sim import SimBackend, SimTruth
 from dualservo.tasks.poses import TaughtTask, load_task
@@ -129,7 +130,7 @@ class Run:
         object, against the pose the teaching was designed for, and the robot's own FK error there."""
         if self.grasp_snapshot is None:
             return None
-        _, design = self.scenario.teaching_design(self.settings)
+        _, design = self.scenario.teaching_design(self.settings.controller)
         out: dict[str, Any] = {}
         for side, shot in self.grasp_snapshot.items():
             taught = shot.T_kitchen_object @ self.taught.hand(side).grasp.matrix
@@ -195,7 +196,7 @@ class Run:
             "wall_time_s": round(self.wall_seconds, 3),
             "realtime_factor": round(sim_time / max(self.wall_seconds, 1e-9), 3),
             "velocity_clips": self.backend.stats.velocity_clips,
-            "visual_updates": {"used": self.controller.gate.passed, "blocked": self.controller.gate.blocked},
+            "visual_updates": {"used": self.controller.gaze.gate.passed, "blocked": self.controller.gaze.gate.blocked},
             "hand_fixes": {s: int(sum(self.trace.fixed[s])) for s in SIDES},  # ticks with a marker fix (eq. 1)
             "stereo_mismatch_frames": self.controller.stereo_mismatch_frames,
             "max_force_n": {s: round(max(self.trace.force[s] or [0.0]), 2) for s in SIDES},
@@ -221,8 +222,8 @@ def prepare(scenario: Scenario, settings: Settings | None = None, mode: str = "s
     backend = SimBackend(settings)
     nominal = NominalModel(backend.profile)
     head_eye = load_head_eye(nominal, settings.perception.calibration)
-    task = scenario.build_task(nominal, settings, taught)
-    controller = Controller(nominal, settings, task, head_eye, mode=mode)
+    controller = compose(nominal, settings.controller, lambda ik: scenario.build_task(nominal, settings.controller,
+                                                                                      taught, ik), head_eye, mode)
     run = Run(scenario, settings, backend, SimTruth(backend), controller, taught)
     for name in settings.scene.objects:
         run.start_heights[name] = float(run.truth.T_kitchen_object(name)[2, 3])
@@ -241,13 +242,9 @@ def execute(run: Run, on_tick: Any = None, limit_check: bool = True, time_limit_
     arm_index = {side: profile.index(profile.arms[side].joints) for side in SIDES}
     start = wallclock.perf_counter()
     timeout = run.scenario.timeout_s if time_limit_s is None else min(time_limit_s, run.scenario.timeout_s)
-    while backend.time < timeout:
-        reading = backend.read()
-        record = controller.tick(reading)
+    for reading, record in control_loop(backend, controller, until=timeout):
         if limit_check:
             _check_limits(reading.q, record, lower, upper, arm_index, profile)
-        backend.send(record.command)
-        backend.step()
         _trace(run, record)
         if on_tick is not None:
             on_tick(run, record)

@@ -12,9 +12,10 @@ from typing import Any
 
 import numpy as np
 
+from dualservo.controller_settings import ControllerSettings
+from dualservo.gaze import FixationIK
 from dualservo.model import NominalModel
 from dualservo.robot.profile import Side
-from dualservo.settings import Settings
 from dualservo.tasks.base import Task
 from dualservo.tasks.poses import TaughtTask
 
@@ -33,12 +34,14 @@ class Scenario(ABC):
         """Settings overrides for teaching: the robot already where it will grasp."""
 
     @abstractmethod
-    def teaching_design(self, settings: Settings) -> tuple[dict[Side, str], dict[Side, tuple[np.ndarray, np.ndarray]]]:
+    def teaching_design(self, settings: ControllerSettings,
+                        ) -> tuple[dict[Side, str], dict[Side, tuple[np.ndarray, np.ndarray]]]:
         """(object per hand, (T_object_pre, T_object_grasp) per hand) where the teaching person puts the hands."""
 
     @abstractmethod
-    def build_task(self, nominal: NominalModel, settings: Settings, taught: TaughtTask) -> Task:
-        """The task the controller runs."""
+    def build_task(self, nominal: NominalModel, settings: ControllerSettings, taught: TaughtTask,
+                   ik: FixationIK) -> Task:
+        """The task the controller runs; ``ik`` is the controller's own fixation IK (its head-eye model)."""
 
     @abstractmethod
     def judge(self, run: Any) -> dict[str, Any]:

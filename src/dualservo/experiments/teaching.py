@@ -16,11 +16,11 @@ from dualservo.settings import Settings
 from dualservo.sim import SimBackend
 from dualservo.sim.guide import TeachingGuide
 from dualservo.tasks.poses import TASKS_DIR, TaughtTask
-from dualservo.tasks.teach import TeachingSession, teach
+from dualservo.teaching import TeachingSession, teach
 
 
 def teach_scenario(scenario: Scenario, settings: Settings, out: Path | None) -> tuple[TaughtTask, Path, str]:
-    objects, design = scenario.teaching_design(settings)
+    objects, design = scenario.teaching_design(settings.controller)
     with SimBackend(settings) as backend:
         nominal = NominalModel(backend.profile)
         guide = TeachingGuide(backend)
@@ -28,7 +28,7 @@ def teach_scenario(scenario: Scenario, settings: Settings, out: Path | None) -> 
         def place(side: Side, T_object_tcp: np.ndarray) -> None:
             guide.move_hand(side, guide.object_pose(objects[side]) @ T_object_tcp)
 
-        session = TeachingSession(backend, nominal, settings, objects,
+        session = TeachingSession(backend, nominal, settings.controller, objects,
                                   load_head_eye(nominal, settings.perception.calibration))
         note = f"dualservo teach {scenario.name}; robot seed {settings.seed}, gap {settings.sim.gap.preset}"
         taught = teach(session, place, design, GazeSearch(settings.gaze.search), scenario.name, backend.profile.name,

@@ -14,12 +14,11 @@ from typing import Any
 
 import numpy as np
 
+from dualservo.controller_settings import ControllerSettings
 from dualservo.experiments.scenario import Scenario, register
 from dualservo.gaze import AttentionPlanner, FixationIK, GazeSearch
 from dualservo.model import NominalModel
-from dualservo.perception import HeadEyeModel
 from dualservo.robot.profile import SIDES, Side
-from dualservo.settings import Settings
 from dualservo.tasks.approach import PlatformApproach
 from dualservo.tasks.base import Task
 from dualservo.tasks.bimanual import BimanualGrasp
@@ -55,7 +54,8 @@ class WokScenario(Scenario):
                 # the wok is found by looking over the counter in front of the robot, as during servoing
                 "gaze.search": {"x": [0.5, 0.8], "y": [-0.2, 0.2], "z": 0.95, "columns": 3, "rows": 2}}
 
-    def teaching_design(self, settings: Settings) -> tuple[dict[Side, str], dict[Side, tuple[np.ndarray, np.ndarray]]]:
+    def teaching_design(self, settings: ControllerSettings,
+                        ) -> tuple[dict[Side, str], dict[Side, tuple[np.ndarray, np.ndarray]]]:
         wok = settings.objects.wok
         design = {}
         for side, centre in zip(SIDES, wok.handle_centres_O, strict=True):
@@ -66,9 +66,9 @@ class WokScenario(Scenario):
             design[side] = (pre, grasp)
         return {side: "wok" for side in SIDES}, design
 
-    def build_task(self, nominal: NominalModel, settings: Settings, taught: TaughtTask) -> Task:
-        head_eye = HeadEyeModel(nominal)
-        attention = AttentionPlanner(FixationIK(nominal, head_eye, settings.gaze.eye_margin_deg), settings.gaze)
+    def build_task(self, nominal: NominalModel, settings: ControllerSettings, taught: TaughtTask,
+                   ik: FixationIK) -> Task:
+        attention = AttentionPlanner(ik, settings.gaze)
         steps: list[Step] = [
             PlatformApproach(nominal.profile, taught, settings.tasks.approach, GazeSearch(settings.gaze.search)),
             BimanualGrasp(taught, settings.tasks.grasp, attention),

@@ -2,6 +2,7 @@
 
 from dualservo.gaze.attention import AreaOfInterest, AttentionPlanner, fits_one_view
 from dualservo.gaze.controller import HeadVelocityController
+from dualservo.gaze.director import GazeDirector
 from dualservo.gaze.gating import UpdateGate
 from dualservo.gaze.ik import Fixation, FixationIK
 from dualservo.gaze.search import GazeSearch, SearchStatus, search_points
@@ -12,6 +13,7 @@ __all__ = [
     "AttentionPlanner",
     "Fixation",
     "FixationIK",
+    "GazeDirector",
     "GazeSearch",
     "GazeSettings",
     "HeadVelocityController",

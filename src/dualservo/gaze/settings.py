@@ -29,10 +29,13 @@ class GazeSettings:
     fit_margin_px: float = 40.0  # two areas "fit one view" if all their points are this far inside
     dwell_s: float = 0.4  # [s] time to look at an area once arrived, before alternating
     arrive_tolerance_deg: float = 0.5  # the gaze has arrived when every gaze joint is this close
+    refixate_distance: float = 0.015  # [m] the fixation IK is solved again once the point or platform moves this far
+    refixate_yaw_deg: float = 0.5  # ... or the platform turns this far
     search: SearchArea = field(default_factory=SearchArea)
 
     def __post_init__(self) -> None:
-        for name in ("gain", "update_speed_limit", "dwell_s", "arrive_tolerance_deg"):
+        for name in ("gain", "update_speed_limit", "dwell_s", "arrive_tolerance_deg", "refixate_distance",
+                     "refixate_yaw_deg"):
             if getattr(self, name) <= 0:
                 raise ValueError(f"{name} must be positive")
         if self.settle_s < 0 or self.eye_margin_deg < 0 or self.fit_margin_px < 0:

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from dualservo.model.nominal import NominalModel
+from dualservo.model.nominal import KinematicState, NominalModel
 from dualservo.objects import ObjectCatalog
 from dualservo.perception.camera import StereoPair
 from dualservo.perception.head_eye import HeadEyeModel
@@ -21,6 +21,7 @@ from dualservo.perception.markers import MarkerCandidate, MarkerDetector
 from dualservo.perception.objects import ObjectLocalizer, ObjectObservation, make_localizers
 from dualservo.perception.segmentation import Segmentation, valid_image
 from dualservo.perception.settings import PerceptionSettings
+from dualservo.perception.table import TableEdgeDetector, TableEstimate
 from dualservo.robot.profile import SIDES, Side
 from dualservo.robot.types import StereoFrame
 
@@ -38,6 +39,7 @@ class Percept:
     seconds: float = 0.0  # wall time of perception [s]
     # a ball seen in both images whose pairing failed only the epipolar check: its distance [px] (see markers)
     unmatched_epipolar_px: float | None = None
+    table: TableEstimate | None = None  # the counter's edge, when it was asked for and seen
 
 
 class Perception:
@@ -50,18 +52,30 @@ class Perception:
         radius = {self.profile.arms[s].marker_radius for s in SIDES}
         self.markers = MarkerDetector(settings, max(radius))
         self.localizers: dict[str, ObjectLocalizer] = make_localizers(settings, catalog)
+        self.table = TableEdgeDetector(settings)
         self._state = nominal.state()
 
-    def perceive(self, frame: StereoFrame, objects: Iterable[str] | None = None,
-                 priors: Mapping[str, np.ndarray] | None = None) -> Percept:
-        """Markers and the named objects (default all) in ``frame``; ``priors`` help label partial views."""
-        start = time.perf_counter()
+    def usable_readings(self, frame: StereoFrame) -> bool:
+        """The frame's capture readings are a finite joint vector of the robot's size."""
         q = np.asarray(frame.q_capture, dtype=float)
-        if q.shape != (self.profile.nq,) or not np.all(np.isfinite(q)):
+        return q.shape == (self.profile.nq,) and bool(np.all(np.isfinite(q)))
+
+    def perceive(self, frame: StereoFrame, objects: Iterable[str] | None = None,
+                 priors: Mapping[str, np.ndarray] | None = None, capture: KinematicState | None = None,
+                 table_height: float | None = None) -> Percept:
+        """Markers and the named objects (default all) in ``frame``; ``priors`` help label partial views.
+
+        ``capture`` is the kinematic state of the frame's capture readings, if the caller has it.
+        With ``table_height`` [m] the counter's edge is found too, cast onto that height.
+        """
+        start = time.perf_counter()
+        if not self.usable_readings(frame):
             return Percept(frame.capture_time, frame.sequence, None, usable={s: False for s in SIDES},
                            seconds=time.perf_counter() - start)
-        self._state.update(q)
-        stereo = self.head_eye.stereo(self._state)
+        if capture is None:
+            self._state.update(frame.q_capture)
+            capture = self._state
+        stereo = self.head_eye.stereo(capture)
         segmentations: dict[Side, Segmentation | None] = {}
         for side in SIDES:
             camera = self.profile.cameras[side]
@@ -81,5 +95,6 @@ class Perception:
             observation = self.localizers[name].localize(segmentations, stereo, prior)
             if observation is not None:
                 found[name] = observation
+        table = self.table.detect(segmentations, stereo, table_height) if table_height is not None else None
         return Percept(frame.capture_time, frame.sequence, stereo, tuple(markers), found, usable,
-                       time.perf_counter() - start, mismatch)
+                       time.perf_counter() - start, mismatch, table)

@@ -10,6 +10,7 @@ not be exact.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import cv2
@@ -18,8 +19,7 @@ import numpy as np
 from dualservo.perception.camera import PinholeCamera, StereoPair
 from dualservo.perception.segmentation import Segmentation
 from dualservo.perception.settings import PerceptionSettings
-from dualservo.robot.profile import SIDES
-from dualservo.robot.types import StereoFrame
+from dualservo.robot.profile import SIDES, Side
 
 
 @dataclass(frozen=True, slots=True)
@@ -44,9 +44,9 @@ class TableEdgeDetector:
         self.settings = settings
         self.min_points = min_points
 
-    def edge_pixels(self, image: np.ndarray) -> np.ndarray | None:
-        """(N, 2) pixels of the work top's lower boundary in one image, or None."""
-        mask = Segmentation(image).mask(self.settings.counter)
+    def edge_pixels(self, segmentation: Segmentation) -> np.ndarray | None:
+        """(N, 2) pixels of the work top's lower boundary in one segmented image, or None."""
+        mask = segmentation.mask(self.settings.counter)
         mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, np.ones((5, 5), np.uint8))
         count, labels, stats, _ = cv2.connectedComponentsWithStats(mask)
         if count < 2:
@@ -64,11 +64,14 @@ class TableEdgeDetector:
                 points.append((float(u), float(rows[-1]) + 0.5))
         return np.array(points) if len(points) >= self.min_points else None
 
-    def detect(self, frame: StereoFrame, stereo: StereoPair, height: float) -> TableEstimate | None:
+    def detect(self, segmentations: Mapping[Side, Segmentation | None], stereo: StereoPair,
+               height: float) -> TableEstimate | None:
+        """The counter's edge from the frame's segmented images, on the plane at ``height`` [m]."""
         directions: list[np.ndarray] = []
         anchors: list[np.ndarray] = []
         for side in SIDES:
-            pixels = self.edge_pixels(np.asarray(frame.image(side)))
+            segmentation = segmentations.get(side)
+            pixels = self.edge_pixels(segmentation) if segmentation is not None else None
             if pixels is None:
                 continue
             vx, vy, x0, y0 = cv2.fitLine(pixels.astype(np.float32), cv2.DIST_HUBER, 0, 0.01, 0.01).ravel()

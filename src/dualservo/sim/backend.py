@@ -23,16 +23,19 @@ from __future__ import annotations
 import time as wallclock
 from collections import deque
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import mujoco
 import numpy as np
 
 from dualservo.robot.profile import SIDES, RobotProfile, Side, load_profile
 from dualservo.robot.types import Command, SensorReading, StereoFrame, Wrench
-from dualservo.settings import Settings
 from dualservo.sim.gap import GapSample, apply_gap, draw_gap, gap_parameters
 from dualservo.sim.rendering import ImageNoise, Renderer
 from dualservo.sim.world import World, build_world
+
+if TYPE_CHECKING:  # the simulator is built from the full settings (dualservo.settings holds its own)
+    from dualservo.settings import Settings
 
 
 @dataclass(slots=True)

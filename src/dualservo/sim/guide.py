@@ -5,7 +5,7 @@ poses the task needs. Here the simulator plays that person: it knows where the
 object truly is and moves the *true* arm until the true TCP sits at the wanted
 pose relative to the true object. This class, and only this class, may move the
 true robot for teaching; what is then stored is measured visually by the
-controller (``dualservo.tasks.teach``), exactly as during servoing.
+controller (``dualservo.teaching``), exactly as during servoing.
 """
 
 from __future__ import annotations

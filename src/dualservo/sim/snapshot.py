@@ -3,16 +3,19 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import cv2
 import numpy as np
 
-from dualservo.settings import Settings
 from dualservo.sim.backend import SimBackend
 from dualservo.sim.rendering import Renderer
 from dualservo.sim.world import OVERVIEW_CAMERA
 
 OVERVIEW_SIZE = (960, 720)  # [px]
+
+if TYPE_CHECKING:  # the simulator is built from the full settings (dualservo.settings holds its own)
+    from dualservo.settings import Settings
 
 
 def write_png(path: Path, rgb: np.ndarray) -> Path:

@@ -9,17 +9,20 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import mujoco
 import numpy as np
 
 from dualservo.errors import SettingsError
 from dualservo.robot.profile import RobotProfile
-from dualservo.settings import Settings
 from dualservo.sim.objects import WORLD_CONAFFINITY, WORLD_CONTYPE, add_board, add_carton, add_cup, add_wok
 
 OVERVIEW_CAMERA = "overview"
 OFFSCREEN_SIZE = (1280, 960)  # largest offscreen image [px]
+
+if TYPE_CHECKING:  # the simulator is built from the full settings (dualservo.settings holds its own)
+    from dualservo.settings import Settings
 
 
 @dataclass(frozen=True, slots=True)

@@ -9,9 +9,8 @@ velocities (``dualservo.runtime``).
 
 from __future__ import annotations
 
-from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Literal, Protocol
 
 import numpy as np
 
@@ -50,17 +49,19 @@ class TaskOutput:
     failure: str | None = None  # why the task gave up
 
 
-class Task(ABC):
+class Task(Protocol):
+    """What the controller runs: a state machine stepped once per tick."""
+
     name: str
 
     @property
-    @abstractmethod
     def objects(self) -> tuple[str, ...]:
         """The objects this task needs perceived."""
+        ...
 
-    @abstractmethod
     def step(self, context: TickContext) -> TaskOutput:
         """Advance one tick."""
+        ...
 
 
 def point_area(point: np.ndarray, label: str) -> AreaOfInterest:

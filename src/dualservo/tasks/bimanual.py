@@ -67,39 +67,9 @@ class BimanualGrasp:
         estimate = context.estimate
         centre = self._object_centre(estimate)
         if self.phase == "init":
-            if centre is None:
-                return TaskOutput("init", failure="the objects to grasp are not known (not seen yet)")
-            if t - self.phase_started >= s.init_view_s and context.gaze_arrived and self._objects_seen_now(estimate):
-                self._enter("approach", t)
-            elif t - self.phase_started > s.init_view_s + s.init_wait_s:
-                unseen = [n for n in self.taught.objects
-                          if n not in estimate.objects or estimate.objects[n].age > s.object_fresh_s]
-                return TaskOutput("init", failure=f"not where last seen: {', '.join(unseen)} (not in the "
-                                                  f"initialization view for {s.init_wait_s:.0f} s)")
-            return TaskOutput("init", gaze=point_area(centre, "initialization"))
+            return self._init(context, centre)
         if self.phase in ("approach", "grasp"):
-            areas = {}
-            for side in SIDES:
-                target = self._target(side, estimate, self.stage[side])
-                self.targets[side] = target
-                hand = estimate.hands[side]
-                position_error = float(np.linalg.norm(target[:3, 3] - hand.position))
-                rotation_error = rotation_angle(target[:3, :3], hand.T_world_tcp[:3, :3])
-                self.errors[side] = (position_error, rotation_error)
-                if self.stage[side] == "pre" and position_error < s.pre_tolerance and \
-                        rotation_error < np.radians(s.pre_rotation_deg):
-                    self.stage[side] = "grasp"
-                    self.targets[side] = self._target(side, estimate, "grasp")
-                areas[side] = (hand.position, self.targets[side][:3, 3])
-            phase = "grasp" if all(v == "grasp" for v in self.stage.values()) else "approach"
-            if phase != self.phase:
-                self._enter(phase, t)
-            ready = all(self._at_grasp(side, estimate) for side in SIDES)
-            if ready:
-                self._enter("close", t)
-            gaze = self.attention.plan(t, context.q, areas, context.gaze_arrived)
-            return TaskOutput(self.phase, arm_targets=dict(self.targets), gaze=gaze, force_mode="safety",
-                              stages=dict(self.stage))
+            return self._servo(context)
         assert centre is not None  # objects once seen stay tracked
         if self.phase == "close":
             if t - self.phase_started >= s.close_s:
@@ -108,6 +78,46 @@ class BimanualGrasp:
                               hands={side: 1.0 for side in SIDES}, force_mode="off", stages=dict(self.stage))
         return TaskOutput("done", arm_targets=dict(self.targets), hands={side: 1.0 for side in SIDES},
                           gaze=point_area(centre, "grasp"), force_mode="off", done=True)
+
+    def _init(self, context: TickContext, centre: np.ndarray | None) -> TaskOutput:
+        """Look at the objects with the hands out of the way until they are seen, fresh (IV-D)."""
+        s, t, estimate = self.settings, context.time, context.estimate
+        if centre is None:
+            return TaskOutput("init", failure="the objects to grasp are not known (not seen yet)")
+        if t - self.phase_started >= s.init_view_s and context.gaze_arrived and self._objects_seen_now(estimate):
+            self._enter("approach", t)
+        elif t - self.phase_started > s.init_view_s + s.init_wait_s:
+            unseen = [n for n in self.taught.objects
+                      if n not in estimate.objects or estimate.objects[n].age > s.object_fresh_s]
+            return TaskOutput("init", failure=f"not where last seen: {', '.join(unseen)} (not in the "
+                                              f"initialization view for {s.init_wait_s:.0f} s)")
+        return TaskOutput("init", gaze=point_area(centre, "initialization"))
+
+    def _servo(self, context: TickContext) -> TaskOutput:
+        """Both hands towards their pre-poses, each then on to its grasp pose; close when both are there."""
+        s, t, estimate = self.settings, context.time, context.estimate
+        areas = {}
+        for side in SIDES:
+            target = self._target(side, estimate, self.stage[side])
+            self.targets[side] = target
+            hand = estimate.hands[side]
+            position_error = float(np.linalg.norm(target[:3, 3] - hand.position))
+            rotation_error = rotation_angle(target[:3, :3], hand.T_world_tcp[:3, :3])
+            self.errors[side] = (position_error, rotation_error)
+            if self.stage[side] == "pre" and position_error < s.pre_tolerance and \
+                    rotation_error < np.radians(s.pre_rotation_deg):
+                self.stage[side] = "grasp"
+                self.targets[side] = self._target(side, estimate, "grasp")
+            areas[side] = (hand.position, self.targets[side][:3, 3])
+        phase = "grasp" if all(v == "grasp" for v in self.stage.values()) else "approach"
+        if phase != self.phase:
+            self._enter(phase, t)
+        ready = all(self._at_grasp(side, estimate) for side in SIDES)
+        if ready:
+            self._enter("close", t)
+        gaze = self.attention.plan(t, context.q, areas, context.gaze_arrived)
+        return TaskOutput(self.phase, arm_targets=dict(self.targets), gaze=gaze, force_mode="safety",
+                          stages=dict(self.stage))
 
     def _at_grasp(self, side: Side, estimate: Estimate) -> bool:
         s = self.settings

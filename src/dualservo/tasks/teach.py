@@ -1,41 +1,17 @@
-"""Teaching object-relative poses (paper IV-C, eq. 4).
+"""The measuring posture of teaching (paper IV-C): hold the arms, look at a point or at the hands.
 
-A person guides the hands to the pre-grasp and grasp poses (on ARMAR-III with
-zero-force control). Then the relative pose of each hand to its object is
-measured *visually*, with the same perception and estimation as during
-servoing:
-
-    T_object_tcp = inv(T_world_object) @ T_world_tcp
-
-The guiding is passed in as a callable, so this module stays on the
-controller's side of the robot boundary; in the simulator the person is
-``dualservo.sim.guide.TeachingGuide``. The object's pose is measured before the
-hands come close (they hide parts of it at the grasp) and kept, as the
-tracker keeps the last verified pose of an object that does not move.
+The teaching session that runs it is ``dualservo.teaching``.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
-from dataclasses import dataclass
+from collections.abc import Mapping
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
-from dualservo.errors import DualservoError
-from dualservo.gaze import GazeSearch
-from dualservo.geometry import transform
 from dualservo.model import NominalModel
-from dualservo.perception import HeadEyeModel
-from dualservo.robot.backend import RobotBackend
-from dualservo.robot.profile import SIDES, Side
-from dualservo.runtime import Controller
-from dualservo.settings import Settings
+from dualservo.robot.profile import Side
 from dualservo.tasks.base import TaskOutput, TickContext, point_area
-from dualservo.tasks.poses import HandPoses, RelativePose, TaughtTask
-
-# The person: moves one hand so that its true TCP sits at a pose given relative to its (true) object.
-Guide = Callable[[Side, np.ndarray], None]
 
 
 class LookTask:
@@ -60,103 +36,3 @@ class LookTask:
             self._state.update(context.q)
             point = np.mean([self._state.T_world(frame)[:3, 3] for frame in self._tcps.values()], axis=0)
         return TaskOutput("look", gaze=point_area(point, "teach"), force_mode="off", guided=True)
-
-
-@dataclass(frozen=True, slots=True)
-class Measurement:
-    relative: dict[Side, np.ndarray]  # T_object_tcp per hand
-    frames: int  # stereo frames that contributed
-
-
-def _mean_pose(poses: list[np.ndarray]) -> np.ndarray:
-    rotation = Rotation.from_matrix(np.array([p[:3, :3] for p in poses])).mean().as_matrix()
-    return transform(rotation, np.mean([p[:3, 3] for p in poses], axis=0))
-
-
-class TeachingSession:
-    """Runs the measuring loop on a backend while a guide places the hands."""
-
-    def __init__(self, backend: RobotBackend, nominal: NominalModel, settings: Settings, objects: dict[Side, str],
-                 head_eye: HeadEyeModel | None = None) -> None:
-        self.backend = backend
-        self.objects = objects
-        self.task = LookTask(tuple(dict.fromkeys(objects.values())),
-                             {s: nominal.profile.arms[s].tcp_frame for s in SIDES}, nominal)
-        self.controller = Controller(nominal, settings, self.task, head_eye)  # type: ignore[arg-type]
-
-    def run(self, seconds: float) -> list:
-        records = []
-        for _ in range(int(round(seconds / self.backend.control_period))):
-            record = self.controller.tick(self.backend.read())
-            self.backend.send(record.command)
-            self.backend.step()
-            records.append(record)
-        return records
-
-    def locate_objects(self, search: GazeSearch, dwell_s: float = 0.9, seconds: float = 1.5) -> dict[str, np.ndarray]:
-        """Sweep the gaze over ``search``'s points until every object is tracked, then look at them for
-        ``seconds`` more; returns their tracked poses (W)."""
-        status = search.status()
-        while not status.exhausted:
-            assert status.point is not None
-            self.task.point = status.point
-            self.run(dwell_s)
-            if not self._missing():
-                break
-            status = search.next()
-        if missing := self._missing():
-            raise DualservoError(f"teaching: searched {status.total} gaze points and did not find "
-                                 f"{', '.join(missing)}; put it in front of the robot")
-        poses = self._tracked()
-        self.task.point = np.mean([T[:3, 3] for T in poses.values()], axis=0) + [0.0, 0.0, 0.05]
-        self.run(seconds)
-        return self._tracked()
-
-    def _tracked(self) -> dict[str, np.ndarray]:
-        estimates = self.controller.estimator.object_poses(self.backend.read().time)
-        return {name: estimates[name] for name in self.task.objects if name in estimates}
-
-    def _missing(self) -> list[str]:
-        tracked = self._tracked()
-        return [name for name in self.task.objects if name not in tracked]
-
-    def measure(self, objects_W: dict[str, np.ndarray], seconds: float = 1.5) -> Measurement:
-        """Look at the hands; average T_object_tcp over the frames in which both hands were fixed."""
-        self.task.point = None
-        samples: dict[Side, list[np.ndarray]] = {s: [] for s in SIDES}
-        frames = 0
-        for _ in range(int(round(seconds / self.backend.control_period))):
-            reading = self.backend.read()
-            record = self.controller.tick(reading)
-            self.backend.send(record.command)
-            self.backend.step()
-            if record.fixed == frozenset(SIDES):  # both hands fixed from the same stereo pair
-                frames += 1
-                estimate = self.controller.estimator.estimate(np.asarray(reading.q), reading.time)
-                for side in SIDES:
-                    T_object = objects_W[self.objects[side]]
-                    samples[side].append(np.linalg.inv(T_object) @ np.array(estimate.hands[side].T_world_tcp))
-        if frames < 5:
-            raise DualservoError(f"teaching: both hands were seen in only {frames} frames; cannot measure")
-        return Measurement({s: _mean_pose(samples[s]) for s in SIDES}, frames)
-
-
-def teach(session: TeachingSession, guide: Guide, design: dict[Side, tuple[np.ndarray, np.ndarray]],
-          search: GazeSearch, task: str, robot: str, note: str) -> TaughtTask:
-    """Find the objects, guide each hand to its designed pre- and grasp pose, measure both visually."""
-    objects_W = session.locate_objects(search)
-    measured: dict[str, dict[Side, np.ndarray]] = {}
-    for stage in ("pre", "grasp"):
-        for side in SIDES:
-            guide(side, design[side][0 if stage == "pre" else 1])
-        session.run(0.6)  # the arms settle where the person let go
-        measured[stage] = session.measure(objects_W).relative
-    # Where the grasp centre sits in the platform frame: the approach reproduces the teaching geometry.
-    q = session.backend.read().q
-    state = session.controller.nominal.state(q)
-    base = state.T_world(session.controller.profile.base_frame)
-    centre = np.mean([objects_W[session.objects[s]] @ measured["grasp"][s] for s in SIDES], axis=0)[:3, 3]
-    centre_P = np.linalg.solve(base, np.r_[centre, 1.0])[:3]
-    hands = {side: HandPoses(session.objects[side], RelativePose.from_matrix(measured["pre"][side]),
-                             RelativePose.from_matrix(measured["grasp"][side])) for side in SIDES}
-    return TaughtTask(task, robot, hands["left"], hands["right"], (float(centre_P[0]), float(centre_P[1])), note)

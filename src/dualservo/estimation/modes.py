@@ -1,0 +1,34 @@
+"""Which visual feedback the estimator uses: all of it (the paper), or a baseline that drops a part.
+
+``kinematic-hands`` drops the hand markers (hands from forward kinematics
+only, objects perceived and tracked as usual), ``objects-once`` also stops
+perceiving each object once it has been located (the open loop the paper
+argues against).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from dualservo.errors import DualservoError, unknown_choice
+
+
+@dataclass(frozen=True, slots=True)
+class VisionMode:
+    name: str
+    hand_fixes: bool  # hand markers correct the hands' kinematic estimates (eq. 1-2)
+    objects_tracked: bool  # objects are perceived all along, not only until first located
+    summary: str
+
+
+VISION_MODES: dict[str, VisionMode] = {mode.name: mode for mode in (
+    VisionMode("servo", True, True, "visual servoing: hands and objects from vision (the paper)"),
+    VisionMode("kinematic-hands", False, True, "hands from forward kinematics only, objects tracked by vision"),
+    VisionMode("objects-once", False, False, "objects located once, then kinematics only (open loop)"),
+)}
+
+
+def vision_mode(name: str) -> VisionMode:
+    if name not in VISION_MODES:
+        raise DualservoError(unknown_choice("mode", name, VISION_MODES))
+    return VISION_MODES[name]
