@@ -19,7 +19,7 @@ GAPS = ("off", "default", "large")
 class TrialSpec:
     scenario: str
     seed: int
-    mode: str = "servo"  # a runtime.VISION_MODES name
+    mode: str = "servo"  # an estimation.VISION_MODES name
     gap: str = "default"
     calibrate: bool = False  # calibrate this robot's head first (II-C), as `calibrate head` does
     settings_file: str | None = None  # a settings TOML applied under the scenario's own scene
