@@ -24,6 +24,7 @@ from dualservo.control import (
     solve,
     velocity_bounds,
 )
+from dualservo.geometry import pose_error
 from dualservo.model import KinematicState, NominalModel
 from dualservo.robot import RobotProfile
 from dualservo.tasks.coupled import minimum_jerk, virtual_frame
@@ -265,10 +266,12 @@ def test_compiled_log3_and_singular_values_equal_pinocchio_and_numpy() -> None:
     angles = np.r_[rng.uniform(0, np.pi, 300), rng.uniform(0, 1e-6, 30), np.pi - rng.uniform(0, 2e-2, 30), 0.0]
     for angle in angles:
         axis = rng.normal(size=3)
-        R = pin.exp3(axis / np.linalg.norm(axis) * angle)
-        T_target = np.eye(4)
-        T_target[:3, :3] = R
-        np.testing.assert_allclose(kernel.pose_error(T_target, np.eye(4))[3:], pin.log3(R), atol=1e-9)
+        T_estimate = pin.SE3(pin.exp3(rng.normal(size=3)), rng.normal(size=3)).homogeneous
+        T_target = T_estimate.copy()
+        T_target[:3, :3] = pin.exp3(axis / np.linalg.norm(axis) * angle) @ T_estimate[:3, :3]
+        T_target[:3, 3] += rng.normal(0, 0.1, 3)
+        np.testing.assert_allclose(kernel.pose_error(T_target, T_estimate), pose_error(T_estimate, T_target),
+                                   atol=1e-9)
     for _ in range(50):
         J = rng.normal(size=(6, 7)) * rng.choice([1.0, 1e-3])
         np.testing.assert_allclose(kernel.singular_values(J), np.linalg.svd(J, compute_uv=False), atol=1e-10)

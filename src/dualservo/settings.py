@@ -16,31 +16,20 @@ defaults of the dataclasses. Example::
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
 from dualservo import config
-from dualservo.control.settings import ControlSettings
 from dualservo.controller_settings import ControllerSettings
-from dualservo.estimation.settings import EstimationSettings
-from dualservo.gaze.settings import GazeSettings
-from dualservo.objects import ObjectCatalog
-from dualservo.perception.settings import PerceptionSettings
 from dualservo.sim.settings import SceneSettings, SimSettings
-from dualservo.tasks.settings import TaskSettings
 
 
 @dataclass(frozen=True, slots=True)
-class Settings:
+class Settings(ControllerSettings):
+    """The controller's settings plus the seed, the simulator's and the scene's (flat, as in the TOML file)."""
+
     seed: int = 0
-    robot: str = "armar3"  # a robot folder under model/robots, or a profile.toml path
-    objects: ObjectCatalog = field(default_factory=ObjectCatalog)
-    perception: PerceptionSettings = field(default_factory=PerceptionSettings)
-    estimation: EstimationSettings = field(default_factory=EstimationSettings)
-    gaze: GazeSettings = field(default_factory=GazeSettings)
-    control: ControlSettings = field(default_factory=ControlSettings)
-    tasks: TaskSettings = field(default_factory=TaskSettings)
     sim: SimSettings = field(default_factory=SimSettings)
     scene: SceneSettings = field(default_factory=SceneSettings)
 
@@ -50,9 +39,8 @@ class Settings:
 
     @property
     def controller(self) -> ControllerSettings:
-        """The part the controller is built from: no seed, no simulator, no scene."""
-        return ControllerSettings(self.robot, self.objects, self.perception, self.estimation, self.gaze,
-                                  self.control, self.tasks)
+        """The part the controller is built from, as a plain ControllerSettings: no seed, simulator or scene."""
+        return ControllerSettings(**{f.name: getattr(self, f.name) for f in fields(ControllerSettings)})
 
 
 def load_settings(path: Path | str | None = None, overrides: Mapping[str, Any] | None = None) -> Settings:

@@ -2,7 +2,7 @@
 
 from dualservo.control.arms import FORCE_MODES, ArmsControl
 from dualservo.control.damping import SingularDamping
-from dualservo.control.features import Feature, FramePoseFeature, HeldObjectFeature, pose_error_vector
+from dualservo.control.features import Feature, FramePoseFeature, HeldObjectFeature
 from dualservo.control.force import ExternalForce, SafetyResponse, internal_offsets, safety_response
 from dualservo.control.gain import GainSchedule, saturate, smooth_saturate
 from dualservo.control.law import ServoProblem, ServoSolution, solve
@@ -35,7 +35,6 @@ __all__ = [
     "ServoStep",
     "SingularDamping",
     "internal_offsets",
-    "pose_error_vector",
     "safety_response",
     "saturate",
     "smooth_saturate",

@@ -14,6 +14,7 @@ import numpy as np
 import pinocchio as pin
 
 from dualservo.control import kernel
+from dualservo.geometry import pose_error
 from dualservo.model.nominal import KinematicState, NominalModel
 
 
@@ -24,12 +25,6 @@ class Feature(Protocol):
               T_world_estimate: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(e (6,), J (6, n)): the error target - estimate and the Jacobian of the servoed frame."""
         ...
-
-
-def pose_error_vector(T_world_target: np.ndarray, T_world_estimate: np.ndarray) -> np.ndarray:
-    """(6,) position difference [m] and rotation vector [rad] taking the estimate to the target, world axes."""
-    return np.concatenate((T_world_target[:3, 3] - T_world_estimate[:3, 3],
-                           pin.log3(T_world_target[:3, :3] @ T_world_estimate[:3, :3].T)))
 
 
 class FramePoseFeature:
@@ -52,7 +47,7 @@ class FramePoseFeature:
 
     def error(self, state: KinematicState, T_world_target: np.ndarray,
               T_world_estimate: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        # pose_error_vector, compiled: this runs for each arm at every tick (a test holds the two equal)
+        # geometry.pose_error, compiled: this runs for each arm at every tick (a test holds the two equal)
         return kernel.pose_error(T_world_target, T_world_estimate), self.jacobian(state)
 
 
@@ -76,4 +71,4 @@ class HeldObjectFeature:
         r = R_world_frame @ self.T_frame_object[:3, 3]  # from the frame's origin to the object's, world axes
         J = J_hand.copy()
         J[:3] -= pin.skew(r) @ J_hand[3:]
-        return pose_error_vector(T_world_target, T_world_estimate), J
+        return pose_error(T_world_estimate, T_world_target), J

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from dualservo.control.limits import scale_to_speed_limits
 from dualservo.robot.types import frozen_array
 
 RESOLVE_ROUNDS = 3  # hold-and-re-solve rounds before the velocities are simply clipped
@@ -57,11 +58,6 @@ def _damped_inverse(J: np.ndarray, dx: np.ndarray, damping2: float) -> np.ndarra
     return J.T @ np.linalg.solve(A, dx)
 
 
-def _scale(qd: np.ndarray, max_velocity: np.ndarray) -> np.ndarray:
-    excess = float(np.max(np.abs(qd) / max_velocity))
-    return qd / excess if excess > 1.0 else qd
-
-
 def _outside(qd: np.ndarray, low: np.ndarray, high: np.ndarray) -> np.ndarray:
     return (qd < low - BOUND_TOLERANCE) | (qd > high + BOUND_TOLERANCE)
 
@@ -69,7 +65,7 @@ def _outside(qd: np.ndarray, low: np.ndarray, high: np.ndarray) -> np.ndarray:
 def solve(problem: ServoProblem) -> ServoSolution:
     """The damped least-squares solution inside the bounds (see the module docstring)."""
     p = problem
-    qd = _scale(_damped_inverse(p.J, p.dx, p.damping2), p.max_velocity)
+    qd = scale_to_speed_limits(_damped_inverse(p.J, p.dx, p.damping2), p.max_velocity)
     held = np.zeros(qd.size, dtype=bool)
     if not np.any(_outside(qd, p.low, p.high)):
         return ServoSolution(qd, held, False)
@@ -82,7 +78,7 @@ def solve(problem: ServoProblem) -> ServoSolution:
         remaining = p.dx - p.J[:, held] @ bound[held]
         qd = bound.copy()
         qd[free] = _damped_inverse(p.J[:, free], remaining, p.damping2)
-        qd = _scale(qd, p.max_velocity)
+        qd = scale_to_speed_limits(qd, p.max_velocity)
         if not np.any(_outside(qd, p.low, p.high)):
             return ServoSolution(qd, held, True)
     return ServoSolution(np.clip(qd, p.low, p.high), held, True)

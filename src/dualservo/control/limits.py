@@ -32,8 +32,13 @@ class JointVelocityLimit:
 
     def scale(self, qd: np.ndarray) -> np.ndarray:
         """``qd`` scaled down as a whole so no joint exceeds its speed limit."""
-        excess = float(np.max(np.abs(qd) / self.max_velocity))
-        return qd / excess if excess > 1.0 else qd
+        return scale_to_speed_limits(qd, self.max_velocity)
+
+
+def scale_to_speed_limits(qd: np.ndarray, max_velocity: np.ndarray) -> np.ndarray:
+    """``qd`` scaled down as a whole (direction kept) so that no |qd_k| exceeds ``max_velocity[k]``."""
+    excess = float(np.max(np.abs(qd) / max_velocity))
+    return qd / excess if excess > 1.0 else qd
 
 
 class JointPositionLimit:

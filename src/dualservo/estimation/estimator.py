@@ -52,11 +52,10 @@ class StateEstimator:
         self.hands = {side: HandEstimator(nominal, side, settings) for side in SIDES}
         self.objects = {name: ObjectTracker(name, settings) for name in objects}
         self._fixed_now: set[Side] = set()
-        self._located: set[str] = set()
 
     def wanted(self) -> list[str]:
         """The objects to perceive in the next frame (``objects-once``: only those not yet located)."""
-        return [name for name in self.objects if self.mode.objects_tracked or name not in self._located]
+        return [name for name, tracker in self.objects.items() if self.mode.objects_tracked or not tracker.seen]
 
     def visual_update(self, percept: Percept, capture: KinematicState) -> VisualUpdate:
         """Allocate the frame's markers to hands (IV-B), fix the hands' offsets (eq. 1), track objects.
@@ -73,7 +72,6 @@ class StateEstimator:
         for name, observation in percept.objects.items():
             if name in self.objects and self.objects[name].observe(observation, percept.capture_time):
                 used.add(name)
-        self._located |= used
         return VisualUpdate(percept.capture_time, allocation, frozenset(allocation.assigned), frozenset(used))
 
     def object_poses(self, time: float) -> dict[str, np.ndarray]:
