@@ -6,15 +6,22 @@ Run: ``.venv/bin/python benchmarks/bench_control.py`` (or ``make bench``). Print
 from __future__ import annotations
 
 import argparse
+import contextlib
+import os
 import time
+from collections.abc import Iterator
 
 import numpy as np
 
 from dualservo.control import ArmServo, ArmServoSettings
-from dualservo.experiments.runner import execute, prepare
+from dualservo.experiments.runner import Run, execute, prepare
 from dualservo.experiments.scenarios import SCENARIOS
 from dualservo.model import KinematicState, NominalModel
+from dualservo.perception import load_head_eye
 from dualservo.robot import load_profile
+from dualservo.robot.profile import SIDES
+from dualservo.robot.types import Command, SensorReading, frozen_array
+from dualservo.runtime import Controller, TickRecord, compose
 from visp_anchor import visp_step_us
 
 
@@ -44,7 +51,7 @@ def _servo_case(at_limit: bool) -> tuple[ArmServo, KinematicState, np.ndarray, n
 def _time_step(case: tuple[ArmServo, KinematicState, np.ndarray, np.ndarray], repeats: int) -> float:
     """[us] per step: the kinematic state moved to the readings (FK and the arm's Jacobian) plus the law."""
     servo, state, target, estimate = case
-    q = state.q.copy()
+    q = frozen_array(state.q)  # as a sensor reading holds it
     for _ in range(1000):
         state.update(q)
         servo.step(state, target, estimate)
@@ -81,16 +88,57 @@ def servo_step(repeats: int = 50000, rounds: int = 5) -> None:
         print(f"  ViSP not measured: {note}")
 
 
-def experiment(seed: int = 0) -> None:
+SERVOING = ("approach", "grasp", "lift", "hold")
+
+
+def _fresh_controller(run: Run) -> Controller:
+    """A new controller for ``run``'s robot and task, built as :func:`prepare` builds one."""
+    settings, nominal = run.settings.controller, run.controller.nominal
+    head_eye = load_head_eye(nominal, settings.perception.calibration)
+    return compose(nominal, settings, lambda ik: run.scenario.build_task(nominal, settings, run.taught, ik), head_eye)
+
+
+def _cycle_figures(seconds: np.ndarray, phases: np.ndarray) -> str:
+    servoing = np.isin(phases, SERVOING)
+    return (f"median {np.median(seconds[servoing]):.0f} us while servoing (p90 "
+            f"{np.percentile(seconds[servoing], 90):.0f}), {np.median(seconds):.0f} us over all ticks")
+
+
+def experiment(seed: int = 0, replays: int = 3) -> None:
+    """The wok run with rendering; then its sensor readings replayed through fresh controllers on this core.
+
+    The replay times the controller alone (no renderer or physics sharing the core and its caches) and
+    checks that it is deterministic: the same readings give the same commands. It keeps the run's stereo
+    frames in memory (about 1.3 GB).
+    """
     run = prepare(SCENARIOS["wok"], seed=seed)
+    readings: list[SensorReading] = []
+    commands: list[Command] = []
+    tick = run.controller.tick
+
+    def recording(reading: SensorReading) -> TickRecord:
+        record = tick(reading)
+        readings.append(reading)
+        commands.append(record.command)
+        return record
+
+    run.controller.tick = recording  # type: ignore[method-assign]
     metrics = execute(run)
-    ticks = np.array(run.trace.tick_seconds) * 1e6
     phases = np.array(run.trace.phase)
-    servoing = np.isin(phases, ["approach", "grasp", "lift", "hold"]) & np.array(
-        [bool(run.trace.stage["left"][k]) or phases[k] in ("lift", "hold") for k in range(len(phases))])
+    print(f"control cycle without perception (both arms, estimation, forces, gaze, task), in the run with "
+          f"rendering: {_cycle_figures(np.array(run.trace.tick_seconds) * 1e6, phases)}")
+    medians, worst = [], 0.0
+    with one_core():
+        for _ in range(replays):
+            controller, seconds = _fresh_controller(run), []
+            for reading, command in zip(readings, commands, strict=True):
+                record = controller.tick(reading)
+                seconds.append(record.seconds * 1e6)
+                worst = max(worst, _difference(record.command, command))
+            medians.append(_cycle_figures(np.array(seconds), phases))
+    print(f"  the same {len(readings)} readings replayed on one core, {replays} times: " + "; ".join(medians))
+    print(f"  largest difference from the run's commands in the replays: {worst:.3g} (goal: <= 150 us median)")
     perception = np.array([s for s in run.trace.perception_seconds if s > 0]) * 1e3
-    print(f"control cycle without perception (both arms, estimation, forces, gaze, task), while servoing: "
-          f"median {np.median(ticks[servoing]):.0f} us, p90 {np.percentile(ticks[servoing], 90):.0f} us")
     print(f"perception per used frame during the run: median {np.median(perception):.2f} ms")
     rendering = run.backend.stats.render_seconds
     print(f"whole wok experiment with rendering and perception: {metrics['sim_time_s']:.1f} s simulated in "
@@ -99,9 +147,29 @@ def experiment(seed: int = 0) -> None:
     run.backend.close()
 
 
+def _difference(a: Command, b: Command) -> float:
+    parts = [a.arms[side] - b.arms[side] for side in SIDES] + [a.head - b.head, a.platform_twist - b.platform_twist]
+    return float(max(np.abs(part).max() for part in parts))
+
+
+@contextlib.contextmanager
+def one_core() -> Iterator[None]:
+    """Run on one core only (the goals are per core; a steady core gives steady figures), then on all again."""
+    if not hasattr(os, "sched_setaffinity"):
+        yield
+        return
+    cores = os.sched_getaffinity(0)
+    os.sched_setaffinity(0, {max(cores)})
+    try:
+        yield
+    finally:
+        os.sched_setaffinity(0, cores)
+
+
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
-    servo_step()
+    with one_core():
+        servo_step()
     experiment(args.seed)

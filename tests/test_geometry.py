@@ -183,9 +183,9 @@ def test_pose_vector_round_trip_and_pinocchio_exp_seed_11() -> None:
 
 
 def test_geometry_imports_only_numerical_libraries() -> None:
-    """Controller code: numpy, scipy and pinocchio only (never the simulator, mujoco or experiments)."""
+    """Controller code: math, numpy, scipy and pinocchio only (never the simulator, mujoco or experiments)."""
     tree = ast.parse(Path(geometry.__file__).read_text())
     modules = {alias.name for node in ast.walk(tree) if isinstance(node, ast.Import) for alias in node.names}
     modules |= {node.module for node in ast.walk(tree) if isinstance(node, ast.ImportFrom) and node.module}
-    allowed = ("__future__", "collections", "numpy", "scipy", "pinocchio")
+    allowed = ("__future__", "collections", "math", "numpy", "scipy", "pinocchio")
     assert all(m.split(".")[0] in allowed for m in modules), sorted(modules)

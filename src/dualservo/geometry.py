@@ -7,6 +7,7 @@ Controller code: imports numpy, scipy and pinocchio only, never the simulator.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -56,12 +57,19 @@ def rotation_angle(R_a: np.ndarray, R_b: np.ndarray) -> float:
     arccos of the trace (the controller's tolerances are compared with it):
     exact to about 1e-13 rad above a few mrad, to about 2e-8 rad near zero.
     """
-    return float(np.arccos(np.clip((np.trace(R_a.T @ R_b) - 1) / 2, -1.0, 1.0)))
+    cosine = (float((R_a * R_b).sum()) - 1.0) / 2.0  # trace(R_a^T R_b) = 1 + 2 cos(angle)
+    return math.acos(min(1.0, max(-1.0, cosine)))
+
+
+def distance(a: np.ndarray, b: np.ndarray) -> float:
+    """|a - b| of two vectors; what np.linalg.norm gives (sqrt of the dot product), without its overhead."""
+    d = a - b
+    return math.sqrt(d @ d)
 
 
 def pose_distance(T_a: np.ndarray, T_b: np.ndarray) -> tuple[float, float]:
     """(position [m], rotation angle [rad]) between two (4, 4) poses."""
-    position = float(np.linalg.norm(T_a[:3, 3] - T_b[:3, 3]))
+    position = distance(T_a[:3, 3], T_b[:3, 3])
     return position, rotation_angle(T_a[:3, :3], T_b[:3, :3])
 
 

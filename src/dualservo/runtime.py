@@ -15,6 +15,7 @@ fixation IK.
 
 from __future__ import annotations
 
+import math
 import time as wallclock
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -29,7 +30,7 @@ from dualservo.model import NominalModel
 from dualservo.perception import HeadEyeModel, Percept, Perception
 from dualservo.perception.table import TableEstimate
 from dualservo.robot.profile import SIDES, Side
-from dualservo.robot.types import Command, SensorReading
+from dualservo.robot.types import Command, SensorReading, freeze
 from dualservo.tasks.base import Task, TaskOutput, TickContext
 
 __all__ = ["VISION_MODES", "Controller", "TickRecord", "VisionMode", "compose"]
@@ -72,7 +73,7 @@ class Controller:
         self.now, self.capture = nominal.state(), nominal.state()  # kinematics of the readings and of a capture
         self.table: TableEstimate | None = None
         self._platform = self.profile.index(self.profile.platform.joints)
-        self._hip_still = np.zeros(len(self.profile.hip.joints))
+        self._hip_still = freeze(np.zeros(len(self.profile.hip.joints)))
         self._last_sequence = -1
         self._wants_table = False  # the task asked for the counter's edge: find it in the next frame
         self.perceived_frames = 0
@@ -103,7 +104,7 @@ class Controller:
         self.gaze.record(now, head, float(twist[2]))
         errors = {side: target[:3, 3] - hands[side][:3, 3] for side, target in output.arm_targets.items()
                   if target is not None and not output.guided}
-        return TickRecord(now, output.phase, output, command, {s: float(np.linalg.norm(e)) for s, e in errors.items()},
+        return TickRecord(now, output.phase, output, command, {s: math.sqrt(e @ e) for s, e in errors.items()},
                           errors, fixed, percept, estimate, gated, forces, distance,
                           wallclock.perf_counter() - start, steps)
 

@@ -57,14 +57,16 @@ class ArmsControl:
         if guided:  # a person moves the arms; they stay where they are left
             self._hold = {side: None for side in SIDES}
             return {side: None for side in SIDES}
-        velocities = {side: feedforward.get(side, np.zeros(3)) for side in SIDES}
+        velocities: dict[Side, np.ndarray | None] = {side: feedforward.get(side) for side in SIDES}
         weights = {side: 1.0 for side in SIDES}
-        offsets = {side: np.zeros(3) for side in SIDES}
+        offsets: dict[Side, np.ndarray] = {}
         if force_mode == "safety":
             for side in SIDES:
                 response = safety_response(forces[side], self.settings.force)
-                velocities[side] = velocities[side] + response.velocity
-                weights[side] = response.task_weight
+                if response.active:  # pushed: give way along the force
+                    velocity = velocities[side]
+                    velocities[side] = response.velocity if velocity is None else velocity + response.velocity
+                    weights[side] = response.task_weight
         elif force_mode == "internal":
             left, right, _ = internal_offsets(forces["left"], forces["right"], estimates["left"][:3, 3],
                                               estimates["right"][:3, 3], self.settings.force)
@@ -78,8 +80,9 @@ class ArmsControl:
                 target = self._hold[side] = estimate if hold is None else hold
             else:
                 self._hold[side] = None
-                target = np.array(target)
-                target[:3, 3] += offsets[side]
+                if side in offsets:
+                    target = np.array(target)
+                    target[:3, 3] += offsets[side]
             steps[side] = self.servos[side].step(state, target, estimate, velocities[side], weights[side])
         return steps
 

@@ -13,11 +13,13 @@ hand's orientation from forward kinematics:
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from dualservo.control.settings import ForceSettings
+from dualservo.robot.types import freeze
 
 
 class ExternalForce:
@@ -29,6 +31,7 @@ class ExternalForce:
         self.tared = False
         self.force = np.zeros(3)  # [N] filtered external force
         self._last_time: float | None = None
+        self._alpha = (0.0, 1.0)  # (time step [s], the low-pass weight for it)
 
     def tare(self, R_world_sensor: np.ndarray, measured: np.ndarray) -> None:
         """Take the present load (hand, and what it holds) as the zero of the external force."""
@@ -40,11 +43,12 @@ class ExternalForce:
         """(3,) filtered external force [N] now."""
         if not self.tared:
             self.tare(R_world_sensor, measured)
-        raw = -(R_world_sensor @ measured - self.load)
+        raw = self.load - R_world_sensor @ measured
         dt = 0.0 if self._last_time is None else max(time - self._last_time, 0.0)
         self._last_time = time
-        alpha = 1.0 - np.exp(-dt / self.settings.filter_s) if dt > 0 else 1.0
-        self.force = self.force + alpha * (raw - self.force)
+        if dt != self._alpha[0]:  # the control period is nearly always the same: so is the filter's weight
+            self._alpha = (dt, 1.0 - np.exp(-dt / self.settings.filter_s) if dt > 0 else 1.0)
+        self.force = self.force + self._alpha[1] * (raw - self.force)
         return self.force
 
 
@@ -54,6 +58,10 @@ class SafetyResponse:
 
     velocity: np.ndarray  # (3,) [m/s] along the force
     task_weight: float  # 1: the task as usual .. 0: the task waits while the hand gives way
+    active: bool = True  # False below the onset: nothing to answer
+
+
+_NO_RESPONSE = SafetyResponse(freeze(np.zeros(3)), 1.0, active=False)
 
 
 def safety_response(force: np.ndarray, settings: ForceSettings) -> SafetyResponse:
@@ -65,10 +73,10 @@ def safety_response(force: np.ndarray, settings: ForceSettings) -> SafetyRespons
     pushing the hand thus meets a force that levels off near the threshold
     instead of growing with the push; once the push ends the task resumes.
     """
-    magnitude = float(np.linalg.norm(force))
+    magnitude = math.sqrt(force @ force)
     onset = settings.onset * settings.safety_threshold
     if magnitude <= onset:
-        return SafetyResponse(np.zeros(3), 1.0)
+        return _NO_RESPONSE
     weight = max(0.0, (settings.safety_threshold - magnitude) / (settings.safety_threshold - onset))
     return SafetyResponse(force / magnitude * (magnitude - onset) * settings.compliance, weight)
 
@@ -84,7 +92,7 @@ def internal_offsets(force_left: np.ndarray, force_right: np.ndarray, p_left: np
     force [N], positive when the object pushes the hands apart).
     """
     axis = p_left - p_right
-    axis = axis / max(float(np.linalg.norm(axis)), 1e-9)
+    axis = axis / max(math.sqrt(axis @ axis), 1e-9)
     internal = float((force_left @ axis - force_right @ axis) / 2)
     excess = np.sign(internal) * max(abs(internal) - settings.internal_threshold, 0.0)
     shift = excess * settings.internal_compliance * axis

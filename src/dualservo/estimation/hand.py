@@ -34,9 +34,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from dualservo.estimation.settings import EstimationSettings
+from dualservo.geometry import distance
 from dualservo.model.nominal import KinematicState, NominalModel
 from dualservo.robot.profile import Side
-from dualservo.robot.types import frozen_array
+from dualservo.robot.types import freeze, frozen_array
 
 
 @dataclass(frozen=True, slots=True)
@@ -72,7 +73,7 @@ class HandEstimator:
         self.marker_frame = arm.marker_frame
         # The marker-to-TCP offset in the hand (TCP) frame: TCP = marker + R_tcp @ marker_to_tcp.
         self.marker_to_tcp = -nominal.state().T(self.tcp_frame, self.marker_frame)[:3, 3]
-        self.offset = np.zeros(3)
+        self.offset = freeze(np.zeros(3))  # replaced, never changed in place: estimates share it
         self.fix_time: float | None = None
         self._p_kin_at_fix = np.zeros(3)
         self._recent: list[tuple[np.ndarray, np.ndarray]] = []  # (p_kin, offset) of fixes at this place
@@ -88,15 +89,15 @@ class HandEstimator:
         p_kin = T_tcp[:3, 3].copy()
         here = [(p, o) for p, o in self._recent if np.linalg.norm(p - p_kin) <= self.settings.average_radius]
         self._recent = (here + [(p_kin, p_kin - p_visual)])[-self.settings.average_fixes :]
-        self.offset = np.mean([o for _, o in self._recent], axis=0)
+        self.offset = freeze(np.mean([o for _, o in self._recent], axis=0))
         self.fix_time = capture_time
         self._p_kin_at_fix = p_kin
 
     def estimate(self, now: KinematicState, seen_now: bool = False) -> HandEstimate:
         """Eq. (2), as intended: the kinematic pose at the readings ``now``, corrected by the last offset."""
-        T_kin = now.T_world(self.tcp_frame)
+        T_kin = freeze(now.T_world(self.tcp_frame))
         T = T_kin.copy()
         T[:3, 3] -= self.offset
-        travel = float(np.linalg.norm(T_kin[:3, 3] - self._p_kin_at_fix)) if self.fix_time is not None else np.inf
+        travel = distance(T_kin[:3, 3], self._p_kin_at_fix) if self.fix_time is not None else np.inf
         sigma = self.settings.visual_sigma + self.settings.travel_sigma * travel
-        return HandEstimate(T, T_kin, self.offset, self.fix_time, travel, sigma, seen_now)
+        return HandEstimate(freeze(T), T_kin, self.offset, self.fix_time, travel, sigma, seen_now)

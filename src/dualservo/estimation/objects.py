@@ -14,13 +14,14 @@ from __future__ import annotations
 
 from collections import deque
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
 from dualservo.estimation.settings import EstimationSettings
 from dualservo.geometry import rotation_z, wrap_angle, yaw
 from dualservo.perception.objects import ObjectObservation
-from dualservo.robot.types import frozen_array
+from dualservo.robot.types import freeze, frozen_array
 
 
 @dataclass(frozen=True, slots=True)
@@ -44,11 +45,23 @@ class ObjectEstimate:
         return self.T_world_object[:3, 3]
 
 
-def _rotate_z(T: np.ndarray, angle: float) -> np.ndarray:
-    """A copy of ``T`` with its orientation turned by ``angle`` [rad] about W's z axis (position kept)."""
-    out = T.copy()
-    out[:3, :3] = rotation_z(angle) @ T[:3, :3]
-    return out
+class _Motion(NamedTuple):
+    """A track's fitted motion over its window."""
+
+    velocity: np.ndarray  # (3,) [m/s], read-only
+    yaw_rate: float  # [rad/s]
+    anchor: np.ndarray  # (3,) fitted position at the last observation [m]
+    anchor_yaw: float  # fitted yaw there [rad]
+    speed: float  # |velocity| [m/s]
+    still_pose: np.ndarray | None = None  # (4, 4) read-only: the pose at every time, for a standing object
+
+
+def _predicted(last_pose: np.ndarray, motion: _Motion, horizon: float) -> np.ndarray:
+    """(4, 4) read-only: the last observed pose moved and turned (about W's z axis) over ``horizon`` [s]."""
+    T = last_pose.copy()
+    T[:3, :3] = rotation_z(motion.anchor_yaw - yaw(last_pose) + motion.yaw_rate * horizon) @ last_pose[:3, :3]
+    T[:3, 3] = motion.anchor + motion.velocity * horizon
+    return freeze(T)
 
 
 class ObjectTracker:
@@ -62,7 +75,7 @@ class ObjectTracker:
         self._outliers: list[tuple[float, np.ndarray]] = []
         self.rejected = 0
         self.misses = 0
-        self._fitted: tuple[np.ndarray, float, np.ndarray, float] | None = None  # cleared by new observations
+        self._fitted: _Motion | None = None  # cleared by new observations
 
     @property
     def seen(self) -> bool:
@@ -121,17 +134,24 @@ class ObjectTracker:
         last_time, last_pose, _ = self._history[-1]
         if self._fitted is None:
             self._fitted = self._fit(last_time, last_pose)
-        velocity, yaw_rate, anchor, anchor_yaw = self._fitted
+        motion = self._fitted
         age = max(time - last_time, 0.0)
         horizon = min(age, self.settings.max_prediction_s)
-        T = last_pose.copy()
-        T[:3, 3] = anchor + velocity * horizon
-        T = _rotate_z(T, anchor_yaw - yaw(last_pose) + yaw_rate * horizon)
+        # a standing object has the same pose at any time
+        T = motion.still_pose if motion.still_pose is not None else _predicted(last_pose, motion, horizon)
         # Uncertainty: the observation's, plus half the distance extrapolated, plus growth once stale.
-        sigma = self.settings.visual_sigma + 0.5 * float(np.linalg.norm(velocity)) * horizon + (age - horizon) * 0.05
-        return ObjectEstimate(self.name, T, velocity, yaw_rate, last_time, age, sigma, self.misses, dict(self._parts))
+        sigma = self.settings.visual_sigma + 0.5 * motion.speed * horizon + (age - horizon) * 0.05
+        return ObjectEstimate(self.name, T, motion.velocity, motion.yaw_rate, last_time, age, sigma, self.misses,
+                              dict(self._parts))
 
-    def _fit(self, last_time: float, last_pose: np.ndarray) -> tuple[np.ndarray, float, np.ndarray, float]:
+    def _fit(self, last_time: float, last_pose: np.ndarray) -> _Motion:
+        velocity, yaw_rate, anchor, anchor_yaw = self._least_squares(last_time, last_pose)
+        motion = _Motion(freeze(np.array(velocity)), yaw_rate, anchor, anchor_yaw, float(np.linalg.norm(velocity)))
+        if yaw_rate == 0.0 and not velocity.any():
+            motion = motion._replace(still_pose=_predicted(last_pose, motion, 0.0))
+        return motion
+
+    def _least_squares(self, last_time: float, last_pose: np.ndarray) -> tuple[np.ndarray, float, np.ndarray, float]:
         """Velocity and yaw rate by least squares over the window; the fitted pose at the last time.
 
         A velocity is believed only when the observations show it: enough of them, over a long enough

@@ -15,7 +15,7 @@ class HeadVelocityController:
     """
 
     def __init__(self, profile: RobotProfile, gain: float) -> None:
-        self.index = profile.index(profile.head.joints)
+        self.index = profile.selector(profile.head.joints)
         self.limit = profile.head_max_velocity
         self.gain = gain
 
@@ -23,5 +23,7 @@ class HeadVelocityController:
         """(n_head,) joint velocities [rad/s] towards ``q_target`` (both full joint vectors)."""
         error = q_target[self.index] - q_now[self.index]
         velocity = self.gain * error
-        excess = np.max(np.abs(velocity) / self.limit)
-        return velocity / excess if excess > 1.0 else velocity
+        excess = (np.abs(velocity) / self.limit).max()
+        velocity = velocity / excess if excess > 1.0 else velocity
+        velocity.flags.writeable = False  # a fresh array, read-only as a command's are
+        return velocity

@@ -16,6 +16,7 @@ from dualservo.gaze.controller import HeadVelocityController
 from dualservo.gaze.gating import UpdateGate
 from dualservo.gaze.ik import FixationIK
 from dualservo.gaze.settings import GazeSettings
+from dualservo.geometry import distance
 from dualservo.robot.profile import RobotProfile
 
 
@@ -29,10 +30,13 @@ class GazeDirector:
         self._gaze = profile.index([head.neck_pitch, head.neck_yaw, head.eye_tilt, head.eye_pan_left,
                                     head.eye_pan_right])  # the joints that turn the line of sight
         self._head = profile.index(head.joints)
-        self._platform = profile.index(profile.platform.joints)
+        self._platform = profile.selector(profile.platform.joints)
         self._fixation_q: np.ndarray | None = None
         self._solved_for: tuple[np.ndarray, np.ndarray] | None = None  # (point, platform pose)
         self._velocity = np.zeros(profile.nq)
+        self._gaze_speed = np.zeros(self._gaze.size + 1)  # the line of sight's joints, then the platform's turn
+        self._arrive_tolerance = np.radians(settings.arrive_tolerance_deg)
+        self._refixate_yaw = np.radians(settings.refixate_yaw_deg)
 
     def allows(self, capture_time: float) -> bool:
         """A frame captured at ``capture_time`` may update the estimates: the gaze was slow then."""
@@ -43,29 +47,31 @@ class GazeDirector:
         if self._fixation_q is None:
             return False
         s = self.settings
-        close = np.max(np.abs(self._fixation_q[self._gaze] - q[self._gaze])) < np.radians(s.arrive_tolerance_deg)
+        close = np.abs(self._fixation_q[self._gaze] - q[self._gaze]).max() < self._arrive_tolerance
         return bool(close and self.gate.max_speed(now - s.settle_s, now) <= s.update_speed_limit)
 
     def command(self, q: np.ndarray, area: AreaOfInterest | None) -> np.ndarray:
         """(n_head,) head joint velocities [rad/s] towards a fixation of ``area`` (none: the head stays)."""
         if area is None:
             return np.zeros(self._head.size)
-        point = np.asarray(area.point)
-        if self._stale(point, q[self._platform]):
+        point, pose = np.asarray(area.point), q[self._platform]
+        if self._stale(point, pose):
             self._fixation_q = self.ik.solve(q, point).q
-            self._solved_for = (point.copy(), q[self._platform].copy())
+            self._solved_for = (point.copy(), pose.copy())
         assert self._fixation_q is not None
         return self.head.command(q, self._fixation_q)
 
     def record(self, now: float, head: np.ndarray, yaw_rate: float) -> None:
         """The commanded gaze speed (head joints and the platform's turn) for the update gate."""
         self._velocity[self._head] = head
-        self.gate.record(now, np.r_[self._velocity[self._gaze], yaw_rate])
+        self._gaze_speed[:-1] = self._velocity[self._gaze]
+        self._gaze_speed[-1] = yaw_rate
+        self.gate.record(now, self._gaze_speed)
 
     def _stale(self, point: np.ndarray, pose: np.ndarray) -> bool:
         if self._solved_for is None:
             return True
         s, (solved_point, solved_pose) = self.settings, self._solved_for
-        return bool(np.linalg.norm(point - solved_point) > s.refixate_distance
-                    or np.linalg.norm(pose[:2] - solved_pose[:2]) > s.refixate_distance
-                    or abs(pose[2] - solved_pose[2]) > np.radians(s.refixate_yaw_deg))
+        return bool(distance(point, solved_point) > s.refixate_distance
+                    or distance(pose[:2], solved_pose[:2]) > s.refixate_distance
+                    or abs(pose[2] - solved_pose[2]) > self._refixate_yaw)

@@ -8,6 +8,7 @@ below the limit for a short settling time before the frame's capture.
 
 from __future__ import annotations
 
+import math
 from collections import deque
 
 import numpy as np
@@ -24,7 +25,7 @@ class UpdateGate:
 
     def record(self, time: float, gaze_velocities: np.ndarray) -> None:
         """Note the gaze joint velocities commanded from ``time`` on."""
-        self._commands.append((time, float(np.linalg.norm(gaze_velocities))))
+        self._commands.append((time, math.sqrt(gaze_velocities @ gaze_velocities)))
         while len(self._commands) > 1 and self._commands[1][0] < time - self.history_s:
             self._commands.popleft()
 

@@ -16,6 +16,7 @@ import pinocchio as pin
 
 from dualservo.errors import ModelError, unknown_choice
 from dualservo.robot.profile import RobotProfile
+from dualservo.robot.types import frozen_array
 
 
 class NominalModel:
@@ -77,10 +78,9 @@ class KinematicState:
 
     def update(self, q: np.ndarray) -> None:
         """Move to ``q``; poses and Jacobians asked for from now on belong to it."""
-        q = np.array(q, dtype=float)
+        q = frozen_array(q)  # a reading's joint vector is frozen already and taken as it is
         if q.shape != (self._model.nq,):
             raise ModelError(f"expected a joint vector of {self._model.nq}, got shape {q.shape}")
-        q.flags.writeable = False
         self._q = q
         self._placements_fresh = False
         self._jacobians.clear()
@@ -92,8 +92,8 @@ class KinematicState:
         return self._data.oMf
 
     def T_world(self, frame: str) -> np.ndarray:
-        """(4, 4) pose of ``frame`` in the world W."""
-        return np.array(self._placements()[self.nominal.frame_id(frame)].homogeneous)
+        """(4, 4) pose of ``frame`` in the world W (a fresh array)."""
+        return self._placements()[self.nominal.frame_id(frame)].homogeneous  # Pinocchio returns a copy
 
     def T(self, base: str, frame: str) -> np.ndarray:
         """(4, 4) pose of ``frame`` in ``base``: T_base_frame."""

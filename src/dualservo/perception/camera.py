@@ -15,7 +15,7 @@ import numpy as np
 from dualservo.geometry import transform
 from dualservo.model.nominal import KinematicState
 from dualservo.robot.profile import CameraProfile, Side
-from dualservo.robot.types import frozen_array
+from dualservo.robot.types import freeze, frozen_array
 
 
 @dataclass(frozen=True, slots=True)
@@ -32,8 +32,8 @@ class PinholeCamera:
         object.__setattr__(self, "T_world_camera", frozen_array(self.T_world_camera, (4, 4), "T_world_camera"))
         R, t = self.T_world_camera[:3, :3], self.T_world_camera[:3, 3]
         T = transform(R.T, -R.T @ t)
-        object.__setattr__(self, "T_camera_world", frozen_array(T))
-        object.__setattr__(self, "P", frozen_array(self.K @ T[:3, :]))
+        object.__setattr__(self, "T_camera_world", freeze(T))
+        object.__setattr__(self, "P", freeze(self.K @ T[:3, :]))
 
     def to_camera(self, points_world: np.ndarray) -> np.ndarray:
         """(N, 3) points in camera coordinates [m]."""

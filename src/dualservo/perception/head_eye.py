@@ -19,6 +19,7 @@ from dualservo.geometry import pose_from_vector, pose_vector
 from dualservo.model.nominal import KinematicState, NominalModel
 from dualservo.perception.camera import PinholeCamera, StereoPair
 from dualservo.robot.profile import SIDES, RobotProfile, Side
+from dualservo.robot.types import freeze
 
 
 @dataclass(frozen=True, slots=True)
@@ -90,6 +91,9 @@ class HeadEyeModel:
         self.eyes = {side: calibration.eye(side) if calibration else self.nominal_eye(side) for side in SIDES}
         for eye in self.eyes.values():
             nominal.frame_id(eye.link_frame)  # fails clearly on an unknown frame
+        # The mountings and intrinsics are constant: built once, not on every camera asked for.
+        self._mounting = {side: freeze(eye.T_link_camera) for side, eye in self.eyes.items()}
+        self._K = {side: freeze(eye.K) for side, eye in self.eyes.items()}
 
     def nominal_eye(self, side: Side) -> EyeCalibration:
         """The eye as the description and profile have it."""
@@ -100,9 +104,9 @@ class HeadEyeModel:
         return EyeCalibration.from_pose(link, T_link_camera, camera.K)
 
     def camera(self, state: KinematicState, side: Side) -> PinholeCamera:
-        eye = self.eyes[side]
         camera = self.profile.cameras[side]
-        return PinholeCamera(eye.K, camera.width, camera.height, state.T_world(eye.link_frame) @ eye.T_link_camera)
+        T_world_camera = state.T_world(self.eyes[side].link_frame) @ self._mounting[side]
+        return PinholeCamera(self._K[side], camera.width, camera.height, freeze(T_world_camera))
 
     def stereo(self, state: KinematicState) -> StereoPair:
         return StereoPair(self.camera(state, "left"), self.camera(state, "right"))

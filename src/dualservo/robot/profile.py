@@ -149,6 +149,14 @@ class RobotProfile:
         except KeyError as e:
             raise ModelError(unknown_choice("joint", str(e.args[0]), order)) from None
 
+    def selector(self, joints: tuple[str, ...] | list[str]) -> slice | np.ndarray:
+        """What picks ``joints`` out of a joint vector: a slice when they are consecutive (indexing with it
+        makes a view, several times cheaper than with an index array), else :meth:`index`."""
+        index = self.index(joints)
+        if index.size and np.array_equal(index, np.arange(index[0], index[0] + index.size)):
+            return slice(int(index[0]), int(index[0]) + index.size)
+        return index
+
     def posture(self, name: str) -> np.ndarray:
         """A named posture as a joint vector [rad]; joints it does not name are zero."""
         if name not in self.postures:

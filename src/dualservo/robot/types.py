@@ -14,13 +14,28 @@ import numpy as np
 from dualservo.errors import CommandError
 from dualservo.robot.profile import SIDES, RobotProfile, Side
 
+_FLOAT = np.dtype(float)
+
 
 def frozen_array(values: object, shape: tuple[int, ...] | None = None, name: str = "array") -> np.ndarray:
-    """A read-only float copy of ``values``, optionally checked against ``shape``."""
-    array = np.array(values, dtype=float)
+    """A read-only float copy of ``values``, optionally checked against ``shape``.
+
+    An array that is already frozen (float, read-only, owning its memory) is taken as it is: no one can
+    write to it, so a copy would only cost time.
+    """
+    frozen = type(values) is np.ndarray and values.base is None and values.dtype == _FLOAT and \
+        not values.flags.writeable
+    array = values if frozen else np.array(values, dtype=float)
     if shape is not None and array.shape != shape:
         raise ValueError(f"{name} must have shape {shape}, got {array.shape}")
-    array.setflags(write=False)
+    if not frozen:
+        array.flags.writeable = False
+    return array
+
+
+def freeze(array: np.ndarray) -> np.ndarray:
+    """Mark an array that its maker has just built read-only, without copying it; returns it."""
+    array.flags.writeable = False
     return array
 
 
@@ -82,6 +97,10 @@ class SensorReading:
         object.__setattr__(self, "q", frozen_array(self.q, name="q"))
 
 
+_SIDE_SET = frozenset(SIDES)
+_GROUPS = ("arms.left", "arms.right", "head", "hip", "platform_twist")
+
+
 @dataclass(frozen=True, slots=True)
 class Command:
     """What the controller asks of the robot for the next control period.
@@ -99,13 +118,17 @@ class Command:
     hands: Mapping[Side, float]  # closure in [0, 1]
 
     def __post_init__(self) -> None:
-        if set(self.arms) != set(SIDES) or set(self.hands) != set(SIDES):
+        if self.arms.keys() != _SIDE_SET or self.hands.keys() != _SIDE_SET:
             raise CommandError("a command needs arm velocities and a hand closure for 'left' and 'right'")
-        arms = {side: self._finite(self.arms[side], f"arms.{side}") for side in SIDES}
-        object.__setattr__(self, "arms", arms)
-        object.__setattr__(self, "head", self._finite(self.head, "head"))
-        object.__setattr__(self, "hip", self._finite(self.hip, "hip"))
-        object.__setattr__(self, "platform_twist", self._finite(self.platform_twist, "platform_twist"))
+        groups = (frozen_array(self.arms["left"]), frozen_array(self.arms["right"]), frozen_array(self.head),
+                  frozen_array(self.hip), frozen_array(self.platform_twist))
+        if any(v.ndim != 1 for v in groups) or not np.isfinite(np.concatenate(groups)).all():
+            for name, values in zip(_GROUPS, groups, strict=True):  # name the culprit
+                if values.ndim != 1 or not np.isfinite(values).all():
+                    raise CommandError(f"{name}: velocities must be a finite vector, got {values}")
+        object.__setattr__(self, "arms", {"left": groups[0], "right": groups[1]})
+        for name, values in zip(_GROUPS[2:], groups[2:], strict=True):
+            object.__setattr__(self, name, values)
         hands = {}
         for side in SIDES:
             closure = float(self.hands[side])
@@ -113,13 +136,6 @@ class Command:
                 raise CommandError(f"hands.{side}: closure must lie in [0, 1], got {closure}")
             hands[side] = closure
         object.__setattr__(self, "hands", hands)
-
-    @staticmethod
-    def _finite(values: object, name: str) -> np.ndarray:
-        array = frozen_array(values, name=name)
-        if array.ndim != 1 or not np.all(np.isfinite(array)):
-            raise CommandError(f"{name}: velocities must be a finite vector, got {array}")
-        return array
 
     @classmethod
     def zero(cls, profile: RobotProfile, hands: Mapping[Side, float] | None = None) -> Command:

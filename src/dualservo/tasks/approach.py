@@ -57,9 +57,8 @@ class PlatformApproach:
                    for side in SIDES]
         return np.mean(centres, axis=0)
 
-    def platform_target(self, context: TickContext) -> np.ndarray:
-        """(3,) x, y, yaw in W: the grasp centre at ``taught.approach`` in the platform frame."""
-        centre = self.grasp_centre(context)
+    def platform_target(self, context: TickContext, centre: np.ndarray) -> np.ndarray:
+        """(3,) x, y, yaw in W: the grasp ``centre`` at ``taught.approach`` in the platform frame."""
         pose = context.q[self.platform]
         towards = np.arctan2(centre[1] - pose[1], centre[0] - pose[0])
         heading = towards
@@ -90,7 +89,7 @@ class PlatformApproach:
             else:
                 return self._search(context)
         centre = self.grasp_centre(context)
-        self.target = self.platform_target(context)
+        self.target = self.platform_target(context, centre)
         pose = context.q[self.platform]
         arrived = bool(np.linalg.norm(self.target[:2] - pose[:2]) < self.tolerance
                        and abs(wrap_angle(self.target[2] - pose[2])) < self.yaw_tolerance)

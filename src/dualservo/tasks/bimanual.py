@@ -18,11 +18,13 @@ import numpy as np
 
 from dualservo.estimation import Estimate
 from dualservo.gaze import AttentionPlanner
-from dualservo.geometry import rotation_angle
+from dualservo.geometry import distance, rotation_angle
 from dualservo.robot.profile import SIDES, Side
 from dualservo.tasks.base import TaskOutput, TickContext, point_area
 from dualservo.tasks.poses import TaughtTask
 from dualservo.tasks.settings import GraspSettings
+
+_ABOVE_CENTRE = np.array([0.0, 0.0, 0.05])  # [m] the objects' centre is looked at this far above their origins
 
 
 class BimanualGrasp:
@@ -50,8 +52,7 @@ class BimanualGrasp:
 
     def _target(self, side: Side, estimate: Estimate, stage: str) -> np.ndarray:
         hand = self.taught.hand(side)
-        pre, grasp = self.taught.targets(side, estimate.objects[hand.object].T_world_object)
-        return pre if stage == "pre" else grasp
+        return estimate.objects[hand.object].T_world_object @ (hand.pre if stage == "pre" else hand.grasp).matrix
 
     def step(self, context: TickContext) -> TaskOutput:
         s = self.settings
@@ -101,7 +102,7 @@ class BimanualGrasp:
             target = self._target(side, estimate, self.stage[side])
             self.targets[side] = target
             hand = estimate.hands[side]
-            position_error = float(np.linalg.norm(target[:3, 3] - hand.position))
+            position_error = distance(target[:3, 3], hand.position)
             rotation_error = rotation_angle(target[:3, :3], hand.T_world_tcp[:3, :3])
             self.errors[side] = (position_error, rotation_error)
             if self.stage[side] == "pre" and position_error < s.pre_tolerance and \
@@ -132,4 +133,4 @@ class BimanualGrasp:
         known = [estimate.objects[name] for name in self.taught.objects if name in estimate.objects]
         if not known:
             return None
-        return np.mean([o.position for o in known], axis=0) + np.array([0.0, 0.0, 0.05])
+        return sum(o.position for o in known) / len(known) + _ABOVE_CENTRE

@@ -61,13 +61,13 @@ class TaughtTask:
     right: HandPoses
     approach: tuple[float, float] = (0.53, 0.0)  # [m] grasp targets' centre in the platform frame after approach
     taught: str = ""  # how and on what it was taught
+    objects: tuple[str, ...] = field(init=False, repr=False, compare=False)  # the hands' objects, each once
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "objects", tuple(dict.fromkeys(self.hand(s).object for s in SIDES)))
 
     def hand(self, side: Side) -> HandPoses:
         return self.left if side == "left" else self.right
-
-    @property
-    def objects(self) -> tuple[str, ...]:
-        return tuple(dict.fromkeys(self.hand(s).object for s in SIDES))
 
     def targets(self, side: Side, T_world_object: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Eq. (3): (T_world_pre, T_world_grasp) of one hand for the object's pose."""
