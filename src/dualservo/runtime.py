@@ -35,6 +35,8 @@ from dualservo.tasks.base import Task, TaskOutput, TickContext
 
 __all__ = ["VISION_MODES", "Controller", "TickRecord", "VisionMode", "compose"]
 
+_STILL = freeze(np.zeros(3))  # the platform's twist when it does not move
+
 
 @dataclass(frozen=True, slots=True)
 class TickRecord:
@@ -93,12 +95,12 @@ class Controller:
         steps = self.arms.step(self.now, output.arm_targets, hands, forces, output.force_mode, output.feedforward,
                                output.guided)
         head = self.gaze.command(q, output.gaze)
-        twist, distance = np.zeros(3), None
+        twist, distance = _STILL, None
         if output.platform_target is not None:
             platform = self.platform.step(q[self._platform], output.platform_target)
             twist, distance = platform.twist, platform.distance
             if output.force_mode == "safety" and self.arms.pushed(forces):
-                twist = np.zeros(3)  # a hand meets something: the platform stops until it is clear again
+                twist = _STILL  # a hand meets something: the platform stops until it is clear again
         command = Command(arms=self.arms.command(steps), head=head, hip=self._hip_still, platform_twist=twist,
                           hands=output.hands)
         self.gaze.record(now, head, float(twist[2]))

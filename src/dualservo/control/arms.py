@@ -18,7 +18,7 @@ from dualservo.control.pbvs import ArmServo, ServoStep
 from dualservo.control.settings import ControlSettings
 from dualservo.model.nominal import KinematicState, NominalModel
 from dualservo.robot.profile import SIDES, Side
-from dualservo.robot.types import Wrench
+from dualservo.robot.types import Wrench, freeze
 
 FORCE_MODES = ("safety", "internal", "off")
 
@@ -88,5 +88,5 @@ class ArmsControl:
 
     def command(self, steps: Mapping[Side, ServoStep | None]) -> dict[Side, np.ndarray]:
         """Joint velocities of both arms from their steps (zero for a guided arm)."""
-        return {side: step.qd if step is not None else np.zeros(len(self.profile.arms[side].joints))
+        return {side: freeze(step.qd) if step is not None else np.zeros(len(self.profile.arms[side].joints))
                 for side, step in steps.items()}

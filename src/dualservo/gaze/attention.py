@@ -53,7 +53,7 @@ class AttentionPlanner:
         """fits_one_view, solved again only when the points have moved (it costs a fixation IK)."""
         cached = self._verdict
         if cached is not None and cached[0].shape == points.shape and \
-                float(((cached[0] - points) ** 2).sum(axis=1).max()) < self.REPLAN_DISTANCE**2:
+                float(np.square(cached[0] - points).sum(axis=1).max()) < self.REPLAN_DISTANCE**2:
             return cached[1], points.sum(axis=0) / len(points)  # the mean, without np.mean's overhead
         together, centre = fits_one_view(self.ik, q, points, self.settings.fit_margin_px)
         self._verdict = (points.copy(), together, centre)

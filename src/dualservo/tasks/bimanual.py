@@ -101,15 +101,15 @@ class BimanualGrasp:
         for side in SIDES:
             target = self._target(side, estimate, self.stage[side])
             self.targets[side] = target
-            hand = estimate.hands[side]
-            position_error = distance(target[:3, 3], hand.position)
-            rotation_error = rotation_angle(target[:3, :3], hand.T_world_tcp[:3, :3])
+            T_hand = estimate.hands[side].T_world_tcp
+            position_error = distance(target[:3, 3], T_hand[:3, 3])
+            rotation_error = rotation_angle(target[:3, :3], T_hand[:3, :3])
             self.errors[side] = (position_error, rotation_error)
             if self.stage[side] == "pre" and position_error < s.pre_tolerance and \
                     rotation_error < np.radians(s.pre_rotation_deg):
                 self.stage[side] = "grasp"
                 self.targets[side] = self._target(side, estimate, "grasp")
-            areas[side] = (hand.position, self.targets[side][:3, 3])
+            areas[side] = (T_hand[:3, 3], self.targets[side][:3, 3])
         phase = "grasp" if all(v == "grasp" for v in self.stage.values()) else "approach"
         if phase != self.phase:
             self._enter(phase, t)
