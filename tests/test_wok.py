@@ -88,3 +88,56 @@ def test_a_pushed_hand_gives_way_and_the_grasp_still_succeeds() -> None:
     assert person.start is not None and max(person.forces) > threshold  # the push really pushed
     assert max(person.forces) <= 1.2 * threshold
     assert metrics["success"]
+
+
+class Shove:
+    """The simulated person slides the wok along the counter while the hands approach it (a push, not a
+    change to the controller), or carries it away out of reach."""
+
+    def __init__(self, force: np.ndarray | None = None, duration: float = 0.4, carry_to: tuple | None = None) -> None:
+        self.force, self.duration, self.carry_to = force, duration, carry_to
+        self.start: float | None = None
+        self.moved_at: float | None = None
+        self.T_before: np.ndarray | None = None
+        self.slid = float("nan")  # [m] how far the wok went, 2 s after the push began
+
+    def __call__(self, run: Run, record: TickRecord) -> None:
+        on_the_way = record.phase == "approach" and record.output.stages.get("left") == "pre" and \
+            min(record.position_error.values(), default=1.0) < 0.15  # the hands are on their way, close
+        if self.start is None and on_the_way:
+            self.start, self.T_before = record.time, run.truth.T_kitchen_object("wok")
+            if self.carry_to is not None:
+                T = self.T_before.copy()
+                T[:2, 3] = self.carry_to
+                SimOperator(run.backend).place_object("wok", T)
+                self.moved_at = record.time
+        if self.start is not None and self.force is not None:
+            pushing = record.time - self.start < self.duration
+            SimOperator(run.backend).push("wok", self.force if pushing else np.zeros(3))
+        if self.T_before is not None and np.isnan(self.slid) and record.time - self.start >= 2.0:
+            self.slid = float(np.linalg.norm(run.truth.T_kitchen_object("wok")[:2, 3] - self.T_before[:2, 3]))
+
+
+@pytest.mark.slow
+def test_a_wok_slid_away_while_the_hands_approach_is_still_grasped() -> None:
+    run = prepare(WOK, seed=4)
+    shove = Shove(force=np.array([0.0, 13.0, 0.0]), duration=0.25)  # along the counter, past static friction
+    metrics = execute(run, on_tick=shove)
+    moved = shove.slid
+    print(f"\nshove: the wok slid {moved * 1e3:.0f} mm; {metrics['failure'] or 'success'}; "
+          f"phases {metrics['phase_durations_s']}")
+    assert 0.02 <= moved <= 0.08  # it really slid a few centimetres
+    assert metrics["success"], metrics["failure"]
+
+
+@pytest.mark.slow
+def test_a_wok_carried_out_of_reach_ends_in_a_safe_stop_that_says_why() -> None:
+    run = prepare(WOK, seed=4)
+    shove = Shove(carry_to=(0.95, 0.0))  # to the back of the counter
+    metrics = execute(run, on_tick=shove)
+    assert shove.moved_at is not None
+    print(f"\ncarried away: {metrics['failure']} (after {metrics['sim_time_s'] - shove.moved_at:.1f} s)")
+    assert not metrics["success"] and metrics["failure"]
+    assert "attempt" in metrics["failure"] or "reach" in metrics["failure"]
+    assert metrics["sim_time_s"] - shove.moved_at < 45.0  # a bounded time, not the run's timeout
+    assert max(metrics["max_true_contact_force_n"].values()) < 20.0

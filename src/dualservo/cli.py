@@ -192,8 +192,8 @@ def teach(experiment: str, out: Path | None, settings_path: Path | None, seed: i
     from dualservo.experiments.teaching import teach_scenario
 
     scenario = _scenario(experiment)
-    overrides = {**scenario.teaching_scene(), **_overrides(seed, gap)}
-    settings = load_settings(settings_path, overrides)
+    overrides, scene = _overrides(seed, gap), scenario.teaching_scene()
+    settings = load_settings(settings_path, overrides, defaults=scene)
     taught, path, report = teach_scenario(scenario, settings, out)
     click.echo(report)
     click.echo(f"wrote {path}")
@@ -225,14 +225,14 @@ def run(experiment: str, out: Path, mode: str, calibrate: bool, no_video: bool, 
     from dualservo.experiments.report import run_and_report
 
     scenario = _scenario(experiment)
-    overrides = {**scenario.scene(), **_overrides(seed, gap)}
-    settings = load_settings(settings_path, overrides)
+    overrides, scene = _overrides(seed, gap), scenario.scene()
+    settings = load_settings(settings_path, overrides, defaults=scene)
     if calibrate:
         out.mkdir(parents=True, exist_ok=True)
         path = calibrate_robot(settings.seed, settings.sim.gap.preset, out,
                                str(settings_path) if settings_path else None)
         click.echo(f"calibrated the head: {path}")
-        settings = load_settings(settings_path, {**overrides, "perception.calibration": str(path)})
+        settings = load_settings(settings_path, {**overrides, "perception.calibration": str(path)}, defaults=scene)
     metrics, written = run_and_report(scenario, settings, out, mode=mode, video=not no_video, task_file=task_file,
                                       record=record, time_limit_s=time_limit, progress=True)
     verdict = "succeeded" if metrics.get("success") else f"failed ({metrics.get('failure') or 'criteria not met'})"

@@ -43,9 +43,13 @@ class Settings(ControllerSettings):
         return ControllerSettings(**{f.name: getattr(self, f.name) for f in fields(ControllerSettings)})
 
 
-def load_settings(path: Path | str | None = None, overrides: Mapping[str, Any] | None = None) -> Settings:
-    """Defaults, then the file at ``path``, then dotted-key ``overrides`` (e.g. ``{"sim.gap.preset": "off"}``)."""
-    data: dict[str, Any] = config.load_toml(Path(path)) if path is not None else {}
+def load_settings(path: Path | str | None = None, overrides: Mapping[str, Any] | None = None,
+                  defaults: Mapping[str, Any] | None = None) -> Settings:
+    """The built-in defaults, then ``defaults`` (a scenario's scene, dotted keys), then the file at ``path``,
+    then dotted-key ``overrides`` (e.g. ``{"sim.gap.preset": "off"}``, from the command line)."""
+    data: dict[str, Any] = config.merge({}, defaults) if defaults else {}
+    if path is not None:
+        data = config.merge(data, config.load_toml(Path(path)))
     if overrides:
         data = config.merge(data, overrides)
     return config.build(Settings, data, source=str(path) if path is not None else "settings")

@@ -16,6 +16,7 @@ tracker keeps the last verified pose of an object that does not move.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -25,7 +26,7 @@ from scipy.spatial.transform import Rotation
 from dualservo.controller_settings import ControllerSettings
 from dualservo.errors import DualservoError
 from dualservo.gaze import GazeSearch
-from dualservo.geometry import transform
+from dualservo.geometry import transform, yaw
 from dualservo.model import NominalModel
 from dualservo.perception import HeadEyeModel
 from dualservo.robot.backend import RobotBackend
@@ -128,6 +129,8 @@ def teach(session: TeachingSession, guide: Guide, design: dict[Side, tuple[np.nd
     base = state.T_world(session.controller.profile.base_frame)
     centre = np.mean([objects_W[session.objects[s]] @ measured["grasp"][s] for s in SIDES], axis=0)[:3, 3]
     centre_P = np.linalg.solve(base, np.r_[centre, 1.0])[:3]
+    object_yaw_P = math.degrees(yaw(np.linalg.solve(base, objects_W[session.objects["left"]])))
     hands = {side: HandPoses(session.objects[side], RelativePose.from_matrix(measured["pre"][side]),
                              RelativePose.from_matrix(measured["grasp"][side])) for side in SIDES}
-    return TaughtTask(task, robot, hands["left"], hands["right"], (float(centre_P[0]), float(centre_P[1])), note)
+    return TaughtTask(task, robot, hands["left"], hands["right"], (float(centre_P[0]), float(centre_P[1])),
+                      object_yaw_P, note)

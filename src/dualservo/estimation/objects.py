@@ -35,6 +35,7 @@ class ObjectEstimate:
     sigma: float  # [m] position uncertainty
     misses: int = 0  # frames in a row that looked for it and did not see it where predicted
     parts: dict[str, np.ndarray] = field(default_factory=dict)  # last observed part positions (not predicted)
+    contradictions: int = 0  # frames since the last used one that saw it elsewhere (outliers): it may have moved
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "T_world_object", frozen_array(self.T_world_object, (4, 4)))
@@ -142,7 +143,7 @@ class ObjectTracker:
         # Uncertainty: the observation's, plus half the distance extrapolated, plus growth once stale.
         sigma = self.settings.visual_sigma + 0.5 * motion.speed * horizon + (age - horizon) * 0.05
         return ObjectEstimate(self.name, T, motion.velocity, motion.yaw_rate, last_time, age, sigma, self.misses,
-                              dict(self._parts))
+                              dict(self._parts), len(self._outliers))
 
     def _fit(self, last_time: float, last_pose: np.ndarray) -> _Motion:
         velocity, yaw_rate, anchor, anchor_yaw = self._least_squares(last_time, last_pose)

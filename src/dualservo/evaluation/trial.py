@@ -22,14 +22,14 @@ from dualservo.settings import Settings, load_settings
 
 
 def trial_settings(spec: TrialSpec, calibration: Path | None = None) -> Settings:
-    """The settings of a trial: the scenario's scene over the settings file, then the seed and the gap."""
+    """The settings of a trial: the scenario's scene, then the settings file, then the seed and the gap."""
     from dualservo.experiments.scenarios import SCENARIOS
 
     scenario = SCENARIOS[spec.scenario]
-    overrides: dict[str, Any] = {**scenario.scene(), "seed": spec.seed, "sim.gap.preset": spec.gap}
+    overrides: dict[str, Any] = {"seed": spec.seed, "sim.gap.preset": spec.gap}
     if calibration is not None:
         overrides["perception.calibration"] = str(calibration)
-    return load_settings(spec.settings_file, overrides)
+    return load_settings(spec.settings_file, overrides, defaults=scenario.scene())
 
 
 def calibrate_robot(seed: int, gap: str, folder: Path, settings_file: str | None = None, views: int = 24) -> Path:

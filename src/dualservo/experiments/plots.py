@@ -72,7 +72,7 @@ def _finish(fig: plt.Figure, ax: plt.Axes, t: np.ndarray, phases: list[str], win
 
 
 def _servo_window(run: Run) -> np.ndarray:
-    return np.array([p in ("approach", "grasp", "close") and bool(run.trace.stage["left"][k])
+    return np.array([p in ("approach", "grasp", "retreat", "relook", "close") and bool(run.trace.stage["left"][k])
                      for k, p in enumerate(run.trace.phase)])
 
 

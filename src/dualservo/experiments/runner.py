@@ -41,6 +41,7 @@ class Trace:
     object_height: dict[str, list[float]] = field(default_factory=dict)  # [m] true base height above start
     object_tilt: dict[str, list[float]] = field(default_factory=dict)  # [rad]
     force: dict[Side, list[float]] = field(default_factory=lambda: {s: [] for s in SIDES})  # [N] |F_ext|
+    true_force: dict[Side, list[float]] = field(default_factory=lambda: {s: [] for s in SIDES})  # [N] contacts, K
     tick_seconds: list[float] = field(default_factory=list)
     perception_seconds: list[float] = field(default_factory=list)
 
@@ -179,6 +180,12 @@ class Run:
             "max_tilt_deg": round(float(hold_tilts.max()), 2) if hold else None,
         }
 
+    def peak_contact_forces(self) -> dict[Side, float]:
+        """[N] the largest true contact force on each hand before its fingers closed (truth, evaluation only)."""
+        closing = [k for k, p in enumerate(self.trace.phase) if p in ("close", "lift", "hold", "done")]
+        end = closing[0] if closing else len(self.trace.phase)
+        return {s: round(max(self.trace.true_force[s][:end] or [0.0]), 2) for s in SIDES}
+
     def metrics(self) -> dict[str, Any]:
         sim_time = self.backend.time
         base = {
@@ -196,10 +203,12 @@ class Run:
             "wall_time_s": round(self.wall_seconds, 3),
             "realtime_factor": round(sim_time / max(self.wall_seconds, 1e-9), 3),
             "velocity_clips": self.backend.stats.velocity_clips,
+            "position_clips": self.backend.stats.position_clips,  # physics steps a motor was stopped at a limit
             "visual_updates": {"used": self.controller.gaze.gate.passed, "blocked": self.controller.gaze.gate.blocked},
             "hand_fixes": {s: int(sum(self.trace.fixed[s])) for s in SIDES},  # ticks with a marker fix (eq. 1)
             "stereo_mismatch_frames": self.controller.stereo_mismatch_frames,
-            "max_force_n": {s: round(max(self.trace.force[s] or [0.0]), 2) for s in SIDES},
+            "max_force_n": {s: round(max(self.trace.force[s] or [0.0]), 2) for s in SIDES},  # as the robot sensed
+            "max_true_contact_force_n": self.peak_contact_forces(),
         }
         base.update(self.scenario.judge(self))
         if self.done and not base["success"] and base["failure"] is None:
@@ -309,6 +318,7 @@ def _trace(run: Run, record: TickRecord) -> None:
         else:
             trace.true_error[side].append(float(np.linalg.norm(truth.T_kitchen_tcp(side)[:3, 3] - target[:3, 3])))
         trace.force[side].append(float(np.linalg.norm(record.forces.get(side, np.zeros(3)))))
+        trace.true_force[side].append(truth.hand_contact_force(side))
     trace.platform_distance.append(record.platform_distance)
     for name, start in run.start_heights.items():
         T = truth.T_kitchen_object(name)

@@ -24,6 +24,7 @@ from dualservo.tasks.base import Task
 from dualservo.tasks.bimanual import BimanualGrasp
 from dualservo.tasks.coupled import CoupledLift
 from dualservo.tasks.poses import TaughtTask
+from dualservo.tasks.reach import PlatformPlanner
 from dualservo.tasks.sequence import Step, TaskSequence
 
 WOK_AT = (0.58, 0.0)  # [m] the wok's place on the counter (kitchen frame)
@@ -70,8 +71,9 @@ class WokScenario(Scenario):
                    ik: FixationIK) -> Task:
         attention = AttentionPlanner(ik, settings.gaze)
         steps: list[Step] = [
-            PlatformApproach(nominal.profile, taught, settings.tasks.approach, GazeSearch(settings.gaze.search)),
-            BimanualGrasp(taught, settings.tasks.grasp, attention),
+            PlatformApproach(nominal, taught, settings.tasks.approach, GazeSearch(settings.gaze.search)),
+            BimanualGrasp(taught, settings.tasks.grasp, attention,
+                          PlatformPlanner(nominal, settings.tasks.approach.reach), nominal.profile),
             CoupledLift(settings.tasks.lift),
         ]
         return TaskSequence(self.name, steps, taught.objects)

@@ -31,6 +31,7 @@ class PlatformProfile:
     joints: tuple[str, str, str]  # x, y, yaw
     max_speed: float = 0.5  # [m/s]
     max_yaw_rate_deg: float = 30.0  # [deg/s]
+    radius: float = 0.3  # [m] of the circle that holds the platform's footprint (clearance from furniture)
 
     @property
     def max_twist(self) -> np.ndarray:

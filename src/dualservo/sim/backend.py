@@ -45,6 +45,7 @@ class SimStats:
     physics_steps: int = 0
     frames_captured: int = 0
     velocity_clips: int = 0  # commands beyond the velocity limits, clipped by the robot
+    position_clips: int = 0  # physics steps in which a joint's motor was stopped at its limit (commanded beyond)
     render_seconds: float = 0.0  # wall time spent rendering eye images [s]
 
 
@@ -237,7 +238,10 @@ class SimBackend:
     def _drive(self, dt: float) -> None:
         """Integrate the held command over ``dt`` into motor and platform references."""
         ctrl = self.data.ctrl
-        motor = np.clip(self._motor + self._qd * dt, self._lower, self._upper)
+        unclipped = self._motor + self._qd * dt
+        motor = np.clip(unclipped, self._lower, self._upper)
+        if np.any(motor[self._servo] != unclipped[self._servo]):
+            self.stats.position_clips += 1
         qd = (motor - self._motor) / dt if dt > 0 else np.zeros_like(motor)
         self._motor = motor
         servo = self._servo

@@ -126,3 +126,12 @@ class SceneSettings:
         for name in self.objects:
             if name not in known:
                 raise InvalidFieldError(f"objects.{name}", f"unknown object; valid choices: {', '.join(known)}")
+        c = self.counter
+        x_range, y_range = (c.front_x, c.front_x + c.depth), (-c.width / 2, c.width / 2)
+        for name, place in self.objects.items():
+            (x, y), (jx, jy) = place.position, place.position_jitter
+            if not (x_range[0] <= x - jx and x + jx <= x_range[1] and y_range[0] <= y - jy and y + jy <= y_range[1]):
+                raise InvalidFieldError(f"objects.{name}.position",
+                                        f"({x:.2f}, {y:.2f}) +- ({jx:.2f}, {jy:.2f}) m is not on the counter, "
+                                        f"whose top spans x {x_range[0]:.2f} to {x_range[1]:.2f} m and y "
+                                        f"{y_range[0]:.2f} to {y_range[1]:.2f} m")

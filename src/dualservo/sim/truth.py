@@ -17,7 +17,7 @@ import mujoco
 import numpy as np
 
 from dualservo.geometry import transform
-from dualservo.robot.profile import Side
+from dualservo.robot.profile import SIDES, Side
 
 if TYPE_CHECKING:
     from dualservo.sim.backend import SimBackend
@@ -36,6 +36,10 @@ class SimTruth:
 
     def __init__(self, backend: SimBackend) -> None:
         self._backend = backend
+        model, profile = backend.model, backend.profile
+        self._robot_bodies = _subtree(model, model.body(profile.base_frame).id)
+        self._hand_bodies = {side: _subtree(model, int(model.site_bodyid[model.site(profile.arms[side].tcp_frame).id]))
+                             for side in SIDES}
 
     @property
     def _data(self) -> mujoco.MjData:
@@ -75,6 +79,22 @@ class SimTruth:
         """(nq,) true joint positions, description order (platform: true pose in K)."""
         return np.array(self._data.qpos[self._backend._qpos])
 
+    def hand_contact_force(self, side: Side) -> float:
+        """[N] magnitude of the total contact force that things other than the robot exert on one hand."""
+        model, data = self._backend.model, self._data
+        hand, robot = self._hand_bodies[side], self._robot_bodies
+        total = np.zeros(3)
+        wrench = np.zeros(6)
+        for k in range(data.ncon):
+            contact = data.contact[k]
+            b1, b2 = int(model.geom_bodyid[contact.geom1]), int(model.geom_bodyid[contact.geom2])
+            if (b1 in hand) == (b2 in hand) or (b1 in robot and b2 in robot):
+                continue
+            mujoco.mj_contactForce(model, data, k, wrench)
+            force = contact.frame.reshape(3, 3).T @ wrench[:3]  # on body 2, from body 1
+            total += force if b2 in hand else -force
+        return float(np.linalg.norm(total))
+
     def contacts(self, geom_a: str, geom_b: str) -> int:
         """Number of active contacts between two named geoms."""
         a = self._backend.model.geom(geom_a).id
@@ -85,3 +105,12 @@ class SimTruth:
             if pair == {a, b}:
                 count += 1
         return count
+
+
+def _subtree(model: mujoco.MjModel, root: int) -> frozenset[int]:
+    """The body ``root`` and every body below it."""
+    bodies = {root}
+    for body in range(model.nbody):  # parents come before children in MuJoCo's body order
+        if int(model.body_parentid[body]) in bodies:
+            bodies.add(body)
+    return frozenset(bodies)

@@ -1,11 +1,14 @@
 """Finding the objects and driving the platform to where both hands reach them (paper III-C, V-A).
 
 First the gaze sweeps the workspace until every object the task needs has been
-located (and says so when it has not). Then the platform servos to a pose
-offset from the centre of both hands' grasp targets, its heading square to the
-counter's front edge, not to the object: the arms' redundancy takes up the
-object's own orientation later. The target is recomputed from every new visual
-estimate, so odometry drift is corrected as the robot drives. An object that
+located (and says so when it has not). Then the platform servos to a pose from
+which both hands reach their pre- and grasp poses on the nominal model, clear of
+the counter's front edge (``tasks/reach.py``); first choice is the pose that
+shows the object as it stood when the grasp was taught. That pose is kept
+relative to the object and recomputed from every new visual estimate, so
+odometry drift is corrected as the robot drives; it is chosen again when the
+object's estimate moves or the counter's edge is first seen. A grasp that no
+platform pose allows is reported at once. An object that
 goes unseen for a while although the gaze is on it is not where the track says:
 the platform stops and the search starts again. (Unseen means looked for in
 frames the gaze gate let through: while the platform turns, no frame passes,
@@ -17,21 +20,30 @@ from __future__ import annotations
 import numpy as np
 
 from dualservo.gaze import GazeSearch
-from dualservo.geometry import wrap_angle
-from dualservo.robot.profile import SIDES, RobotProfile
+from dualservo.geometry import planar_pose, wrap_angle, yaw
+from dualservo.model.nominal import NominalModel
+from dualservo.perception.table import TableEstimate
+from dualservo.robot.profile import SIDES, Side
 from dualservo.tasks.base import TaskOutput, TickContext, point_area
 from dualservo.tasks.poses import TaughtTask
+from dualservo.tasks.reach import PlatformPlan, PlatformPlanner
 from dualservo.tasks.settings import ApproachSettings
 
 
 class PlatformApproach:
     """Phases: search, drive, done."""
 
-    def __init__(self, profile: RobotProfile, taught: TaughtTask, settings: ApproachSettings, search: GazeSearch,
+    def __init__(self, nominal: NominalModel, taught: TaughtTask, settings: ApproachSettings, search: GazeSearch,
                  tolerance: float = 0.015, yaw_tolerance_deg: float = 1.5) -> None:
+        profile = nominal.profile
         self.taught = taught
         self.settings = settings
         self.search = search
+        self.planner = PlatformPlanner(nominal, settings.reach)
+        self.plan: PlatformPlan | None = None
+        self._planned_at: np.ndarray | None = None  # the anchor object's pose when the goal was chosen
+        self._planned_table: TableEstimate | None = None
+        self._object_platform = np.eye(4)  # the platform's goal in the anchor object's frame
         self.tolerance = tolerance
         self.yaw_tolerance = np.radians(yaw_tolerance_deg)
         self.platform = profile.index(profile.platform.joints)
@@ -50,27 +62,43 @@ class PlatformApproach:
         objects = context.estimate.objects
         return [name for name in self.taught.objects if objects[name].misses >= self.settings.lost_after_frames]
 
-    def grasp_centre(self, context: TickContext) -> np.ndarray:
-        """Centre of both hands' grasp targets (eq. 3), W."""
+    def hand_targets(self, context: TickContext) -> dict[Side, tuple[np.ndarray, np.ndarray]]:
+        """(T_world_pre, T_world_grasp) of each hand for the objects' estimates (eq. 3)."""
         objects = context.estimate.objects
-        centres = [self.taught.targets(side, objects[self.taught.hand(side).object].T_world_object)[1][:3, 3]
-                   for side in SIDES]
-        return np.mean(centres, axis=0)
+        return {side: self.taught.targets(side, objects[self.taught.hand(side).object].T_world_object)
+                for side in SIDES}
 
-    def platform_target(self, context: TickContext, centre: np.ndarray) -> np.ndarray:
-        """(3,) x, y, yaw in W: the grasp ``centre`` at ``taught.approach`` in the platform frame."""
-        pose = context.q[self.platform]
-        towards = np.arctan2(centre[1] - pose[1], centre[0] - pose[0])
-        heading = towards
-        if context.table is not None:  # square to the counter: its edge's normal on the object's side
-            normal = context.table.yaw + np.pi / 2
-            if np.cos(wrap_angle(normal - towards)) < 0:
-                normal += np.pi
-            if abs(wrap_angle(normal - towards)) < np.radians(self.settings.counter_normal_tolerance_deg):
-                heading = normal
-        c, s = np.cos(heading), np.sin(heading)
-        ax, ay = self.taught.approach
-        return np.array([centre[0] - (c * ax - s * ay), centre[1] - (s * ax + c * ay), wrap_angle(heading)])
+    def _anchor(self, context: TickContext) -> np.ndarray:
+        """(4, 4) the pose of the object the platform's goal is tied to."""
+        return context.estimate.objects[self.taught.objects[0]].T_world_object
+
+    def _replan(self, context: TickContext) -> str | None:
+        """Choose the platform's goal again if the objects or the counter's edge changed; a failure, if any."""
+        anchor = self._anchor(context)
+        if self._planned_at is not None and context.table is self._planned_table:
+            moved = float(np.linalg.norm(anchor[:3, 3] - self._planned_at[:3, 3]))
+            turned = abs(wrap_angle(yaw(anchor) - yaw(self._planned_at)))
+            if moved < self.settings.replan_distance and turned < np.radians(self.settings.replan_yaw_deg):
+                return None
+        plan = self.planner.plan(self.hand_targets(context), self.taught.approach,
+                                 np.radians(self.taught.approach_yaw_deg), yaw(anchor), context.table, context.q)
+        self.plan, self._planned_at, self._planned_table = plan, np.array(anchor), context.table
+        if plan.pose is None:
+            objects = ", ".join(self.taught.objects)
+            side, short = plan.worst
+            if side is None:
+                return (f"the {objects} stands too far behind the counter's edge: every platform pose from which "
+                        f"the hands would reach it ({plan.blocked_by_counter} tried) overlaps the counter")
+            return (f"no platform pose lets both hands reach their grasps on the {objects}: from the best of "
+                    f"{plan.tried} poses the {side} hand stays {short * 1e3:.0f} mm short on the nominal model "
+                    f"({plan.blocked_by_counter} more overlap the counter)")
+        self._object_platform = np.linalg.solve(anchor, planar_pose(*plan.pose))
+        return None
+
+    def platform_target(self, context: TickContext) -> np.ndarray:
+        """(3,) x, y, yaw in W: the planned pose relative to the object, for the object's latest estimate."""
+        T = self._anchor(context) @ self._object_platform
+        return np.array([T[0, 3], T[1, 3], yaw(T)])
 
     def step(self, context: TickContext) -> TaskOutput:
         t = context.time
@@ -88,8 +116,11 @@ class PlatformApproach:
                 self.phase = "drive"
             else:
                 return self._search(context)
-        centre = self.grasp_centre(context)
-        self.target = self.platform_target(context, centre)
+        failure = self._replan(context)
+        if failure is not None:
+            return TaskOutput("drive", failure=failure)
+        centre = np.mean([T[1][:3, 3] for T in self.hand_targets(context).values()], axis=0)
+        self.target = self.platform_target(context)
         pose = context.q[self.platform]
         arrived = bool(np.linalg.norm(self.target[:2] - pose[:2]) < self.tolerance
                        and abs(wrap_angle(self.target[2] - pose[2])) < self.yaw_tolerance)

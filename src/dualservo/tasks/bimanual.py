@@ -1,4 +1,4 @@
-"""Bimanual visual servoing for grasping (paper IV-D, Fig. 4 and 5).
+"""Bimanual visual servoing for grasping (paper IV-D, Fig. 4 and 5), with a way back when it goes wrong.
 
 1. Initialization: the gaze rests on the central area so that the object (or
    objects) is seen whole and its pose determined.
@@ -10,6 +10,14 @@
 3. When a hand's error falls below the switching threshold, it takes its next
    pose; once both hands are at their grasp poses, with a recent visual fix,
    the fingers close.
+
+Beyond the paper: each hand on its way is watched (``tasks/progress.py``). A
+stuck hand (no progress, pushed back, or touching things while its object goes
+unseen) makes both hands back off the way they came, by the pre-pose's distance
+along the approach direction (*retreat*); the gaze then rests on the initialization view with the
+hands out of the way until every object has been seen again (*relook*: a pushed
+object is re-localized, not trusted where it was), and the grasp starts over.
+After ``recovery.attempts`` tries the task stops and says what happened each time.
 """
 
 from __future__ import annotations
@@ -19,19 +27,26 @@ import numpy as np
 from dualservo.estimation import Estimate
 from dualservo.gaze import AttentionPlanner
 from dualservo.geometry import distance, rotation_angle
-from dualservo.robot.profile import SIDES, Side
+from dualservo.robot.profile import SIDES, RobotProfile, Side
 from dualservo.tasks.base import TaskOutput, TickContext, point_area
 from dualservo.tasks.poses import TaughtTask
+from dualservo.tasks.progress import HandClosure, ProgressMonitor, Stuck, step_aside
+from dualservo.tasks.reach import PlatformPlanner
 from dualservo.tasks.settings import GraspSettings
 
 _ABOVE_CENTRE = np.array([0.0, 0.0, 0.05])  # [m] the objects' centre is looked at this far above their origins
+_AROUND = np.array([[0.0, 1.0, 0.0], [0.0, -1.0, 0.0], [0.7, 0.0, 0.0], [-0.7, 0.0, 0.0], [0.0, 0.0, 0.0]])
 
 
 class BimanualGrasp:
-    """Phases: init, approach (pre), grasp, close, done."""
+    """Phases: init, approach (pre), grasp, close, done; after a stuck hand: retreat, relook, approach again."""
 
-    def __init__(self, taught: TaughtTask, settings: GraspSettings, attention: AttentionPlanner) -> None:
+    def __init__(self, taught: TaughtTask, settings: GraspSettings, attention: AttentionPlanner,
+                 reach: PlatformPlanner | None = None, profile: RobotProfile | None = None) -> None:
         self.taught = taught
+        self.reach = reach  # to check, before trying again, that the grasps are in reach from here
+        self.platform = profile.index(profile.platform.joints) if profile is not None else None
+        self.closure = HandClosure(profile) if profile is not None else None  # to tell a grasp from a miss
         self.settings = settings
         self.attention = attention
         self.phase = "init"
@@ -40,19 +55,27 @@ class BimanualGrasp:
         self.stage: dict[Side, str] = {side: "pre" for side in SIDES}
         self.errors: dict[Side, tuple[float, float]] = {side: (np.inf, np.inf) for side in SIDES}
         self.targets: dict[Side, np.ndarray] = {}
+        self.monitors = {side: ProgressMonitor(settings.recovery) for side in SIDES}
+        self.attempt = 1
+        self.attempt_started = 0.0
+        self.history: list[str] = []  # what went wrong in each attempt that ended in backing off
+        self.sidestep = {side: np.zeros(3) for side in SIDES}  # [m] added to a hand's targets after a push
 
     def _enter(self, phase: str, time: float) -> None:
         self.phase = phase
         self.phase_started = time
 
-    def _objects_seen_now(self, estimate: Estimate) -> bool:
-        """Every object seen just now, in the initialization view (not only predicted)."""
+    def _objects_seen(self, estimate: Estimate, since: float = -np.inf) -> bool:
+        """Every object seen just now (not only predicted), in a frame captured after ``since``."""
         fresh = self.settings.object_fresh_s
-        return all(name in estimate.objects and estimate.objects[name].age <= fresh for name in self.taught.objects)
+        return all(name in estimate.objects and estimate.objects[name].age <= fresh
+                   and estimate.objects[name].last_seen > since for name in self.taught.objects)
 
     def _target(self, side: Side, estimate: Estimate, stage: str) -> np.ndarray:
         hand = self.taught.hand(side)
-        return estimate.objects[hand.object].T_world_object @ (hand.pre if stage == "pre" else hand.grasp).matrix
+        T = estimate.objects[hand.object].T_world_object @ (hand.pre if stage == "pre" else hand.grasp).matrix
+        T[:3, 3] += self.sidestep[side]
+        return T
 
     def step(self, context: TickContext) -> TaskOutput:
         s = self.settings
@@ -60,20 +83,23 @@ class BimanualGrasp:
         if self.started is None:
             self.started = t
             self.phase_started = t
-        if t - self.started > s.timeout_s:
-            remaining = ", ".join(f"{side} {self.errors[side][0] * 1e3:.0f} mm" for side in SIDES
-                                  if np.isfinite(self.errors[side][0]))
-            return TaskOutput(self.phase, failure=f"grasp not completed within {s.timeout_s:.0f} s (phase "
-                                                  f"{self.phase}; still to go: {remaining or 'not started'})")
         estimate = context.estimate
         centre = self._object_centre(estimate)
         if self.phase == "init":
             return self._init(context, centre)
         if self.phase in ("approach", "grasp"):
+            if t - self.attempt_started > s.timeout_s:
+                remaining = ", ".join(f"{side} {self.errors[side][0] * 1e3:.0f} mm" for side in SIDES)
+                return self._back_off(context, f"not at the grasp poses after {s.timeout_s:.0f} s ({remaining})")
             return self._servo(context)
         assert centre is not None  # objects once seen stay tracked
+        if self.phase in ("retreat", "relook"):
+            return self._recover(context, centre)
         if self.phase == "close":
             if t - self.phase_started >= s.close_s:
+                empty = self.closure.empty(context.q, s.recovery.empty_closure) if self.closure else None
+                if empty:
+                    return self._back_off(context, empty)
                 self._enter("done", t)
             return TaskOutput("close", arm_targets=dict(self.targets), gaze=point_area(centre, "grasp"),
                               hands={side: 1.0 for side in SIDES}, force_mode="off", stages=dict(self.stage))
@@ -85,8 +111,8 @@ class BimanualGrasp:
         s, t, estimate = self.settings, context.time, context.estimate
         if centre is None:
             return TaskOutput("init", failure="the objects to grasp are not known (not seen yet)")
-        if t - self.phase_started >= s.init_view_s and context.gaze_arrived and self._objects_seen_now(estimate):
-            self._enter("approach", t)
+        if t - self.phase_started >= s.init_view_s and context.gaze_arrived and self._objects_seen(estimate):
+            self._start_attempt(t)
         elif t - self.phase_started > s.init_view_s + s.init_wait_s:
             unseen = [n for n in self.taught.objects
                       if n not in estimate.objects or estimate.objects[n].age > s.object_fresh_s]
@@ -97,6 +123,10 @@ class BimanualGrasp:
     def _servo(self, context: TickContext) -> TaskOutput:
         """Both hands towards their pre-poses, each then on to its grasp pose; close when both are there."""
         s, t, estimate = self.settings, context.time, context.estimate
+        moved = [name for name in self.taught.objects
+                 if estimate.objects[name].contradictions >= s.recovery.contradictions]
+        if moved:
+            return self._back_off(context, f"{', '.join(moved)} seen away from where it was tracked: moved?")
         areas = {}
         for side in SIDES:
             target = self._target(side, estimate, self.stage[side])
@@ -108,7 +138,15 @@ class BimanualGrasp:
             if self.stage[side] == "pre" and position_error < s.pre_tolerance and \
                     rotation_error < np.radians(s.pre_rotation_deg):
                 self.stage[side] = "grasp"
-                self.targets[side] = self._target(side, estimate, "grasp")
+                self.targets[side] = target = self._target(side, estimate, "grasp")
+                self.errors[side] = (distance(target[:3, 3], T_hand[:3, 3]), rotation_angle(target[:3, :3],
+                                                                                            T_hand[:3, :3]))
+                self.monitors[side].reset(t)
+            elif not self._at_grasp(side, estimate):
+                stuck = self._watch(context, side, position_error)
+                if stuck is not None:
+                    self.sidestep[side], aside = step_aside(self.sidestep[side], stuck, s.recovery)
+                    return self._back_off(context, f"{side} hand {stuck.reason}{aside}")
             areas[side] = (T_hand[:3, 3], self.targets[side][:3, 3])
         phase = "grasp" if all(v == "grasp" for v in self.stage.values()) else "approach"
         if phase != self.phase:
@@ -134,3 +172,79 @@ class BimanualGrasp:
         if not known:
             return None
         return sum(o.position for o in known) / len(known) + _ABOVE_CENTRE
+
+    def _start_attempt(self, time: float) -> None:
+        self._enter("approach", time)
+        self.attempt_started = time
+        self.stage = {side: "pre" for side in SIDES}
+        for monitor in self.monitors.values():
+            monitor.reset(time)
+
+    def _watch(self, context: TickContext, side: Side, position_error: float) -> Stuck | None:
+        """The hand's progress towards its current target (None: it is getting there)."""
+        hand = context.estimate.hands[side]
+        tracked = context.estimate.objects[self.taught.hand(side).object]
+        return self.monitors[side].update(context.time, position_error, self.targets[side][:3, 3], hand.position,
+                                          context.forces[side], tracked.age)
+
+    def _back_off(self, context: TickContext, what: str) -> TaskOutput:
+        """A hand is stuck: retreat and look again, or, after the last attempt, stop and say why."""
+        self.history.append(f"attempt {self.attempt}: {what}")
+        recovery = self.settings.recovery
+        if self.attempt >= recovery.attempts:
+            objects = ", ".join(self.taught.objects)
+            return TaskOutput(self.phase, failure=f"grasp given up after {self.attempt} attempts, each ending in a "
+                                                  f"back-off and a new look at the {objects}: "
+                                                  + "; ".join(self.history))
+        self.attempt += 1
+        self._enter("retreat", context.time)
+        self.targets = {side: self._retreat_pose(context, side) for side in SIDES}
+        self.stage = {side: "pre" for side in SIDES}
+        centre = self._object_centre(context.estimate)
+        assert centre is not None
+        return self._recover(context, centre)
+
+    def _retreat_pose(self, context: TickContext, side: Side) -> np.ndarray:
+        """Where the hand is, moved back the way it came: by the taught grasp-to-pre-pose displacement."""
+        hand = self.taught.hand(side)
+        T_object = context.estimate.objects[hand.object].T_world_object
+        T = np.array(context.estimate.hands[side].T_world_tcp)
+        T[:3, 3] += (T_object @ hand.pre.matrix)[:3, 3] - (T_object @ hand.grasp.matrix)[:3, 3]
+        return T
+
+    def _recover(self, context: TickContext, centre: np.ndarray) -> TaskOutput:
+        """Retreat: both hands back the way they came. Relook: the gaze on the whole object, hands out of the
+        way, until every object has been seen again; then the next attempt starts from the pre-poses."""
+        s, t, estimate = self.settings, context.time, context.estimate
+        if self.phase == "retreat":
+            back = all(distance(self.targets[side][:3, 3], estimate.hands[side].position) < s.pre_tolerance
+                       for side in SIDES)
+            if back or t - self.phase_started > s.recovery.retreat_timeout_s:
+                self._enter("relook", t)
+        elif t - self.phase_started >= s.init_view_s and context.gaze_arrived and self._objects_seen(
+                estimate, self.phase_started):
+            out_of_reach = self._out_of_reach(context)
+            if out_of_reach is not None:
+                return TaskOutput(self.phase, failure=out_of_reach)
+            self._start_attempt(t)
+            return self._servo(context)
+        elif t - self.phase_started > s.recovery.relook_s:
+            return TaskOutput(self.phase, failure=f"after backing off ({self.history[-1]}), the objects were not "
+                                                  f"seen again within {s.recovery.relook_s:.0f} s")
+        looking = t - self.phase_started - 2 * s.init_view_s  # not seen where they were: look around there
+        if self.phase == "relook" and looking > 0:
+            centre = centre + s.recovery.look_around * _AROUND[int(looking / s.init_view_s) % len(_AROUND)]
+        return TaskOutput(self.phase, arm_targets=dict(self.targets), gaze=point_area(centre, "initialization"),
+                          force_mode="safety", stages=dict(self.stage))
+
+    def _out_of_reach(self, context: TickContext) -> str | None:
+        """Why the next attempt cannot succeed from where the platform stands (the object moved away), if so."""
+        if self.reach is None or self.platform is None:
+            return None
+        targets = {side: (self._target(side, context.estimate, "pre"), self._target(side, context.estimate, "grasp"))
+                   for side in SIDES}
+        short = self.reach.unreachable_from(context.q[self.platform], targets, context.q)
+        if short is None:
+            return None
+        return (f"after backing off ({self.history[-1]}) the {', '.join(self.taught.objects)} was found out of "
+                f"reach from where the platform stands: the {short[0]} hand would stay {short[1] * 1e3:.0f} mm short")

@@ -60,6 +60,7 @@ class TaughtTask:
     left: HandPoses
     right: HandPoses
     approach: tuple[float, float] = (0.53, 0.0)  # [m] grasp targets' centre in the platform frame after approach
+    approach_yaw_deg: float = 0.0  # the (first) object's yaw in the platform frame when taught
     taught: str = ""  # how and on what it was taught
     objects: tuple[str, ...] = field(init=False, repr=False, compare=False)  # the hands' objects, each once
 

@@ -6,6 +6,37 @@ from dataclasses import dataclass, field
 
 
 @dataclass(frozen=True, slots=True)
+class RecoverySettings:
+    """When a hand counts as stuck, and how often the grasp backs off and tries again."""
+
+    stall_s: float = 4.0  # [s] without getting stall_progress closer to its target
+    stall_progress: float = 0.002  # [m]
+    contact_force: float = 3.0  # [N] pushing back against the hand's way to its target ...
+    contact_s: float = 1.5  # [s] ... for this long
+    stale_object_s: float = 3.0  # [s] a hand touches something while its object has not been seen this long
+    target_jump: float = 0.005  # [m] a target that moves this far at once is a new target (watched afresh)
+    retreat_timeout_s: float = 5.0  # [s] to get back to the pre-poses
+    contradictions: int = 2  # frames that saw an object away from its track: it moved, look again
+    empty_closure: float = 0.9  # a hand whose fingers closed this far (0 open, 1 closed) holds nothing
+    relook_s: float = 8.0  # [s] to see the objects again after backing off: first where they were, then around
+    look_around: float = 0.15  # [m] how far around the last place the gaze looks for them
+    # a hand pushed by more than sidestep_force aims its next attempt this much further along the push (away from
+    # the obstacle: the counter under a thumb pushes it up), up to max_sidestep in all
+    sidestep: float = 0.004  # [m]
+    sidestep_force: float = 1.0  # [N]
+    max_sidestep: float = 0.012  # [m]
+    attempts: int = 3  # grasps tried before a safe stop
+
+    def __post_init__(self) -> None:
+        for name in ("stall_s", "stall_progress", "contact_force", "contact_s", "stale_object_s", "target_jump",
+                     "retreat_timeout_s", "relook_s", "look_around"):
+            if getattr(self, name) <= 0:
+                raise ValueError(f"{name} must be positive")
+        if self.attempts < 1:
+            raise ValueError("attempts must be at least 1")
+
+
+@dataclass(frozen=True, slots=True)
 class GraspSettings:
     init_view_s: float = 0.8  # [s] looking at the whole object before servoing (IV-D1)
     init_wait_s: float = 4.0  # [s] longer than init_view_s without seeing the objects: give up
@@ -16,7 +47,8 @@ class GraspSettings:
     grasp_rotation_deg: float = 3.0
     fresh_fix_travel: float = 0.01  # [m] the last visual fix must be this recent (kinematic travel) to close
     close_s: float = 1.0  # [s] fingers closing
-    timeout_s: float = 40.0  # [s] for the whole grasp
+    timeout_s: float = 30.0  # [s] for one attempt
+    recovery: RecoverySettings = field(default_factory=RecoverySettings)
 
     def __post_init__(self) -> None:
         for name in ("init_view_s", "init_wait_s", "object_fresh_s", "pre_tolerance", "grasp_tolerance", "close_s",
@@ -37,13 +69,32 @@ class LiftSettings:
 
 
 @dataclass(frozen=True, slots=True)
+class ReachSettings:
+    joint_margin_deg: float = 6.0  # every joint this far inside its limits at the pre- and grasp poses
+    tolerance: float = 0.002  # [m] IK residual that still counts as reached
+    rotation_tolerance_deg: float = 1.0
+    # [m] between the platform's footprint and the counter's front edge; negative: the footprint may pass under
+    # the top's overhang (ARMAR-III's base is 0.67 m high, the counter 0.90 m; its cabinet stands 6 cm back)
+    edge_clearance: float = -0.04
+    headings_deg: tuple[float, ...] = (0.0, 4.0, -4.0, 8.0, -8.0, 12.0, -12.0)  # turned from the taught relation
+    distances: tuple[float, ...] = (0.0, 0.02, -0.02, 0.04, -0.04, 0.06)  # [m] behind (+) the taught distance
+
+    def __post_init__(self) -> None:
+        if self.joint_margin_deg < 0 or self.tolerance <= 0 or self.rotation_tolerance_deg <= 0:
+            raise ValueError("joint_margin_deg must not be negative; tolerances must be positive")
+        if not self.headings_deg or not self.distances:
+            raise ValueError("headings_deg and distances need at least one value each")
+
+
+@dataclass(frozen=True, slots=True)
 class ApproachSettings:
     search_dwell_s: float = 0.9  # [s] looking at each search point
     timeout_s: float = 60.0  # [s]
-    # square to the counter only if its normal is this close to the direction of the object
-    counter_normal_tolerance_deg: float = 60.0
     fresh_s: float = 0.3  # [s] an object counts as found when seen this recently
     lost_after_frames: int = 20  # looked for in this many frames in a row while driving and not seen: search again
+    replan_distance: float = 0.02  # [m] the objects moved this far since the platform's goal was chosen: again
+    replan_yaw_deg: float = 2.0
+    reach: ReachSettings = field(default_factory=ReachSettings)  # where the platform may stand
 
     def __post_init__(self) -> None:
         if min(self.search_dwell_s, self.timeout_s, self.fresh_s) <= 0 or self.lost_after_frames < 1:

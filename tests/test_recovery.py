@@ -1,0 +1,140 @@
+"""Reach-aware platform goals and stuck-hand detection (issue 10), each against an independent oracle."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from dualservo.errors import SettingsError
+from dualservo.geometry import planar_pose, yaw
+from dualservo.model import NominalModel
+from dualservo.perception.table import TableEstimate
+from dualservo.robot import load_profile
+from dualservo.robot.profile import SIDES
+from dualservo.settings import load_settings
+from dualservo.tasks.poses import TASKS_DIR, TaughtTask
+from dualservo.tasks.progress import ProgressMonitor
+from dualservo.tasks.reach import ArmReach, PlatformPlanner, _edge_distance
+from dualservo.tasks.settings import ReachSettings, RecoverySettings
+
+PROFILE = load_profile("armar3")
+NOMINAL = NominalModel(PROFILE)
+TAUGHT = TaughtTask.load(TASKS_DIR / "wok.toml")
+EDGE = TableEstimate(math.pi / 2, np.array([0.40, 0.0, 0.90]))  # the counter's front edge, along y at x = 0.40
+
+
+def test_arm_ik_reaches_a_pose_the_arm_can_take_and_stops_short_of_one_it_cannot() -> None:
+    """Oracle: the forward kinematics of a configuration inside the limits; and a target 1.5 m away."""
+    rng = np.random.default_rng(7)
+    arm = ArmReach(NOMINAL, "left", margin_deg=0.0, iterations=200)
+    columns = arm.columns
+    seed = PROFILE.posture("tucked")
+    for _ in range(5):
+        q = seed.copy()
+        lower, upper = NOMINAL.lower[columns], NOMINAL.upper[columns]
+        q[columns] = lower + (upper - lower) * rng.uniform(0.3, 0.7, columns.size)
+        state = NOMINAL.state(q)
+        T_platform_tcp = state.T(PROFILE.base_frame, arm.tcp)
+        reach = arm.solve(T_platform_tcp, seed)
+        assert reach.position_error < 1e-3 and reach.rotation_error < math.radians(0.5), reach
+    far = planar_pose(1.5, 0.0, 0.0, 1.0)
+    assert arm.solve(far, seed).position_error > 0.5
+
+
+def _wok(x: float, y: float, yaw_deg: float) -> dict:
+    T = planar_pose(x, y, math.radians(yaw_deg), 0.90)
+    return T, {side: TAUGHT.targets(side, T) for side in SIDES}
+
+
+@pytest.mark.parametrize("yaw_deg", [0.0, 25.0, -30.0])
+def test_the_platform_goal_shows_the_wok_as_it_was_taught_when_the_counter_allows(yaw_deg: float) -> None:
+    """Oracle: the taught geometry itself (grasp centre at taught.approach in the platform frame, wok turned as
+    when taught); and the counter: the footprint stays in front of its edge."""
+    planner = PlatformPlanner(NOMINAL, ReachSettings())
+    T_wok, targets = _wok(0.58, 0.2, yaw_deg)
+    plan = planner.plan(targets, TAUGHT.approach, 0.0, math.radians(yaw_deg), EDGE, PROFILE.posture("tucked"))
+    assert plan.pose is not None, plan
+    T_platform = planar_pose(*plan.pose)
+    assert abs(math.degrees(yaw(np.linalg.solve(T_platform, T_wok)))) < 1e-6  # the wok turned as taught
+    centre = np.mean([targets[side][1][:3, 3] for side in SIDES], axis=0)
+    centre_P = np.linalg.solve(T_platform, np.r_[centre, 1.0])[:3]
+    assert abs(centre_P[1] - TAUGHT.approach[1]) < 1e-9
+    assert TAUGHT.approach[0] - 1e-9 <= centre_P[0] <= TAUGHT.approach[0] + 0.06  # taught, or a little back
+    assert plan.pose[0] + PROFILE.platform.radius + ReachSettings().edge_clearance <= 0.40 + 1e-9
+
+
+def test_a_wok_too_deep_on_the_counter_is_reported_unreachable() -> None:
+    planner = PlatformPlanner(NOMINAL, ReachSettings())
+    _, targets = _wok(0.90, 0.0, 0.0)
+    plan = planner.plan(targets, TAUGHT.approach, 0.0, 0.0, EDGE, PROFILE.posture("tucked"))
+    assert plan.pose is None and plan.tried == 0 and plan.blocked_by_counter > 0
+
+
+def test_edge_distance_is_signed_by_the_side_of_the_counter() -> None:
+    on_counter = np.array([0.7, 0.0, 0.9])
+    assert _edge_distance(np.array([0.1, 0.3, 0.0]), EDGE, on_counter) == pytest.approx(0.30)
+    assert _edge_distance(np.array([0.5, 0.3, 0.0]), EDGE, on_counter) == pytest.approx(-0.10)
+
+
+def _watch(monitor: ProgressMonitor, errors: list[float], force: np.ndarray | None = None, dt: float = 0.01,
+           age: float = 0.0) -> tuple[float, str] | None:
+    """Feed a hand moving along +x towards a target at x = 0; returns (time, reason) of the first stuck."""
+    target = np.zeros(3)
+    force = np.zeros(3) if force is None else force
+    for k, error in enumerate(errors):
+        stuck = monitor.update(k * dt, error, target, np.array([-error, 0.0, 0.0]), force, age)
+        if stuck is not None:
+            return k * dt, stuck.reason
+    return None
+
+
+def test_a_hand_that_keeps_closing_in_is_never_stuck() -> None:
+    assert _watch(ProgressMonitor(RecoverySettings()), list(np.linspace(0.3, 0.003, 2000))) is None
+
+
+def test_a_hand_that_stops_short_is_stuck_after_the_stall_time() -> None:
+    s = RecoverySettings()
+    errors = list(np.linspace(0.05, 0.01, 9)) + [0.01] * 1000  # 5 mm closer each tick, then no closer
+    time, reason = _watch(ProgressMonitor(s), errors)
+    last_progress = 8 * 0.01  # the last tick that brought it closer
+    assert last_progress + s.stall_s < time <= last_progress + s.stall_s + 0.011
+    assert "no progress" in reason and "10 mm short" in reason
+
+
+def test_a_push_against_the_way_makes_a_hand_stuck_and_a_push_across_it_does_not() -> None:
+    s = RecoverySettings()
+    errors = list(np.linspace(0.05, 0.02, 300))  # still progressing
+    against = np.array([-(s.contact_force + 1.0), 0.0, 0.0])  # the hand moves along +x
+    time, reason = _watch(ProgressMonitor(s), errors, force=against)
+    assert s.contact_s <= time <= s.contact_s + 0.011 and "pushed back" in reason
+    across = np.array([0.0, 0.0, 3 * s.contact_force])
+    assert _watch(ProgressMonitor(s), errors, force=across) is None
+
+
+def test_touching_while_the_object_goes_unseen_makes_a_hand_stuck_at_once() -> None:
+    s = RecoverySettings()
+    against = np.array([-(s.contact_force + 1.0), 0.0, 0.0])
+    time, reason = _watch(ProgressMonitor(s), [0.02] * 10, force=against, age=s.stale_object_s + 0.1)
+    assert time == 0.0 and "unseen" in reason
+
+
+def test_scenario_defaults_then_the_file_then_the_command_line(tmp_path: Path) -> None:
+    from dualservo.experiments.scenarios import SCENARIOS
+
+    path = tmp_path / "settings.toml"
+    path.write_text("seed = 5\n[scene.objects.wok]\nposition = [0.60, 0.40]\n")
+    settings = load_settings(path, {"seed": 11}, defaults=SCENARIOS["wok"].scene())
+    wok = settings.scene.objects["wok"]
+    assert wok.position == (0.60, 0.40)  # the file over the scenario
+    assert wok.yaw_jitter_deg == 8.0 and "cup" in settings.scene.objects  # the scenario where the file is silent
+    assert settings.seed == 11  # the command line over the file
+
+
+def test_an_object_off_the_counter_is_an_error_that_says_so(tmp_path: Path) -> None:
+    path = tmp_path / "settings.toml"
+    path.write_text("[scene.objects.wok]\nposition = [5.0, 0.0]\n")
+    with pytest.raises(SettingsError, match="not on the counter"):
+        load_settings(path)
