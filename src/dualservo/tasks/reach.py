@@ -139,16 +139,16 @@ class PlatformPlanner:
                     return plan
                 if best is None or plan.worst[1] < best.worst[1]:
                     best = plan
+        if best is not None and best.worst[1] <= s.give_up:
+            return PlatformPlan(best.pose, best.reaches, tried, blocked)
         return PlatformPlan(None, best.reaches if best else {}, tried, blocked)
 
     def unreachable_from(self, pose: np.ndarray, targets: dict[Side, tuple[np.ndarray, np.ndarray]],
                          q: np.ndarray) -> tuple[Side, float] | None:
-        """The hand that cannot reach its targets from platform ``pose`` (3,), and by how much [m]; None: both can."""
-        s = self.settings
+        """The hand that stays more than ``give_up`` short of its targets from platform ``pose`` (3,), and by how
+        much [m]; None: both reach them."""
         plan = PlatformPlan(pose, self._reaches(targets, pose, q), 1, 0)
-        ok = all(r.within(s.tolerance, math.radians(s.rotation_tolerance_deg))
-                 for pair in plan.reaches.values() for r in pair)
-        return None if ok else plan.worst  # type: ignore[return-value]
+        return None if plan.worst[1] <= self.settings.give_up else plan.worst  # type: ignore[return-value]
 
     def _reaches(self, targets: dict[Side, tuple[np.ndarray, np.ndarray]], pose: np.ndarray, q: np.ndarray,
                  ) -> dict[Side, tuple[Reach, Reach]]:

@@ -72,6 +72,9 @@ class LiftSettings:
 class ReachSettings:
     joint_margin_deg: float = 6.0  # every joint this far inside its limits at the pre- and grasp poses
     tolerance: float = 0.002  # [m] IK residual that still counts as reached
+    # [m] when no candidate reaches within tolerance, the best is taken unless it leaves a hand this far short (the
+    # margin and the servo's own limits leave room; an estimate from afar is rough): then the grasp is out of reach
+    give_up: float = 0.03
     rotation_tolerance_deg: float = 1.0
     # [m] between the platform's footprint and the counter's front edge; negative: the footprint may pass under
     # the top's overhang (ARMAR-III's base is 0.67 m high, the counter 0.90 m; its cabinet stands 6 cm back)
