@@ -138,3 +138,69 @@ def test_an_object_off_the_counter_is_an_error_that_says_so(tmp_path: Path) -> N
     path.write_text("[scene.objects.wok]\nposition = [5.0, 0.0]\n")
     with pytest.raises(SettingsError, match="not on the counter"):
         load_settings(path)
+
+
+class FakeWorld:
+    """What a grasp's controller would see, scripted: a wok standing still and hands that go where told, except
+    that they stop ``stop_short`` before a grasp pose (something in the way)."""
+
+    def __init__(self, stop_short: float) -> None:
+        self.T_wok = planar_pose(0.58, 0.0, 0.0, 0.90)
+        self.hands = {side: TAUGHT.targets(side, self.T_wok)[0].copy() for side in SIDES}  # at the pre-poses
+        for T in self.hands.values():
+            T[0, 3] -= 0.05
+        self.stop_short = stop_short
+        self.q = PROFILE.posture("tucked")
+
+    def context(self, time: float, seen: bool):
+        from dualservo.estimation import Estimate, HandEstimate, ObjectEstimate
+        from dualservo.tasks.base import TickContext
+
+        hands = {side: HandEstimate(T, T, np.zeros(3), time, 0.0, 0.002, False) for side, T in self.hands.items()}
+        last = time if seen else self.last_seen
+        self.last_seen = last
+        wok = ObjectEstimate("wok", self.T_wok, np.zeros(3), 0.0, last, time - last, 0.002)
+        return TickContext(time, self.q, Estimate(time, hands, {"wok": wok}), {s: np.zeros(3) for s in SIDES}, True)
+
+    def move(self, output) -> None:
+        """Each hand to its target, but a grasp target only to within stop_short, from behind."""
+        for side, target in output.arm_targets.items():
+            if target is None:
+                continue
+            T = np.array(target)
+            if output.stages.get(side) == "grasp" and output.phase in ("approach", "grasp"):
+                T[0, 3] -= self.stop_short
+            self.hands[side] = T
+
+
+def test_a_grasp_that_cannot_finish_backs_off_looks_again_and_stops_after_its_attempts() -> None:
+    """Oracle: the recovery settings themselves (stall time, attempts) and the scripted world."""
+    from dualservo.gaze import AttentionPlanner, FixationIK
+    from dualservo.gaze.settings import GazeSettings
+    from dualservo.perception import HeadEyeModel
+    from dualservo.tasks.bimanual import BimanualGrasp
+    from dualservo.tasks.settings import GraspSettings
+
+    settings = GraspSettings()
+    attention = AttentionPlanner(FixationIK(NOMINAL, HeadEyeModel(NOMINAL)), GazeSettings())
+    grasp = BimanualGrasp(TAUGHT, settings, attention)
+    world = FakeWorld(stop_short=0.01)  # 10 mm short of each grasp pose, for ever
+    world.last_seen = 0.0
+    phases, failure, dt = [], None, 0.01
+    for k in range(int(120 / dt)):
+        t = k * dt
+        output = grasp.step(world.context(t, seen=grasp.phase in ("init", "relook")))
+        phases.append((t, output.phase))
+        if output.failure is not None:
+            failure = output.failure
+            break
+        world.move(output)
+    assert failure is not None, "the grasp neither finished nor gave up"
+    attempts = settings.recovery.attempts
+    assert failure.startswith(f"grasp given up after {attempts} attempts")
+    assert all(f"attempt {n}: " in failure and "no progress" in failure for n in range(1, attempts + 1))
+    retreats = [t for (t, p), (_, before) in zip(phases[1:], phases[:-1], strict=True) if p == "retreat" != before]
+    assert len(retreats) == attempts - 1  # backed off between attempts, not after the last
+    first_grasp = next(t for t, p in phases if p == "grasp")
+    assert first_grasp + settings.recovery.stall_s < retreats[0] < first_grasp + settings.recovery.stall_s + 0.5
+    assert all(p != "close" for _, p in phases)  # never closed short of the grasp
