@@ -141,3 +141,19 @@ def test_a_wok_carried_out_of_reach_ends_in_a_safe_stop_that_says_why() -> None:
     assert "attempt" in metrics["failure"] or "reach" in metrics["failure"]
     assert metrics["sim_time_s"] - shove.moved_at < 45.0  # a bounded time, not the run's timeout
     assert max(metrics["max_true_contact_force_n"].values()) < 20.0
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("position", "yaw_deg"), [((0.58, -0.40), 25.0)] + ([((0.56, 0.45), -30.0)] if TRIALS > 2
+                                                                           else []))
+def test_a_wok_turned_and_placed_elsewhere_along_the_counter_is_grasped(position: tuple, yaw_deg: float) -> None:
+    """The placement comes from the settings (scenario, then these), as a user's file would give it."""
+    from dualservo.settings import load_settings
+
+    wok = {"position": list(position), "yaw_deg": yaw_deg, "position_jitter": [0.0, 0.0], "yaw_jitter_deg": 0.0}
+    settings = load_settings(overrides={"seed": 7, "scene.objects.wok": wok}, defaults=WOK.scene())
+    assert settings.scene.objects["wok"].yaw_deg == yaw_deg
+    metrics = execute(prepare(WOK, settings))
+    print(f"\nwok at {position} turned {yaw_deg:+.0f} deg: {metrics['failure'] or 'success'}, grasp error "
+          f"{ {s: e['taught_mm'] for s, e in (metrics['grasp_error'] or {}).items()} } mm")
+    assert metrics["success"], metrics["failure"]
