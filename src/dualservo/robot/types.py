@@ -23,9 +23,9 @@ def frozen_array(values: object, shape: tuple[int, ...] | None = None, name: str
     An array that is already frozen (float, read-only, owning its memory) is taken as it is: no one can
     write to it, so a copy would only cost time.
     """
-    frozen = type(values) is np.ndarray and values.base is None and values.dtype == _FLOAT and \
-        not values.flags.writeable
-    array = values if frozen else np.array(values, dtype=float)
+    frozen = isinstance(values, np.ndarray) and type(values) is np.ndarray and values.base is None and \
+        values.dtype == _FLOAT and not values.flags.writeable
+    array: np.ndarray = values if frozen else np.array(values, dtype=float)  # type: ignore[assignment]
     if shape is not None and array.shape != shape:
         raise ValueError(f"{name} must have shape {shape}, got {array.shape}")
     if not frozen:

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dualservo.robot.profile import RobotProfile, Side
+from dualservo.robot.profile import SIDES, RobotProfile, Side
 from dualservo.tasks.settings import RecoverySettings
 
 
@@ -89,9 +89,10 @@ class HandClosure:
     an object stop short of closed; a hand that closes fully holds nothing."""
 
     def __init__(self, profile: RobotProfile) -> None:
-        self._joints = {side: profile.index(arm.hand_joints) for side, arm in profile.arms.items()}
-        self._open = {side: np.radians(arm.hand_open_deg) for side, arm in profile.arms.items()}
-        self._closed = {side: np.radians(arm.hand_closed_deg) for side, arm in profile.arms.items()}
+        arms = {side: profile.arms[side] for side in SIDES}
+        self._joints = {side: profile.index(arm.hand_joints) for side, arm in arms.items()}
+        self._open = {side: np.radians(arm.hand_open_deg) for side, arm in arms.items()}
+        self._closed = {side: np.radians(arm.hand_closed_deg) for side, arm in arms.items()}
 
     def __call__(self, q: np.ndarray, side: Side) -> float:
         span = self._closed[side] - self._open[side]
