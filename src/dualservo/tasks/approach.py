@@ -72,7 +72,7 @@ class PlatformApproach:
         """(4, 4) the pose of the object the platform's goal is tied to."""
         return context.estimate.objects[self.taught.objects[0]].T_world_object
 
-    def _replan(self, context: TickContext) -> str | None:
+    def _replan(self, context: TickContext, targets: dict[Side, tuple[np.ndarray, np.ndarray]]) -> str | None:
         """Choose the platform's goal again if the objects or the counter's edge changed; a failure, if any."""
         anchor = self._anchor(context)
         if self._planned_at is not None and context.table is self._planned_table:
@@ -80,7 +80,7 @@ class PlatformApproach:
             turned = abs(wrap_angle(yaw(anchor) - yaw(self._planned_at)))
             if moved < self.settings.replan_distance and turned < np.radians(self.settings.replan_yaw_deg):
                 return None
-        plan = self.planner.plan(self.hand_targets(context), self.taught.approach,
+        plan = self.planner.plan(targets, self.taught.approach,
                                  np.radians(self.taught.approach_yaw_deg), yaw(anchor), context.table, context.q)
         self.plan, self._planned_at, self._planned_table = plan, np.array(anchor), context.table
         if plan.pose is None:
@@ -116,10 +116,11 @@ class PlatformApproach:
                 self.phase = "drive"
             else:
                 return self._search(context)
-        failure = self._replan(context)
+        targets = self.hand_targets(context)
+        failure = self._replan(context, targets)
         if failure is not None:
             return TaskOutput("drive", failure=failure)
-        centre = np.mean([T[1][:3, 3] for T in self.hand_targets(context).values()], axis=0)
+        centre = np.mean([T[1][:3, 3] for T in targets.values()], axis=0)
         self.target = self.platform_target(context)
         pose = context.q[self.platform]
         arrived = bool(np.linalg.norm(self.target[:2] - pose[:2]) < self.tolerance

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from dualservo.control.gain import saturate
 from dualservo.geometry import planar_pose, pose_error, wrap_angle
 from dualservo.model.nominal import NominalModel
 from dualservo.perception.table import TableEstimate
@@ -70,23 +71,13 @@ class ArmReach:
             error = pose_error(self.state.T_world(self.tcp), target)
             if error[:3] @ error[:3] < 1e-8 and error[3:] @ error[3:] < 1e-6:
                 break
-            step = _bounded(error, 0.05, 0.3)
+            step = np.concatenate((saturate(error[:3], 0.05), saturate(error[3:], 0.3)))  # [m], [rad] per step
             J = self.state.jacobian(self.tcp, self.columns)
             dq = J.T @ np.linalg.solve(J @ J.T + self.damping2 * np.eye(6), step)
             q[self.columns] = np.clip(q[self.columns] + dq, self.lower, self.upper)
         self.state.update(q)
         error = pose_error(self.state.T_world(self.tcp), target)
         return Reach(float(np.linalg.norm(error[:3])), float(np.linalg.norm(error[3:])))
-
-
-def _bounded(error: np.ndarray, position: float, rotation: float) -> np.ndarray:
-    """The error with its position and rotation parts shortened to at most these lengths (one IK step)."""
-    out = error.copy()
-    for part, limit in ((slice(0, 3), position), (slice(3, 6), rotation)):
-        length = float(np.linalg.norm(out[part]))
-        if length > limit:
-            out[part] *= limit / length
-    return out
 
 
 @dataclass(frozen=True, slots=True)
