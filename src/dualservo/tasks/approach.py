@@ -26,7 +26,7 @@ from dualservo.perception.table import TableEstimate
 from dualservo.robot.profile import SIDES, Side
 from dualservo.tasks.base import TaskOutput, TickContext, point_area
 from dualservo.tasks.poses import TaughtTask
-from dualservo.tasks.reach import PlatformPlan, PlatformPlanner
+from dualservo.tasks.reach import PlatformPlanner
 from dualservo.tasks.settings import ApproachSettings
 
 
@@ -40,7 +40,6 @@ class PlatformApproach:
         self.settings = settings
         self.search = search
         self.planner = PlatformPlanner(nominal, settings.reach)
-        self.plan: PlatformPlan | None = None
         self._planned_at: np.ndarray | None = None  # the anchor object's pose when the goal was chosen
         self._planned_table: TableEstimate | None = None
         self._object_platform = np.eye(4)  # the platform's goal in the anchor object's frame
@@ -82,7 +81,7 @@ class PlatformApproach:
                 return None
         plan = self.planner.plan(targets, self.taught.approach,
                                  np.radians(self.taught.approach_yaw_deg), yaw(anchor), context.table, context.q)
-        self.plan, self._planned_at, self._planned_table = plan, np.array(anchor), context.table
+        self._planned_at, self._planned_table = np.array(anchor), context.table
         if plan.pose is None:
             objects = ", ".join(self.taught.objects)
             side, short = plan.worst

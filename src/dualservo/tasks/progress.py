@@ -21,10 +21,9 @@ from dualservo.tasks.settings import RecoverySettings
 
 @dataclass(frozen=True, slots=True)
 class Stuck:
-    """Why a hand is stuck, in words a user can act on, and where it was."""
+    """Why a hand is stuck, in words a user can act on."""
 
     reason: str
-    error: float  # [m] still to go
     push: np.ndarray | None = None  # (3,) [N] the external force on the hand, when it was pushed
 
 
@@ -53,7 +52,7 @@ class ProgressMonitor:
         if error < self._best - s.stall_progress:
             self._best, self._improved_at = error, time
         if time - self._improved_at > s.stall_s:
-            return Stuck(f"no progress for {s.stall_s:.0f} s, {error * 1e3:.0f} mm short", error)
+            return Stuck(f"no progress for {s.stall_s:.0f} s, {error * 1e3:.0f} mm short")
         towards = target - hand
         length = float(np.linalg.norm(towards))
         against = float(-force @ towards) / length if length > 1e-6 else 0.0  # the push back along the way
@@ -64,10 +63,10 @@ class ProgressMonitor:
             self._pushing_since = time
         pushed_for = time - self._pushing_since
         if pushed_for > s.contact_s:
-            return Stuck(f"pushed back by {against:.1f} N for {pushed_for:.1f} s, {error * 1e3:.0f} mm short", error,
+            return Stuck(f"pushed back by {against:.1f} N for {pushed_for:.1f} s, {error * 1e3:.0f} mm short",
                          np.array(force))
         if object_age > s.stale_object_s:
-            return Stuck(f"touching something while its object went unseen for {object_age:.1f} s", error,
+            return Stuck(f"touching something while its object went unseen for {object_age:.1f} s",
                          np.array(force))
         return None
 
