@@ -30,7 +30,7 @@ from dualservo.geometry import distance, rotation_angle
 from dualservo.robot.profile import SIDES, RobotProfile, Side
 from dualservo.tasks.base import TaskOutput, TickContext, point_area
 from dualservo.tasks.poses import TaughtTask
-from dualservo.tasks.progress import HandClosure, ProgressMonitor, Stuck, step_aside
+from dualservo.tasks.progress import HandClosure, ProgressMonitor, Settle, Stuck, step_aside
 from dualservo.tasks.reach import PlatformPlanner
 from dualservo.tasks.settings import GraspSettings
 
@@ -56,6 +56,7 @@ class BimanualGrasp:
         self.errors: dict[Side, tuple[float, float]] = {side: (np.inf, np.inf) for side in SIDES}
         self.targets: dict[Side, np.ndarray] = {}
         self.monitors = {side: ProgressMonitor(settings.recovery) for side in SIDES}
+        self.settle = Settle(settings.grasp_settled, settings.settle_s)
         self.attempt = 1
         self.attempt_started = 0.0
         self.history: list[str] = []  # what went wrong in each attempt that ended in backing off
@@ -81,8 +82,7 @@ class BimanualGrasp:
         s = self.settings
         t = context.time
         if self.started is None:
-            self.started = t
-            self.phase_started = t
+            self.started = self.phase_started = t
         estimate = context.estimate
         centre = self._object_centre(estimate)
         if self.phase == "init":
@@ -152,7 +152,7 @@ class BimanualGrasp:
         if phase != self.phase:
             self._enter(phase, t)
         ready = all(self._at_grasp(side, estimate) for side in SIDES)
-        if ready:
+        if self.settle(t, ready, max(error for error, _ in self.errors.values())):
             self._enter("close", t)
         gaze = self.attention.plan(t, context.q, areas, context.gaze_arrived)
         return TaskOutput(self.phase, arm_targets=dict(self.targets), gaze=gaze, force_mode="safety",

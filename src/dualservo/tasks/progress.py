@@ -102,3 +102,22 @@ class HandClosure:
         closed = {side: self(q, side) for side in self._joints}
         empty = [f"{side} ({value:.0%} closed)" for side, value in closed.items() if value > threshold]
         return f"hands closed on nothing: {', '.join(empty)}" if empty else None
+
+
+class Settle:
+    """Close only once the hands have settled: both at their grasp poses, then both within ``settled`` or
+    held there for ``settle_s``. Without it the fingers close the moment the last hand enters the tolerance,
+    so that hand closes at the tolerance's edge."""
+
+    def __init__(self, settled: float, settle_s: float) -> None:
+        self.settled = settled
+        self.settle_s = settle_s
+        self.since: float | None = None
+
+    def __call__(self, time: float, ready: bool, worst_error: float) -> bool:
+        if not ready:
+            self.since = None
+            return False
+        if self.since is None:
+            self.since = time
+        return worst_error < self.settled or time - self.since >= self.settle_s

@@ -45,6 +45,8 @@ class GraspSettings:
     pre_rotation_deg: float = 4.0
     grasp_tolerance: float = 0.0025  # [m] grasp pose reached: close the fingers
     grasp_rotation_deg: float = 3.0
+    grasp_settled: float = 0.001  # [m] at the grasp poses, close at once when both hands are this close ...
+    settle_s: float = 0.5  # [s] ... or once both have been within grasp_tolerance this long
     fresh_fix_travel: float = 0.01  # [m] the last visual fix must be this recent (kinematic travel) to close
     close_s: float = 1.0  # [s] fingers closing
     timeout_s: float = 30.0  # [s] for one attempt
@@ -52,7 +54,7 @@ class GraspSettings:
 
     def __post_init__(self) -> None:
         for name in ("init_view_s", "init_wait_s", "object_fresh_s", "pre_tolerance", "grasp_tolerance", "close_s",
-                     "timeout_s"):
+                     "timeout_s", "grasp_settled", "settle_s"):
             if getattr(self, name) <= 0:
                 raise ValueError(f"{name} must be positive")
 
