@@ -204,3 +204,16 @@ def test_a_grasp_that_cannot_finish_backs_off_looks_again_and_stops_after_its_at
     first_grasp = next(t for t, p in phases if p == "grasp")
     assert first_grasp + settings.recovery.stall_s < retreats[0] < first_grasp + settings.recovery.stall_s + 0.5
     assert all(p != "close" for _, p in phases)  # never closed short of the grasp
+
+
+def test_settle_closes_when_settled_or_after_the_wait() -> None:
+    from dualservo.tasks.progress import Settle
+
+    settle = Settle(settled=0.001, settle_s=0.5)
+    assert not settle(0.0, False, 0.0005)  # not at the grasp: never
+    assert not settle(1.0, True, 0.002)  # at the grasp, not settled: wait
+    assert not settle(1.4, True, 0.002)
+    assert settle(1.5, True, 0.002)  # waited settle_s
+    assert not settle(1.6, False, 0.002)  # left the grasp: the wait starts over
+    assert not settle(1.7, True, 0.002)
+    assert settle(1.8, True, 0.0009)  # settled: at once

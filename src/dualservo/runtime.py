@@ -27,7 +27,7 @@ from dualservo.controller_settings import ControllerSettings
 from dualservo.estimation import VISION_MODES, Estimate, StateEstimator, VisionMode, vision_mode
 from dualservo.gaze import FixationIK, GazeDirector
 from dualservo.model import NominalModel
-from dualservo.perception import HeadEyeModel, Percept, Perception
+from dualservo.perception import HeadEyeModel, Percept, Perception, StereoHealth
 from dualservo.perception.table import TableEstimate
 from dualservo.robot.profile import SIDES, Side
 from dualservo.robot.types import Command, SensorReading, freeze
@@ -78,8 +78,7 @@ class Controller:
         self._hip_still = freeze(np.zeros(len(self.profile.hip.joints)))
         self._last_sequence = -1
         self._wants_table = False  # the task asked for the counter's edge: find it in the next frame
-        self.perceived_frames = 0
-        self.stereo_mismatch_frames = 0  # frames with a marker pair that failed only the epipolar check
+        self.stereo_health = StereoHealth(settings.perception)  # do the eyes agree? (a hint when things go wrong)
 
     def tick(self, reading: SensorReading) -> TickRecord:
         percept, fixed, gated = self._perceive(reading)
@@ -126,8 +125,7 @@ class Controller:
             self.capture.update(frame.q_capture)
         percept = self.perception.perceive(frame, self.estimator.wanted(), priors,
                                            self.capture if usable else None, table_height)
-        self.perceived_frames += 1
-        self.stereo_mismatch_frames += percept.unmatched_epipolar_px is not None
+        self.stereo_health.add(percept)
         if percept.table is not None:
             self.table = percept.table
         if percept.stereo is None:

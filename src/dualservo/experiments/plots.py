@@ -18,9 +18,10 @@ COLOURS = {"left": "tab:green", "right": "tab:blue"}
 
 
 def _phase_marks(ax: plt.Axes, time: np.ndarray, phases: list[str]) -> None:
-    """Thin vertical lines where the task changes phase, labelled at the top."""
+    """Thin vertical lines where the task changes phase, labelled at the top (only those in the axes' time span)."""
+    low, high = ax.get_xlim()
     for k in range(1, len(phases)):
-        if phases[k] != phases[k - 1]:
+        if phases[k] != phases[k - 1] and low <= time[k] <= high:
             ax.axvline(time[k], color="0.7", lw=0.8, ls=":")
             ax.text(time[k], 1.0, f" {phases[k]}", transform=ax.get_xaxis_transform(), fontsize=7, color="0.4",
                     va="top", rotation=90)
@@ -57,9 +58,9 @@ def plot_platform(run: Run, path: Path) -> Path | None:
 def _finish(fig: plt.Figure, ax: plt.Axes, t: np.ndarray, phases: list[str], window: np.ndarray, ylabel: str,
             title: str, path: Path) -> Path:
     """Phase marks, the servoing time window, labels; then save and close."""
-    _phase_marks(ax, t, phases)
     if window.any():
         ax.set_xlim(t[window][0] - 0.5, t[window][-1] + 0.5)
+    _phase_marks(ax, t, phases)
     ax.set_xlabel("time [s]")
     ax.set_ylabel(ylabel)
     ax.set_title(title)

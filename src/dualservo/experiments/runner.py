@@ -206,7 +206,8 @@ class Run:
             "position_clips": self.backend.stats.position_clips,  # physics steps a motor was stopped at a limit
             "visual_updates": {"used": self.controller.gaze.gate.passed, "blocked": self.controller.gaze.gate.blocked},
             "hand_fixes": {s: int(sum(self.trace.fixed[s])) for s in SIDES},  # ticks with a marker fix (eq. 1)
-            "stereo_mismatch_frames": self.controller.stereo_mismatch_frames,
+            "stereo_mismatch_frames": self.controller.stereo_health.marker_mismatch,
+            "rejected_fit_frames": len(self.controller.stereo_health.rejected),  # whole views fitted too loosely
             "max_force_n": {s: round(max(self.trace.force[s] or [0.0]), 2) for s in SIDES},  # as the robot sensed
             "max_true_contact_force_n": self.peak_contact_forces(),
         }
@@ -269,9 +270,9 @@ def execute(run: Run, on_tick: Any = None, limit_check: bool = True, time_limit_
         phase = trace.phase[-1] if trace.phase else "?"
         run.failure = f"timed out after {timeout:.0f} s (phase {phase})"
     run.wall_seconds = wallclock.perf_counter() - start
-    if run.failure is not None and controller.stereo_mismatch_frames > 0.5 * max(controller.perceived_frames, 1):
-        run.failure += (f"; in {controller.stereo_mismatch_frames} of {controller.perceived_frames} frames a marker "
-                        "failed only the epipolar check: the eyes' poses are off, calibrate the head")
+    hint = controller.stereo_health.hint() if run.failure is not None else None
+    if hint is not None:
+        run.failure = f"{run.failure}; {hint}"
     return run.metrics()
 
 

@@ -2,6 +2,7 @@
 
 from dualservo.perception.camera import PinholeCamera, StereoPair, camera_from_state, stereo_from_state
 from dualservo.perception.head_eye import HeadEyeCalibration, HeadEyeModel, load_head_eye
+from dualservo.perception.health import StereoHealth
 from dualservo.perception.markers import MarkerCandidate, MarkerDetector
 from dualservo.perception.objects import ObjectObservation
 from dualservo.perception.perceiver import Percept, Perception
@@ -18,6 +19,7 @@ __all__ = [
     "Perception",
     "PerceptionSettings",
     "PinholeCamera",
+    "StereoHealth",
     "StereoPair",
     "camera_from_state",
     "load_head_eye",

@@ -78,14 +78,14 @@ class MarkerDetector:
             for j, br in enumerate(blobs_right):
                 epipolar = float(stereo.epipolar_distance(bl.centroid, br.centroid)[0])
                 nearest[i] = min(nearest[i], epipolar)
-                if epipolar > s.epipolar_tolerance_px:
+                if epipolar > s.epipolar_tolerance_px + s.stereo_error_px:
                     continue
                 point = stereo.triangulate(bl.centroid, br.centroid)[0]
                 depths = [stereo.left.to_camera(point)[0, 2], stereo.right.to_camera(point)[0, 2]]
                 if min(depths) <= self.marker_radius * 2 or max(depths) > s.max_range_m:
                     continue
                 reprojection = float(stereo.reprojection_error(point, bl.centroid, br.centroid)[0])
-                if reprojection > s.max_reprojection_px:
+                if reprojection > s.max_reprojection_px + s.stereo_error_px:
                     continue
                 sizes_ok = all(
                     abs(blob.radius / expected_radius_px(camera.K[0, 0], self.marker_radius, depth) - 1.0)
@@ -104,7 +104,7 @@ class MarkerDetector:
             candidates.append(MarkerCandidate(point, {"left": bl.centroid, "right": br.centroid},
                                               {"left": bl.radius, "right": br.radius}, reprojection, epipolar))
         unmatched = [nearest[i] for i in range(len(blobs_left))
-                     if i not in used_left and nearest[i] > s.epipolar_tolerance_px]
+                     if i not in used_left and nearest[i] > s.epipolar_tolerance_px + s.stereo_error_px]
         if unmatched:
             self.unmatched_epipolar_px = float(min(unmatched))
         return candidates

@@ -40,6 +40,8 @@ class Percept:
     # a ball seen in both images whose pairing failed only the epipolar check: its distance [px] (see markers)
     unmatched_epipolar_px: float | None = None
     table: TableEstimate | None = None  # the counter's edge, when it was asked for and seen
+    # objects seen in both eyes whose fit was rejected only for its residual: the residual [px] (see ObjectLocalizer)
+    rejected_fits: dict[str, float] = field(default_factory=dict)
 
 
 class Perception:
@@ -89,12 +91,17 @@ class Perception:
             markers = self.markers.detect(left, right, stereo)
             mismatch = self.markers.unmatched_epipolar_px
         found: dict[str, ObjectObservation] = {}
+        rejected: dict[str, float] = {}
         names = list(self.localizers) if objects is None else list(objects)
         for name in names:
             prior = priors.get(name) if priors else None
-            observation = self.localizers[name].localize(segmentations, stereo, prior)
+            localizer = self.localizers[name]
+            localizer.rejected_fit_px = None
+            observation = localizer.localize(segmentations, stereo, prior)
             if observation is not None:
                 found[name] = observation
+            elif localizer.rejected_fit_px is not None:
+                rejected[name] = localizer.rejected_fit_px
         table = self.table.detect(segmentations, stereo, table_height) if table_height is not None else None
         return Percept(frame.capture_time, frame.sequence, stereo, tuple(markers), found, usable,
-                       time.perf_counter() - start, mismatch, table)
+                       time.perf_counter() - start, mismatch, table, rejected)

@@ -62,6 +62,10 @@ class PerceptionSettings:
     min_silhouette_overlap: float = 0.96  # fitted silhouette against blob, intersection over union
     handle_length_tolerance: float = 0.12  # relative: a handle blob shorter or longer than the model is hidden
     calibration: str = ""  # head-eye calibration file; empty: the nominal head-eye model
+    # [px] how far the head's two eyes are expected to disagree: 0 for a calibrated (or perfect) head. Every stereo
+    # check (epipolar distance, reprojection, object fit residual) is widened by it, so that an uncalibrated head
+    # still finds things, less precisely; `dualservo calibrate head` is the better cure.
+    stereo_error_px: float = 0.0
 
     def __post_init__(self) -> None:
         if self.min_blob_area_px < 1:
@@ -71,3 +75,5 @@ class PerceptionSettings:
         for name in positive:
             if getattr(self, name) <= 0:
                 raise ValueError(f"{name} must be positive")
+        if not 0.0 <= self.stereo_error_px < 50.0:
+            raise ValueError("stereo_error_px must be in [0, 50) px")

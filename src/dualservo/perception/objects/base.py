@@ -117,6 +117,16 @@ class ObjectLocalizer(ABC):
 
     def __init__(self, settings: PerceptionSettings) -> None:
         self.settings = settings
+        # [px] of the last localize call: the residual of a fit rejected for its residual alone, else None.
+        # Whole views that fit no better than this, frame after frame, mean the eyes disagree (see Perception).
+        self.rejected_fit_px: float | None = None
+
+    def fit_accepted(self, rms: float) -> bool:
+        """A fit within the residual limit (widened by the head's expected stereo error); a rejected one is kept."""
+        if rms > self.settings.max_fit_residual_px + self.settings.stereo_error_px:
+            self.rejected_fit_px = rms
+            return False
+        return True
 
     @abstractmethod
     def localize(self, segmentations: dict[Side, Segmentation | None], stereo: StereoPair,
@@ -124,6 +134,7 @@ class ObjectLocalizer(ABC):
         """The observation, or None when the object is not seen in any usable image."""
 
 
-def quality(images: int, residual_px: float) -> float:
-    """Both images and a sub-pixel fit give 1; one image or a loose fit less."""
-    return float(images / 2 * np.exp(-residual_px / 1.0))
+def quality(images: int, residual_px: float, stereo_error_px: float = 0.0) -> float:
+    """Both images and a sub-pixel fit give 1; one image or a loose fit less (looser for a head whose eyes
+    are expected to disagree by ``stereo_error_px``)."""
+    return float(images / 2 * np.exp(-residual_px / (1.0 + stereo_error_px)))

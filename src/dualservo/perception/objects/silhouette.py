@@ -84,7 +84,7 @@ class SilhouetteLocalizer(ObjectLocalizer):
         steps = np.array([1e-4, 1e-4, 1e-4, 1e-3])[: x0.size]
         x, r = least_squares(residuals, x0, steps)
         rms = float(np.sqrt(np.mean(r**2)))
-        if rms > self.settings.max_fit_residual_px:
+        if not self.fit_accepted(rms):
             return None
         points = self._outline_world(x)
         overlap = min(silhouette_overlap(stereo.camera(side), points, blobs[side]) for side in seen)  # type: ignore[arg-type]
@@ -95,7 +95,7 @@ class SilhouetteLocalizer(ObjectLocalizer):
             parameters[3] = wrap_angle(parameters[3], self.yaw_period)
         T = pose_from_parameters(parameters)
         return ObjectObservation(self.name, T, {"body": T[:3, 3] + T[:3, 2] * self.centre_height},
-                                 frozenset(seen), rms, quality(len(seen), rms))
+                                 frozenset(seen), rms, quality(len(seen), rms, self.settings.stereo_error_px))
 
     def _outline_world(self, p: np.ndarray) -> np.ndarray:
         T = pose_from_parameters(np.r_[p, 0.0] if p.size == 3 else p)

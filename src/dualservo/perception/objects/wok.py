@@ -100,14 +100,15 @@ class WokLocalizer(ObjectLocalizer):
         steps = np.array([1e-4, 1e-4, 1e-4, 1e-3])
         x, r = least_squares(residuals, x0 if fit_yaw else x0[:3], steps if fit_yaw else steps[:3])
         rms = float(np.sqrt(np.mean(r**2)))
-        if rms > self.settings.max_fit_residual_px:
+        if not self.fit_accepted(rms):
             return None
         T = pose_from_parameters(x if fit_yaw else np.r_[x, x0[3]])
         if not self._whole_handles(T, observed, stereo):
             return None  # something (a hand) hides part of a handle: its tip or length cannot be trusted
         fitted_parts = {k: T[:3, :3] @ self.centre_O[k] + T[:3, 3] for k in parts}
         scale = 1.0 if both_handles else 0.5
-        return ObjectObservation(self.name, T, fitted_parts, seen_images, rms, scale * quality(len(seen_images), rms))
+        return ObjectObservation(self.name, T, fitted_parts, seen_images, rms, scale * quality(len(seen_images), rms,
+                                                                                 self.settings.stereo_error_px))
 
     def _whole_handles(self, T: np.ndarray, observed: dict[Side, dict[str, HandleFeatures]],
                        stereo: StereoPair) -> bool:
@@ -138,8 +139,9 @@ class WokLocalizer(ObjectLocalizer):
             pairs = list(zip(sorted(left, key=lambda f: f.centroid[0]), sorted(right, key=lambda f: f.centroid[0]),
                              strict=True))[:n]
         points = []
+        epipolar_limit = 4 * self.settings.epipolar_tolerance_px + self.settings.stereo_error_px
         for fl, fr in pairs:
-            if stereo.epipolar_distance(fl.centroid, fr.centroid)[0] > 4 * self.settings.epipolar_tolerance_px:
+            if stereo.epipolar_distance(fl.centroid, fr.centroid)[0] > epipolar_limit:
                 continue
             point = stereo.triangulate(fl.centroid, fr.centroid)[0]
             if not 0 < stereo.left.to_camera(point)[0, 2] < self.settings.max_range_m:
