@@ -21,8 +21,8 @@ demo: $(BIN)/.installed
 
 # The committed evaluation behind the README's results (about 70 minutes on 2 cores; --resume goes on after a stop).
 evaluate: $(BIN)/.installed
-	$(BIN)/dualservo evaluate wok --trials 200 --first-seed 40000 --gap default --workers 2 \
-		--out docs/results/wok_recovery --resume
+	$(BIN)/dualservo evaluate wok --trials 200 --first-seed 50000 --gap default --workers 2 \
+		--out docs/results/wok_settled --resume
 
 lint: $(BIN)/.installed
 	$(BIN)/ruff check src tests benchmarks
