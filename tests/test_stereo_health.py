@@ -77,6 +77,15 @@ def test_the_hint_needs_evidence(rejected: int, located: int, mismatched: int, h
     assert (health.hint() is not None) == hinted
 
 
+def test_a_calibrated_head_is_not_told_to_calibrate() -> None:
+    health = StereoHealth(PerceptionSettings(calibration="head.toml"))
+    for _ in range(6):
+        health.add(_percept({"wok": 3.9}))
+    hint = health.hint()
+    assert hint is not None and "although the head was calibrated (head.toml" in hint
+    assert "needs calibrating" not in hint
+
+
 def test_stereo_error_must_be_sensible() -> None:
     with pytest.raises(ValueError, match="stereo_error_px"):
         PerceptionSettings(stereo_error_px=-1.0)

@@ -35,13 +35,17 @@ class StereoHealth:
         found = []
         if self.marker_mismatch > 0.5 * max(self.frames, 1):
             found.append(f"in {self.marker_mismatch} of {self.frames} frames a marker failed only the epipolar "
-                         f"check ({s.epipolar_tolerance_px + s.stereo_error_px:.1f} px allowed)")
+                         f"check ({s.epipolar_limit_px:.1f} px allowed)")
         if len(self.rejected) >= 5 and len(self.rejected) > self.located:
             found.append(f"in {len(self.rejected)} frames an object seen by both eyes fitted them only to "
-                         f"{statistics.median(self.rejected):.1f} px ({s.max_fit_residual_px + s.stereo_error_px:.1f}"
-                         f" px allowed; it was located in {self.located})")
+                         f"{statistics.median(self.rejected):.1f} px ({s.fit_limit_px:.1f} px allowed; it was located "
+                         f"in {self.located})")
         if not found:
             return None
+        if s.calibration:  # seen after calibrating too (large gap): a calibration that is off, or a lasting occlusion
+            return "; ".join(found) + (f": the eyes' poses may be off although the head was calibrated "
+                                       f"({s.calibration}; calibrate it again), or something keeps hiding part of "
+                                       "the object")
         return ("; ".join(found) + ": the two eyes disagree, so the head needs calibrating (`dualservo calibrate "
                 "head`, or `run --calibrate`); perception.stereo_error_px widens the stereo checks for an "
                 "uncalibrated head")

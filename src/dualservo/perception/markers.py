@@ -74,18 +74,19 @@ class MarkerDetector:
             return []
         pairs = []
         nearest = np.full(len(blobs_left), np.inf)  # smallest epipolar distance of each left ball
+        epipolar_limit, reprojection_limit = s.epipolar_limit_px, s.max_reprojection_px + s.stereo_error_px
         for i, bl in enumerate(blobs_left):
             for j, br in enumerate(blobs_right):
                 epipolar = float(stereo.epipolar_distance(bl.centroid, br.centroid)[0])
                 nearest[i] = min(nearest[i], epipolar)
-                if epipolar > s.epipolar_tolerance_px + s.stereo_error_px:
+                if epipolar > epipolar_limit:
                     continue
                 point = stereo.triangulate(bl.centroid, br.centroid)[0]
                 depths = [stereo.left.to_camera(point)[0, 2], stereo.right.to_camera(point)[0, 2]]
                 if min(depths) <= self.marker_radius * 2 or max(depths) > s.max_range_m:
                     continue
                 reprojection = float(stereo.reprojection_error(point, bl.centroid, br.centroid)[0])
-                if reprojection > s.max_reprojection_px + s.stereo_error_px:
+                if reprojection > reprojection_limit:
                     continue
                 sizes_ok = all(
                     abs(blob.radius / expected_radius_px(camera.K[0, 0], self.marker_radius, depth) - 1.0)
@@ -104,7 +105,7 @@ class MarkerDetector:
             candidates.append(MarkerCandidate(point, {"left": bl.centroid, "right": br.centroid},
                                               {"left": bl.radius, "right": br.radius}, reprojection, epipolar))
         unmatched = [nearest[i] for i in range(len(blobs_left))
-                     if i not in used_left and nearest[i] > s.epipolar_tolerance_px + s.stereo_error_px]
+                     if i not in used_left and nearest[i] > epipolar_limit]
         if unmatched:
             self.unmatched_epipolar_px = float(min(unmatched))
         return candidates

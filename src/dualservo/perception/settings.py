@@ -77,3 +77,13 @@ class PerceptionSettings:
                 raise ValueError(f"{name} must be positive")
         if not 0.0 <= self.stereo_error_px < 50.0:
             raise ValueError("stereo_error_px must be in [0, 50) px")
+
+    @property
+    def epipolar_limit_px(self) -> float:
+        """A marker pair's epipolar distance allowed, widened by the head's expected stereo error."""
+        return self.epipolar_tolerance_px + self.stereo_error_px
+
+    @property
+    def fit_limit_px(self) -> float:
+        """An object fit's RMS residual allowed, widened by the head's expected stereo error."""
+        return self.max_fit_residual_px + self.stereo_error_px

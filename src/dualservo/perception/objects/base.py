@@ -117,13 +117,14 @@ class ObjectLocalizer(ABC):
 
     def __init__(self, settings: PerceptionSettings) -> None:
         self.settings = settings
-        # [px] of the last localize call: the residual of a fit rejected for its residual alone, else None.
+        # [px] of the last localize call: the residual of a whole (unoccluded) view's fit rejected for its
+        # residual alone, else None.
         # Whole views that fit no better than this, frame after frame, mean the eyes disagree (see Perception).
         self.rejected_fit_px: float | None = None
 
     def fit_accepted(self, rms: float) -> bool:
         """A fit within the residual limit (widened by the head's expected stereo error); a rejected one is kept."""
-        if rms > self.settings.max_fit_residual_px + self.settings.stereo_error_px:
+        if rms > self.settings.fit_limit_px:
             self.rejected_fit_px = rms
             return False
         return True

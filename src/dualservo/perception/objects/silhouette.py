@@ -84,12 +84,12 @@ class SilhouetteLocalizer(ObjectLocalizer):
         steps = np.array([1e-4, 1e-4, 1e-4, 1e-3])[: x0.size]
         x, r = least_squares(residuals, x0, steps)
         rms = float(np.sqrt(np.mean(r**2)))
-        if not self.fit_accepted(rms):
-            return None
         points = self._outline_world(x)
         overlap = min(silhouette_overlap(stereo.camera(side), points, blobs[side]) for side in seen)  # type: ignore[arg-type]
         if overlap < self.settings.min_silhouette_overlap:
             return None  # the blob is not the whole object: something hides part of it
+        if not self.fit_accepted(rms):  # after the occlusion check: only a whole view's residual tells of the eyes
+            return None
         parameters = np.r_[x, 0.0] if x.size == 3 else x
         if self.fit_yaw:
             parameters[3] = wrap_angle(parameters[3], self.yaw_period)

@@ -100,11 +100,11 @@ class WokLocalizer(ObjectLocalizer):
         steps = np.array([1e-4, 1e-4, 1e-4, 1e-3])
         x, r = least_squares(residuals, x0 if fit_yaw else x0[:3], steps if fit_yaw else steps[:3])
         rms = float(np.sqrt(np.mean(r**2)))
-        if not self.fit_accepted(rms):
-            return None
         T = pose_from_parameters(x if fit_yaw else np.r_[x, x0[3]])
         if not self._whole_handles(T, observed, stereo):
             return None  # something (a hand) hides part of a handle: its tip or length cannot be trusted
+        if not self.fit_accepted(rms):  # after the occlusion check: only a whole view's residual tells of the eyes
+            return None
         fitted_parts = {k: T[:3, :3] @ self.centre_O[k] + T[:3, 3] for k in parts}
         scale = 1.0 if both_handles else 0.5
         return ObjectObservation(self.name, T, fitted_parts, seen_images, rms, scale * quality(len(seen_images), rms,
