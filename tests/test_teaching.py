@@ -33,3 +33,32 @@ def test_re_teaching_the_wok_reproduces_the_shipped_file(tmp_path: object) -> No
             assert np.linalg.norm(a[:3, 3] - b[:3, 3]) <= 1e-3, (side, stage)
             assert np.degrees(Rotation.from_matrix(a[:3, :3].T @ b[:3, :3]).magnitude()) <= 0.5, (side, stage)
     assert np.allclose(taught.approach, shipped.approach, atol=1e-3)
+
+
+def test_a_trial_teaches_on_its_own_robot_in_the_teaching_layout(tmp_path: object) -> None:
+    """`evaluate --teach` (the paper's protocol): the poses are taught on the trial's robot, with the wok where
+    the scenario teaches it even when the settings file draws it anywhere along the counter."""
+    from pathlib import Path
+
+    from dualservo.evaluation.spec import TrialSpec
+    from dualservo.evaluation.trial import teach_robot
+    from dualservo.experiments.runner import pose_distance_mm_deg
+
+    folder = Path(str(tmp_path))
+    anywhere = folder / "anywhere.toml"
+    anywhere.write_text("[scene.objects.wok]\nposition = [0.58, 0.35]\nposition_jitter = [0.02, 0.40]\n")
+    seed = 307
+    taught = load_task(str(teach_robot("wok", seed, "default", folder, str(anywhere))))
+    shipped = load_task("wok")
+    assert f"robot seed {seed}," in taught.taught
+    assert np.allclose(taught.approach, shipped.approach, atol=0.02)  # the teaching layout, not the file's
+    scenario = SCENARIOS["wok"]
+    _, design = scenario.teaching_design(load_settings().controller)
+    for side in ("left", "right"):
+        for k, stage in enumerate(("pre", "grasp")):
+            measured = getattr(taught.hand(side), stage).matrix
+            position, rotation = pose_distance_mm_deg(measured, design[side][k])
+            assert position <= 15.0 and rotation <= 6.0, (side, stage, position, rotation)  # this robot's view
+        assert not np.allclose(taught.hand(side).grasp.matrix, shipped.hand(side).grasp.matrix, atol=1e-4)
+    spec = TrialSpec("wok", seed, teach=True)
+    assert "--teach" in spec.command() and TrialSpec.from_dict(spec.to_dict()) == spec

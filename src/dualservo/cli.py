@@ -207,6 +207,8 @@ def teach(experiment: str, out: Path | None, settings_path: Path | None, seed: i
               show_default=True, help="Visual servoing, or a baseline: hands from kinematics only, or also the "
                                       "objects located only once (the open loop).")
 @click.option("--calibrate", is_flag=True, help="Calibrate this robot's head first (as `calibrate head`).")
+@click.option("--teach", is_flag=True, help="Teach the poses on this robot first (as `teach`) instead of using "
+                                            "the shipped task file.")
 @click.option("--no-video", is_flag=True, help="Skip the mp4 (faster; the run is the same).")
 @click.option("--record", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="Also write a recording for the rerun viewer (FILE.rrd; needs dualservo[viz]).")
@@ -214,14 +216,14 @@ def teach(experiment: str, out: Path | None, settings_path: Path | None, seed: i
               help="Stop after this many seconds of robot time (shortened runs).")
 @click.option("--task", "task_file", default=None, help="A taught task file instead of the shipped one.")
 @_settings_options
-def run(experiment: str, out: Path, mode: str, calibrate: bool, no_video: bool, record: Path | None,
+def run(experiment: str, out: Path, mode: str, calibrate: bool, teach: bool, no_video: bool, record: Path | None,
         time_limit: float | None, task_file: str | None, settings_path: Path | None, seed: int | None,
         gap: str | None) -> None:
     """Run an experiment of the paper (V-A: wok) and write its metrics, plots and video.
 
     A trial of `dualservo evaluate` is replayed exactly by the command its report lists.
     """
-    from dualservo.evaluation.trial import calibrate_robot
+    from dualservo.evaluation.trial import calibrate_robot, teach_robot
     from dualservo.experiments.report import run_and_report
 
     scenario = _scenario(experiment)
@@ -233,6 +235,15 @@ def run(experiment: str, out: Path, mode: str, calibrate: bool, no_video: bool, 
                                str(settings_path) if settings_path else None)
         click.echo(f"calibrated the head: {path}")
         settings = load_settings(settings_path, {**overrides, "perception.calibration": str(path)}, defaults=scene)
+    if teach:
+        if task_file is not None:
+            raise DualservoError("--teach and --task both say where the taught poses come from: give one")
+        out.mkdir(parents=True, exist_ok=True)
+        calibration = settings.perception.calibration
+        taught = teach_robot(scenario.name, settings.seed, settings.sim.gap.preset, out,
+                             str(settings_path) if settings_path else None, Path(calibration) if calibration else None)
+        click.echo(f"taught the poses on this robot: {taught}")
+        task_file = str(taught)
     metrics, written = run_and_report(scenario, settings, out, mode=mode, video=not no_video, task_file=task_file,
                                       record=record, time_limit_s=time_limit, progress=True)
     verdict = "succeeded" if metrics.get("success") else f"failed ({metrics.get('failure') or 'criteria not met'})"
@@ -251,6 +262,8 @@ def run(experiment: str, out: Path, mode: str, calibrate: bool, no_video: bool, 
 @click.option("--first-seed", type=click.IntRange(min=0), default=0, show_default=True)
 @click.option("--gap", type=click.Choice(["off", "default", "large"]), default="default", show_default=True)
 @click.option("--calibrate", is_flag=True, help="Calibrate each robot's head first (II-C).")
+@click.option("--teach", is_flag=True, help="Teach the poses on each robot first (IV-C, the paper's protocol) "
+                                            "instead of using the shipped task file.")
 @click.option("--baselines", is_flag=True, help="Also run the objects-once baseline (the open loop).")
 @click.option("--workers", type=int, default=None, help="Local worker processes [default: the cores].")
 @click.option("--ray", "ray_address", default=None, metavar="local|auto|HOST:PORT",
@@ -262,7 +275,7 @@ def run(experiment: str, out: Path, mode: str, calibrate: bool, no_video: bool, 
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), required=True)
 @click.option("--resume", is_flag=True, help="Go on with the evaluation in --out: skip the trials it holds.")
 @click.option("--report-only", is_flag=True, help="Run nothing; rebuild the report from the trials stored so far.")
-def evaluate(experiment: str, trials: int, first_seed: int, gap: str, calibrate: bool, baselines: bool,
+def evaluate(experiment: str, trials: int, first_seed: int, gap: str, calibrate: bool, teach: bool, baselines: bool,
              workers: int | None, ray_address: str | None, time_limit: float | None, settings_path: Path | None,
              out: Path, resume: bool, report_only: bool) -> None:
     """Randomized trials: each seed a robot draw, object placement and start, run in every mode.
@@ -277,7 +290,7 @@ def evaluate(experiment: str, trials: int, first_seed: int, gap: str, calibrate:
 
     modes = ("servo", "kinematic-hands", "objects-once") if baselines else ("servo", "kinematic-hands")
     plan = EvaluationPlan(experiment, trials, first_seed, gap, calibrate, modes,
-                          str(settings_path) if settings_path else None, time_limit)
+                          str(settings_path) if settings_path else None, time_limit, teach)
     if workers is None:
         workers = os.cpu_count() or 1
     if workers < 1:

@@ -37,6 +37,7 @@ class EvaluationPlan:
     modes: tuple[str, ...] = ("servo", "kinematic-hands")
     settings_file: str | None = None
     time_limit_s: float | None = None
+    teach: bool = False  # teach the poses on each robot first (the paper's protocol); else the shipped file
 
     def __post_init__(self) -> None:
         from dualservo.experiments.scenarios import SCENARIOS
@@ -57,11 +58,11 @@ class EvaluationPlan:
 
     def specs(self) -> list[TrialSpec]:
         """Seed by seed, every mode on the same draw."""
-        return [TrialSpec(self.scenario, seed, mode, self.gap, self.calibrate, self.settings_file, self.time_limit_s)
-                for seed in self.seeds for mode in self.modes]
+        return [TrialSpec(self.scenario, seed, mode, self.gap, self.calibrate, self.settings_file, self.time_limit_s,
+                          self.teach) for seed in self.seeds for mode in self.modes]
 
     def identity(self) -> dict[str, Any]:
-        return identity(self.scenario, self.gap, self.calibrate, self.time_limit_s, self.settings_file)
+        return identity(self.scenario, self.gap, self.calibrate, self.time_limit_s, self.settings_file, self.teach)
 
 
 @dataclass(frozen=True, slots=True)

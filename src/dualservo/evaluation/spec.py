@@ -24,6 +24,7 @@ class TrialSpec:
     calibrate: bool = False  # calibrate this robot's head first (II-C), as `calibrate head` does
     settings_file: str | None = None  # a settings TOML applied under the scenario's own scene
     time_limit_s: float | None = None  # stop earlier than the scenario's timeout (tests, smoke runs) [s]
+    teach: bool = False  # teach the poses on this robot first (IV-C), as `teach` does; else the shipped file
 
     def __post_init__(self) -> None:
         if self.seed < 0:
@@ -45,6 +46,8 @@ class TrialSpec:
             words += ["--mode", self.mode]
         if self.calibrate:
             words.append("--calibrate")
+        if self.teach:
+            words.append("--teach")
         if self.settings_file is not None:
             words += ["--settings", self.settings_file]
         if self.time_limit_s is not None:
@@ -57,4 +60,4 @@ class TrialSpec:
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> TrialSpec:
-        return cls(**data)
+        return cls(**data)  # a spec stored before ``teach`` existed taught nothing: the default

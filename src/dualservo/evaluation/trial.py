@@ -11,6 +11,7 @@ from __future__ import annotations
 import tempfile
 import time as wallclock
 import traceback
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -46,6 +47,24 @@ def calibrate_robot(seed: int, gap: str, folder: Path, settings_file: str | None
     return run.result.calibration.save(folder / f"head_seed{seed}.toml")
 
 
+def teach_robot(scenario_name: str, seed: int, gap: str, folder: Path, settings_file: str | None = None,
+                calibration: Path | None = None) -> Path:
+    """Teach the scenario's poses on the robot a seed stands for (IV-C), as `dualservo teach` does it: the
+    paper's protocol, where the person teaches on the robot that will grasp. The teaching layout wins over the
+    settings file's scene (a file that draws the wok anywhere still teaches it where the scenario teaches it)."""
+    from dualservo.experiments.scenarios import SCENARIOS
+    from dualservo.experiments.teaching import teach_scenario
+
+    scenario = SCENARIOS[scenario_name]
+    overrides: dict[str, Any] = {**scenario.teaching_scene(), "seed": seed, "sim.gap.preset": gap}
+    if calibration is not None:
+        overrides["perception.calibration"] = str(calibration)
+    settings = load_settings(settings_file, overrides)
+    settings = replace(settings, scene=load_settings(overrides=overrides).scene)  # the file's scene does not teach
+    _, path, _ = teach_scenario(scenario, settings, folder / f"taught_seed{seed}.toml")
+    return path
+
+
 def run_trial(spec: TrialSpec) -> dict[str, Any]:
     """Run one trial; returns ``{"spec", "metrics", "version", "wall_time_s"}`` (metrics: ``runner.Run.metrics``)."""
     from dualservo.experiments.runner import execute, prepare
@@ -58,7 +77,10 @@ def run_trial(spec: TrialSpec) -> dict[str, Any]:
         try:
             calibration = calibrate_robot(spec.seed, spec.gap, Path(tmp), spec.settings_file) if spec.calibrate \
                 else None
-            run = prepare(SCENARIOS[spec.scenario], trial_settings(spec, calibration), mode=spec.mode)
+            taught = teach_robot(spec.scenario, spec.seed, spec.gap, Path(tmp), spec.settings_file, calibration) \
+                if spec.teach else None
+            run = prepare(SCENARIOS[spec.scenario], trial_settings(spec, calibration), mode=spec.mode,
+                          task_file=str(taught) if taught is not None else None)
             metrics = execute(run, time_limit_s=spec.time_limit_s)
         except Exception as e:  # the trial failed; the evaluation goes on and reports why
             metrics = _crashed(run, spec, e)
@@ -66,7 +88,7 @@ def run_trial(spec: TrialSpec) -> dict[str, Any]:
             if run is not None:
                 run.backend.close()
     return {"spec": spec.to_dict(), "metrics": metrics, "version": __version__,
-            "wall_time_s": round(wallclock.perf_counter() - start, 3)}  # the whole trial, calibration included
+            "wall_time_s": round(wallclock.perf_counter() - start, 3)}  # all of it: calibrating, teaching
 
 
 def _crashed(run: Any, spec: TrialSpec, error: Exception) -> dict[str, Any]:
