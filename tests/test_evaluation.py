@@ -138,7 +138,11 @@ def test_bad_input_is_one_line_and_loses_no_trial(tmp_path: Path) -> None:
              (["evaluate", "wok", "--trials", "1", "--ray", "127.0.0.1:1", "--time-limit", "1",
                "--out", str(tmp_path / "c")], "cannot reach the Ray cluster"),
              (["evaluate", "wok", "--trials", "1", "--workers", "0", "--out", str(tmp_path / "d")],
-              "--workers must be at least 1")]
+              "--workers must be at least 1"),
+             (["evaluate", "wok", "--trials", "1", "--modes", "servo,pancake", "--out", str(tmp_path / "e")],
+              "unknown mode"),
+             (["evaluate", "wok", "--trials", "1", "--modes", ",", "--out", str(tmp_path / "f")], "no mode to run"),
+             (["run", "wok", "--teach", "--task", "wok", "--out", str(tmp_path / "g")], "--teach and --task")]
     for args, message in cases:
         result = _cli(*args)
         assert result.returncode == 2, (args, result.stderr)
@@ -177,3 +181,11 @@ def test_the_summary_counts_each_mode_on_the_same_draws() -> None:
     assert "--seed 3" in servo["failures"][0]["command"]
     assert summary["paired"]["kinematic-hands"] == {"draws": 5, "both": 1, "only_servo": 3, "only_baseline": 1,
                                                     "neither": 0}
+
+
+def test_a_part_of_an_evaluation_records_the_whole_evaluation_s_command() -> None:
+    from dualservo.cli import _without_modes
+
+    words = ["evaluate", "wok", "--trials", "200", "--modes", "servo", "--teach", "--modes=kinematic-hands", "--out",
+             "DIR"]
+    assert _without_modes(words) == ["evaluate", "wok", "--trials", "200", "--teach", "--out", "DIR"]

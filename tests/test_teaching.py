@@ -6,9 +6,11 @@ so), a draw no evaluation uses. Teaching finds the wok by the gaze search.
 
 from __future__ import annotations
 
+import json
 import re
 
 import numpy as np
+import pytest
 from scipy.spatial.transform import Rotation
 
 from dualservo.experiments.scenarios import SCENARIOS
@@ -35,6 +37,7 @@ def test_re_teaching_the_wok_reproduces_the_shipped_file(tmp_path: object) -> No
     assert np.allclose(taught.approach, shipped.approach, atol=1e-3)
 
 
+@pytest.mark.slow
 def test_a_trial_teaches_on_its_own_robot_in_the_teaching_layout(tmp_path: object) -> None:
     """`evaluate --teach` (the paper's protocol): the poses are taught on the trial's robot, with the wok where
     the scenario teaches it even when the settings file draws it anywhere along the counter."""
@@ -46,7 +49,8 @@ def test_a_trial_teaches_on_its_own_robot_in_the_teaching_layout(tmp_path: objec
 
     folder = Path(str(tmp_path))
     anywhere = folder / "anywhere.toml"
-    anywhere.write_text("[scene.objects.wok]\nposition = [0.58, 0.35]\nposition_jitter = [0.02, 0.40]\n")
+    # a scene that the teaching layout must not inherit (the wok at the counter's far end would fail its check)
+    anywhere.write_text("[scene.objects.wok]\nposition = [0.80, 0.35]\nposition_jitter = [0.20, 0.40]\n")
     seed = 307
     taught = load_task(str(teach_robot("wok", seed, "default", folder, str(anywhere))))
     shipped = load_task("wok")
@@ -62,3 +66,56 @@ def test_a_trial_teaches_on_its_own_robot_in_the_teaching_layout(tmp_path: objec
         assert not np.allclose(taught.hand(side).grasp.matrix, shipped.hand(side).grasp.matrix, atol=1e-4)
     spec = TrialSpec("wok", seed, teach=True)
     assert "--teach" in spec.command() and TrialSpec.from_dict(spec.to_dict()) == spec
+
+
+def test_a_taught_trial_teaches_with_its_calibration_and_grasps_with_what_it_taught(monkeypatch: pytest.MonkeyPatch,
+                                                                                   ) -> None:
+    """The wiring of `evaluate --teach --calibrate`: calibrate, then teach with that calibration, then run the
+    taught file (the simulation itself replaced by recorders)."""
+    from pathlib import Path
+
+    import dualservo.experiments.runner as runner
+    from dualservo.evaluation import trial
+    from dualservo.evaluation.spec import TrialSpec
+
+    calls: dict[str, object] = {}
+
+    def calibrate(seed: int, gap: str, folder: Path, settings_file: str | None = None) -> Path:
+        return folder / f"head{seed}.toml"
+
+    def teach(scenario: str, seed: int, gap: str, folder: Path, settings_file: str | None = None,
+              calibration: Path | None = None) -> Path:
+        calls["teach"] = (scenario, seed, gap, calibration)
+        return folder / f"taught{seed}.toml"
+
+    def prepare(scenario: object, settings: object, mode: str = "servo", task_file: str | None = None) -> None:
+        calls["prepare"] = (settings.perception.calibration, task_file)  # type: ignore[attr-defined]
+        raise RuntimeError("recorded")
+
+    monkeypatch.setattr(trial, "calibrate_robot", calibrate)
+    monkeypatch.setattr(trial, "teach_robot", teach)
+    monkeypatch.setattr(runner, "prepare", prepare)
+    result = trial.run_trial(TrialSpec("wok", 11, gap="large", calibrate=True, teach=True))
+    assert "recorded" in result["metrics"]["failure"]
+    scenario, seed, gap, calibration = calls["teach"]  # type: ignore[misc]
+    assert (scenario, seed, gap) == ("wok", 11, "large") and Path(calibration).name == "head11.toml"
+    head, task_file = calls["prepare"]  # type: ignore[misc]
+    assert Path(head).name == "head11.toml" and Path(task_file).name == "taught11.toml"
+    result = trial.run_trial(TrialSpec("wok", 12))
+    assert calls["prepare"][1] is None  # type: ignore[index]  # untaught: the shipped file
+
+
+def test_an_evaluation_stored_before_teaching_existed_is_the_same_evaluation(tmp_path: object) -> None:
+    from pathlib import Path
+
+    from dualservo.errors import DualservoError
+    from dualservo.evaluation.store import MANIFEST, ResultStore, identity
+
+    old = {"scenario": "wok", "gap": "default", "calibrate": False, "time_limit_s": None, "settings_file": None,
+           "settings_sha256": None}
+    assert identity("wok", "default", False, None, None) == old
+    folder = Path(str(tmp_path))
+    (folder / MANIFEST).write_text(json.dumps({"evaluation": old}))  # as an evaluation of last round wrote it
+    ResultStore(folder, identity("wok", "default", False, None, None, teach=False), resume=True)
+    with pytest.raises(DualservoError, match="teach None there, True now"):
+        ResultStore(folder, identity("wok", "default", False, None, None, teach=True), resume=True)

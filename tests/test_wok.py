@@ -139,6 +139,7 @@ def test_a_wok_carried_out_of_reach_ends_in_a_safe_stop_that_says_why() -> None:
     print(f"\ncarried away: {metrics['failure']} (after {metrics['sim_time_s'] - shove.moved_at:.1f} s)")
     assert not metrics["success"] and metrics["failure"]
     assert "attempt" in metrics["failure"] or "reach" in metrics["failure"]
+    assert metrics["back_offs"] and all(b.startswith("attempt ") for b in metrics["back_offs"])  # the way back
     assert metrics["sim_time_s"] - shove.moved_at < 45.0  # a bounded time, not the run's timeout
     assert max(metrics["max_true_contact_force_n"].values()) < 20.0
 

@@ -24,6 +24,20 @@ def _settings_options(command: Callable[..., Any]) -> Callable[..., Any]:
     return command
 
 
+def _without_modes(words: list[str]) -> list[str]:
+    """A command line without ``--modes M``: the evaluation it belongs to, whichever modes this part ran."""
+    kept: list[str] = []
+    skip = False
+    for word in words:
+        if skip:
+            skip = False
+        elif word == "--modes":
+            skip = True
+        elif not word.startswith("--modes="):
+            kept.append(word)
+    return kept
+
+
 def _overrides(seed: int | None, gap: str | None) -> dict[str, Any]:
     overrides: dict[str, Any] = {}
     if seed is not None:
@@ -227,6 +241,8 @@ def run(experiment: str, out: Path, mode: str, calibrate: bool, teach: bool, no_
     from dualservo.experiments.report import run_and_report
 
     scenario = _scenario(experiment)
+    if teach and task_file is not None:
+        raise DualservoError("--teach and --task both say where the taught poses come from: give one")
     overrides, scene = _overrides(seed, gap), scenario.scene()
     settings = load_settings(settings_path, overrides, defaults=scene)
     if calibrate:
@@ -236,8 +252,6 @@ def run(experiment: str, out: Path, mode: str, calibrate: bool, teach: bool, no_
         click.echo(f"calibrated the head: {path}")
         settings = load_settings(settings_path, {**overrides, "perception.calibration": str(path)}, defaults=scene)
     if teach:
-        if task_file is not None:
-            raise DualservoError("--teach and --task both say where the taught poses come from: give one")
         out.mkdir(parents=True, exist_ok=True)
         calibration = settings.perception.calibration
         taught = teach_robot(scenario.name, settings.seed, settings.sim.gap.preset, out,
@@ -265,6 +279,8 @@ def run(experiment: str, out: Path, mode: str, calibrate: bool, teach: bool, no_
 @click.option("--teach", is_flag=True, help="Teach the poses on each robot first (IV-C, the paper's protocol) "
                                             "instead of using the shipped task file.")
 @click.option("--baselines", is_flag=True, help="Also run the objects-once baseline (the open loop).")
+@click.option("--modes", "mode_list", default=None, metavar="M1,M2",
+              help="Run only these modes (e.g. servo now, kinematic-hands later with --resume).")
 @click.option("--workers", type=int, default=None, help="Local worker processes [default: the cores].")
 @click.option("--ray", "ray_address", default=None, metavar="local|auto|HOST:PORT",
               help="Run the trials on Ray (pip install 'dualservo[ray]'): start it here, or join a cluster.")
@@ -276,8 +292,8 @@ def run(experiment: str, out: Path, mode: str, calibrate: bool, teach: bool, no_
 @click.option("--resume", is_flag=True, help="Go on with the evaluation in --out: skip the trials it holds.")
 @click.option("--report-only", is_flag=True, help="Run nothing; rebuild the report from the trials stored so far.")
 def evaluate(experiment: str, trials: int, first_seed: int, gap: str, calibrate: bool, teach: bool, baselines: bool,
-             workers: int | None, ray_address: str | None, time_limit: float | None, settings_path: Path | None,
-             out: Path, resume: bool, report_only: bool) -> None:
+             mode_list: str | None, workers: int | None, ray_address: str | None, time_limit: float | None,
+             settings_path: Path | None, out: Path, resume: bool, report_only: bool) -> None:
     """Randomized trials: each seed a robot draw, object placement and start, run in every mode.
 
     Writes one JSON file per trial as it ends (trials/), then report.md with plots and summary.json.
@@ -288,16 +304,22 @@ def evaluate(experiment: str, trials: int, first_seed: int, gap: str, calibrate:
     from dualservo.evaluation.evaluate import EvaluationPlan
     from dualservo.evaluation.evaluate import evaluate as run_evaluation
 
-    modes = ("servo", "kinematic-hands", "objects-once") if baselines else ("servo", "kinematic-hands")
+    modes: tuple[str, ...] = ("servo", "kinematic-hands", "objects-once") if baselines else ("servo", "kinematic-hands")
+    if mode_list is not None:
+        if baselines:
+            raise DualservoError("--modes and --baselines both choose the modes: give one")
+        modes = tuple(m.strip() for m in mode_list.split(",") if m.strip())
     plan = EvaluationPlan(experiment, trials, first_seed, gap, calibrate, modes,
                           str(settings_path) if settings_path else None, time_limit, teach)
     if workers is None:
         workers = os.cpu_count() or 1
     if workers < 1:
         raise DualservoError(f"--workers must be at least 1, got {workers}")
-    command = shlex.join(["dualservo", *(a for a in sys.argv[1:] if a not in ("--resume", "--report-only"))]) \
+    kept = _without_modes([a for a in sys.argv[1:] if a not in ("--resume", "--report-only")])
+    command = shlex.join(["dualservo", *kept]) \
         if sys.argv[1:2] == ["evaluate"] else \
-        f"dualservo evaluate {experiment} --trials {trials} --first-seed {first_seed} --gap {gap} --out {out}"
+        f"dualservo evaluate {experiment} --trials {trials} --first-seed {first_seed} --gap {gap}" \
+        f"{' --calibrate' if calibrate else ''}{' --teach' if teach else ''} --out {out}"
     outcome = run_evaluation(plan, out, workers, ray_address, resume, command, report_only=report_only)
     for mode, m in outcome.summary["modes"].items():
         low, high = m["ci95"]

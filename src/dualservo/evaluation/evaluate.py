@@ -46,6 +46,8 @@ class EvaluationPlan:
             raise DualservoError(unknown_choice("experiment", self.scenario, SCENARIOS))
         if self.trials < 1:
             raise DualservoError(f"--trials must be at least 1, got {self.trials}")
+        if not self.modes:
+            raise DualservoError("no mode to run: --modes needs at least one of " + ", ".join(VISION_MODES))
         for mode in self.modes:
             if mode not in VISION_MODES:
                 raise DualservoError(unknown_choice("mode", mode, VISION_MODES))

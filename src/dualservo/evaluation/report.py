@@ -67,7 +67,10 @@ def _markdown(summary: dict[str, Any], header: dict[str, Any], plots: list[str])
               "(*taught*) and against the pose the teaching was designed for (*design*, the handle itself); *FK* "
               "is the robot's own kinematic error there (nominal model from the encoders against the true TCP, "
               "both relative to the platform): the gap visual servoing has to remove. Median / p90 / max over "
-              "the trials that reached the grasp.", "",
+              "the trials that reached the grasp."
+              + (" Taught on each robot: *design* is where the person put this robot's hand, *taught* this "
+                 "robot's own measurement of it (with its kinematic orientation error)." if e.get("teach") else ""),
+              "",
               "| mode | hand | n | taught [mm] | taught [°] | design [mm] | design [°] | FK [mm] | FK [°] |",
               "|---|---|---|---|---|---|---|---|---|"]
     for mode, m in summary["modes"].items():

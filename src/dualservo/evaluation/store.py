@@ -62,8 +62,8 @@ class ResultStore:
             except (ValueError, KeyError) as e:
                 raise DualservoError(f"{manifest}: not an evaluation manifest ({e}); choose another --out") from None
             if stored != evaluation:
-                differ = ", ".join(f"{k} {stored.get(k)!r} there, {v!r} now" for k, v in evaluation.items()
-                                   if stored.get(k) != v)
+                differ = ", ".join(f"{k} {stored.get(k)!r} there, {evaluation.get(k)!r} now"
+                                   for k in dict.fromkeys([*evaluation, *stored]) if stored.get(k) != evaluation.get(k))
                 raise DualservoError(f"{folder} holds another evaluation ({differ}); choose another --out")
             if not resume and any(self.trials.glob("*.json")):
                 raise DualservoError(f"{folder} already holds trials of this evaluation; pass --resume to go on "

@@ -11,13 +11,12 @@ from __future__ import annotations
 import tempfile
 import time as wallclock
 import traceback
-from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from dualservo import __version__
+from dualservo import __version__, config
 from dualservo.evaluation.spec import TrialSpec
 from dualservo.settings import Settings, load_settings
 
@@ -59,9 +58,10 @@ def teach_robot(scenario_name: str, seed: int, gap: str, folder: Path, settings_
     overrides: dict[str, Any] = {**scenario.teaching_scene(), "seed": seed, "sim.gap.preset": gap}
     if calibration is not None:
         overrides["perception.calibration"] = str(calibration)
-    settings = load_settings(settings_file, overrides)
-    settings = replace(settings, scene=load_settings(overrides=overrides).scene)  # the file's scene does not teach
-    _, path, _ = teach_scenario(scenario, settings, folder / f"taught_seed{seed}.toml")
+    own = config.load_toml(Path(settings_file)) if settings_file is not None else {}
+    own.pop("scene", None)  # the file's scene is for the run; the rest of it (perception, control) teaches too
+    _, path, _ = teach_scenario(scenario, load_settings(overrides=overrides, defaults=own),
+                                folder / f"taught_seed{seed}.toml")
     return path
 
 

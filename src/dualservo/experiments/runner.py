@@ -199,6 +199,7 @@ class Run:
             "tcp_error_mm": self.tcp_errors(),
             "grasp_error": self.grasp_errors(),
             "phase_durations_s": self.phase_durations(),
+            "back_offs": list(getattr(self.controller.task, "back_offs", [])),  # a stuck hand: backed off, retried
             "sim_time_s": round(sim_time, 3),
             "wall_time_s": round(self.wall_seconds, 3),
             "realtime_factor": round(sim_time / max(self.wall_seconds, 1e-9), 3),

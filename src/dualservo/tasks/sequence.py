@@ -27,6 +27,11 @@ class TaskSequence(Task):
     def objects(self) -> tuple[str, ...]:
         return self._objects
 
+    @property
+    def back_offs(self) -> list[str]:
+        """What went wrong in each attempt that ended in backing off, over the steps that keep a ``history``."""
+        return [entry for step in self.steps for entry in getattr(step, "history", [])]
+
     def step(self, context: TickContext) -> TaskOutput:
         output = self.steps[self.index].step(context)
         if output.failure is not None:
