@@ -19,10 +19,11 @@ demo: $(BIN)/.installed
 	$(BIN)/dualservo perceive --out $(OUT)/perception
 	$(BIN)/dualservo run wok --out $(OUT)/wok
 
-# The committed evaluation behind the README's results (about 85 minutes on 2 cores; --resume goes on after a stop).
+# The committed evaluation behind the README's results, each robot taught first (about 1 h 40 min on 2 cores;
+# --resume goes on after a stop).
 evaluate: $(BIN)/.installed
-	$(BIN)/dualservo evaluate wok --trials 200 --first-seed 50000 --gap default --workers 2 \
-		--out docs/results/wok_settled --resume
+	$(BIN)/dualservo evaluate wok --trials 200 --first-seed 53000 --teach --workers 2 \
+		--out docs/results/wok_taught --resume
 
 lint: $(BIN)/.installed
 	$(BIN)/ruff check src tests benchmarks
