@@ -217,3 +217,138 @@ def test_settle_closes_when_settled_or_after_the_wait() -> None:
     assert not settle(1.6, False, 0.002)  # left the grasp: the wait starts over
     assert not settle(1.7, True, 0.002)
     assert settle(1.8, True, 0.0009)  # settled: at once
+
+
+def _grasp(**kwargs):
+    from dualservo.gaze import AttentionPlanner, FixationIK
+    from dualservo.gaze.settings import GazeSettings
+    from dualservo.perception import HeadEyeModel
+    from dualservo.tasks.bimanual import BimanualGrasp
+    from dualservo.tasks.settings import GraspSettings
+
+    attention = AttentionPlanner(FixationIK(NOMINAL, HeadEyeModel(NOMINAL)), GazeSettings())
+    return BimanualGrasp(TAUGHT, GraspSettings(), attention, **kwargs)
+
+
+def _reach_from_centre(world: FakeWorld) -> float:
+    """[m] the nearer hand's horizontal distance from the wok's origin."""
+    return min(float(np.linalg.norm(T[:2, 3] - world.T_wok[:2, 3])) for T in world.hands.values())
+
+
+def _run(grasp, world: FakeWorld, seen, until: float = 60.0):
+    """Step the grasp in the scripted world; ``seen(t, phase)`` says whether the wok shows in this frame."""
+    world.last_seen = 0.0
+    phases, outputs = [], []
+    for k in range(int(until / 0.01)):
+        t = k * 0.01
+        output = grasp.step(world.context(t, seen=seen(t, grasp.phase)))
+        phases.append(output.phase)
+        outputs.append(output)
+        if output.failure is not None or output.phase == "retreat" and phases.count("retreat") > 1 and \
+                phases[-2] != "retreat":
+            break
+        world.move(output)
+    return phases, outputs
+
+
+def _first(phases: list[str], phase: str, after: int = 0) -> int:
+    """The first tick at or after ``after`` in ``phase`` (a hand already near its pre-pose starts in "grasp")."""
+    wanted = ("approach", "grasp") if phase == "attempt" else (phase,)
+    return next(k for k in range(after, len(phases)) if phases[k] in wanted)
+
+
+def test_a_hand_that_hides_the_object_after_backing_off_withdraws_sideways_and_the_grasp_goes_on() -> None:
+    """Oracle: the scripted world hides the wok until the nearer hand is 40 mm farther from it than where the
+    relook began; the recovery settings give how far the hands withdraw (horizontally, away from the wok)."""
+    grasp = _grasp()
+    world = FakeWorld(stop_short=0.01)
+    withdraw = grasp.settings.recovery.withdraw
+    start: list[float] = []
+
+    def seen(t: float, phase: str) -> bool:
+        if phase == "init":
+            return True
+        if phase != "relook":
+            return False
+        if not start:
+            start.append(_reach_from_centre(world))
+        return _reach_from_centre(world) > start[0] + 0.04
+
+    phases, outputs = _run(grasp, world, seen)
+    relook = _first(phases, "relook")
+    again = _first(phases, "attempt", relook)  # the next attempt began: the wok was found again
+    before, after = outputs[relook].arm_targets, outputs[again - 1].arm_targets
+    centre = world.T_wok[:2, 3]
+    for side in SIDES:
+        moved = after[side][:3, 3] - before[side][:3, 3]
+        assert abs(moved[2]) < 1e-9 and abs(float(np.linalg.norm(moved)) - withdraw) < 1e-9
+        outward = before[side][:2, 3] - centre
+        assert moved[:2] @ outward / np.linalg.norm(outward) > 0.9 * withdraw  # away from the wok
+        np.testing.assert_allclose(after[side][:3, :3], before[side][:3, :3], atol=1e-12)  # same orientation
+
+
+class FakeReach:
+    """A planner that finds the grasp out of reach until the platform has driven again."""
+
+    def __init__(self) -> None:
+        self.driven = False
+
+    def unreachable_from(self, pose, targets, q):
+        return None if self.driven else ("left", 0.045)
+
+
+class FakeDrive:
+    """A platform approach that arrives after ``ticks`` steps, or fails."""
+
+    def __init__(self, reach: FakeReach, ticks: int = 50, failure: str | None = None) -> None:
+        self.reach, self.ticks, self.failure, self.restarts, self.steps = reach, ticks, failure, 0, 0
+
+    def restart(self) -> None:
+        self.restarts += 1
+        self.steps = 0
+
+    def step(self, context):
+        from dualservo.tasks.base import TaskOutput
+
+        self.steps += 1
+        if self.failure is not None:
+            return TaskOutput("drive", failure=self.failure)
+        done = self.steps >= self.ticks
+        self.reach.driven = self.reach.driven or done
+        return TaskOutput("drive", platform_target=np.array([0.1, 0.0, 0.0]), done=done)
+
+
+def test_an_object_found_out_of_reach_after_backing_off_makes_the_platform_drive_again() -> None:
+    """Oracle: the scripted planner (out of reach until driven) and drive (arrives after 50 ticks): the phases
+    must go relook, reposition, relook, approach, with the hands held where they were and the platform driven."""
+    reach = FakeReach()
+    drive = FakeDrive(reach)
+    grasp = _grasp(reach=reach, profile=PROFILE, platform=drive)
+    world = FakeWorld(stop_short=0.01)
+    phases, outputs = _run(grasp, world, lambda t, phase: phase in ("init", "relook"))
+    reposition = _first(phases, "reposition")
+    relook_again = _first(phases, "relook", reposition)
+    _first(phases, "attempt", relook_again)
+    assert drive.restarts == 1 and drive.steps == 50
+    held = outputs[reposition].arm_targets
+    for k in range(reposition, relook_again):
+        assert outputs[k].platform_target is not None
+        for side in SIDES:
+            np.testing.assert_array_equal(outputs[k].arm_targets[side], held[side])
+
+
+@pytest.mark.parametrize("failure", [None, "no platform pose lets both hands reach"])
+def test_out_of_reach_again_or_nowhere_to_stand_is_a_safe_stop_that_says_why(failure: str | None) -> None:
+    """Still out of reach after driving again (a planner that never agrees), or a drive that finds no pose."""
+    reach = FakeReach()
+    drive = FakeDrive(reach, failure=failure)
+    reach.unreachable_from = lambda pose, targets, q: ("left", 0.045)  # type: ignore[method-assign]
+    grasp = _grasp(reach=reach, profile=PROFILE, platform=drive)
+    world = FakeWorld(stop_short=0.01)
+    phases, outputs = _run(grasp, world, lambda t, phase: phase in ("init", "relook"))
+    message = outputs[-1].failure
+    assert message is not None and drive.restarts == 1
+    if failure is None:
+        assert "out of reach from where the platform stands" in message and "45 mm short" in message
+    else:
+        assert "could not stand anywhere better" in message and failure in message

@@ -23,7 +23,7 @@ from dualservo.runtime import VISION_MODES  # noqa: E402
 
 SIDES = ("left", "right")
 MODE_COLOURS = {"servo": "tab:blue", "kinematic-hands": "tab:orange", "objects-once": "tab:red"}
-PHASES = ("search", "drive", "init", "approach", "grasp", "retreat", "relook", "close", "lift", "hold")
+PHASES = ("search", "drive", "init", "approach", "grasp", "retreat", "relook", "reposition", "close", "lift", "hold")
 
 
 def write_report(folder: Path, results: Sequence[dict[str, Any]], summary: dict[str, Any], header: dict[str, Any],

@@ -72,9 +72,11 @@ def _finish(fig: plt.Figure, ax: plt.Axes, t: np.ndarray, phases: list[str], win
     return path
 
 
+_SERVOING = ("approach", "grasp", "retreat", "relook", "reposition", "close")
+
+
 def _servo_window(run: Run) -> np.ndarray:
-    return np.array([p in ("approach", "grasp", "retreat", "relook", "close") and bool(run.trace.stage["left"][k])
-                     for k, p in enumerate(run.trace.phase)])
+    return np.array([p in _SERVOING and bool(run.trace.stage["left"][k]) for k, p in enumerate(run.trace.phase)])
 
 
 def plot_tcp_distances(run: Run, path: Path) -> Path:

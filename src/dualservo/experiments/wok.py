@@ -70,10 +70,11 @@ class WokScenario(Scenario):
     def build_task(self, nominal: NominalModel, settings: ControllerSettings, taught: TaughtTask,
                    ik: FixationIK) -> Task:
         attention = AttentionPlanner(ik, settings.gaze)
+        approach = PlatformApproach(nominal, taught, settings.tasks.approach, GazeSearch(settings.gaze.search))
         steps: list[Step] = [
-            PlatformApproach(nominal, taught, settings.tasks.approach, GazeSearch(settings.gaze.search)),
+            approach,
             BimanualGrasp(taught, settings.tasks.grasp, attention,
-                          PlatformPlanner(nominal, settings.tasks.approach.reach), nominal.profile),
+                          PlatformPlanner(nominal, settings.tasks.approach.reach), nominal.profile, approach),
             CoupledLift(settings.tasks.lift),
         ]
         return TaskSequence(self.name, steps, taught.objects)

@@ -52,6 +52,13 @@ class PlatformApproach:
         self.target: np.ndarray | None = None
         self.relocations = 0  # times an object was lost while driving and searched for again
 
+    def restart(self) -> None:
+        """Drive again, to a goal chosen afresh (the objects were found elsewhere after the platform had arrived)."""
+        self.phase = "drive"
+        self.started = None
+        self.looked_since = None
+        self._planned_at = None
+
     def _known(self, context: TickContext) -> bool:
         """Every object the task needs seen just now (not only predicted from an old sighting)."""
         objects = context.estimate.objects

@@ -17,6 +17,12 @@ unseen) makes both hands back off the way they came, by the pre-pose's distance
 along the approach direction (*retreat*); the gaze then rests on the initialization view with the
 hands out of the way until every object has been seen again (*relook*: a pushed
 object is re-localized, not trusted where it was), and the grasp starts over.
+Objects still unseen after a first look (a hand that backed off may still hide
+part of one in both eyes) make the hands withdraw sideways, away from the
+objects, and the look starts over once. An object seen again out of reach from
+where the platform stands (pushed away) makes the platform drive again, as it
+did to get here (``tasks/approach.py``), with the hands held where they are;
+then the object is looked at once more and the grasp starts over.
 After ``recovery.attempts`` tries the task stops and says what happened each time.
 """
 
@@ -28,6 +34,7 @@ from dualservo.estimation import Estimate
 from dualservo.gaze import AttentionPlanner
 from dualservo.geometry import distance, rotation_angle
 from dualservo.robot.profile import SIDES, RobotProfile, Side
+from dualservo.tasks.approach import PlatformApproach
 from dualservo.tasks.base import TaskOutput, TickContext, point_area
 from dualservo.tasks.poses import TaughtTask
 from dualservo.tasks.progress import HandClosure, ProgressMonitor, Settle, Stuck, step_aside
@@ -39,12 +46,15 @@ _AROUND = np.array([[0.0, 1.0, 0.0], [0.0, -1.0, 0.0], [0.7, 0.0, 0.0], [-0.7, 0
 
 
 class BimanualGrasp:
-    """Phases: init, approach (pre), grasp, close, done; after a stuck hand: retreat, relook, approach again."""
+    """Phases: init, approach (pre), grasp, close, done; after a stuck hand: retreat, relook (and reposition, if
+    the object went out of reach), approach again."""
 
     def __init__(self, taught: TaughtTask, settings: GraspSettings, attention: AttentionPlanner,
-                 reach: PlatformPlanner | None = None, profile: RobotProfile | None = None) -> None:
+                 reach: PlatformPlanner | None = None, profile: RobotProfile | None = None,
+                 platform: PlatformApproach | None = None) -> None:
         self.taught = taught
         self.reach = reach  # to check, before trying again, that the grasps are in reach from here
+        self.drive = platform  # to stand elsewhere when they are not (None: that is a safe stop)
         self.platform = profile.index(profile.platform.joints) if profile is not None else None
         self.closure = HandClosure(profile) if profile is not None else None  # to tell a grasp from a miss
         self.settings = settings
@@ -61,6 +71,8 @@ class BimanualGrasp:
         self.attempt_started = 0.0
         self.history: list[str] = []  # what went wrong in each attempt that ended in backing off
         self.sidestep = {side: np.zeros(3) for side in SIDES}  # [m] added to a hand's targets after a push
+        self.withdrawn = False  # in this relook, the hands have withdrawn further from the objects
+        self.repositioned = False  # since the last back-off, the platform has driven again
 
     def _enter(self, phase: str, time: float) -> None:
         self.phase = phase
@@ -95,6 +107,8 @@ class BimanualGrasp:
         assert centre is not None  # objects once seen stay tracked
         if self.phase in ("retreat", "relook"):
             return self._recover(context, centre)
+        if self.phase == "reposition":
+            return self._reposition(context)
         if self.phase == "close":
             if t - self.phase_started >= s.close_s:
                 empty = self.closure.empty(context.q, s.recovery.empty_closure) if self.closure else None
@@ -197,6 +211,7 @@ class BimanualGrasp:
                                                   f"back-off and a new look at the {objects}: "
                                                   + "; ".join(self.history))
         self.attempt += 1
+        self.withdrawn = self.repositioned = False
         self._enter("retreat", context.time)
         self.targets = {side: self._retreat_pose(context, side) for side in SIDES}
         self.stage = {side: "pre" for side in SIDES}
@@ -212,6 +227,19 @@ class BimanualGrasp:
         T[:3, 3] += (T_object @ hand.pre.matrix)[:3, 3] - (T_object @ hand.grasp.matrix)[:3, 3]
         return T
 
+    def _withdrawn_pose(self, context: TickContext, side: Side, centre: np.ndarray) -> np.ndarray:
+        """The retreat pose moved ``recovery.withdraw`` further from the objects' centre, horizontally (along the
+        way back when the hand is right above the centre)."""
+        T = np.array(self.targets[side])
+        away = T[:3, 3] - centre
+        away[2] = 0.0
+        if float(np.linalg.norm(away)) < 1e-3:
+            away = self._retreat_pose(context, side)[:3, 3] - context.estimate.hands[side].position
+        norm = float(np.linalg.norm(away))
+        if norm > 1e-9:
+            T[:3, 3] += self.settings.recovery.withdraw * away / norm
+        return T
+
     def _recover(self, context: TickContext, centre: np.ndarray) -> TaskOutput:
         """Retreat: both hands back the way they came. Relook: the gaze on the whole object, hands out of the
         way, until every object has been seen again; then the next attempt starts from the pre-poses."""
@@ -224,18 +252,45 @@ class BimanualGrasp:
         elif t - self.phase_started >= s.init_view_s and context.gaze_arrived and self._objects_seen(
                 estimate, self.phase_started):
             out_of_reach = self._out_of_reach(context)
+            if out_of_reach is not None and self.drive is not None and not self.repositioned:
+                self.repositioned = True
+                self.drive.restart()
+                self._enter("reposition", t)
+                return self._reposition(context)
             if out_of_reach is not None:
                 return TaskOutput(self.phase, failure=out_of_reach)
             self._start_attempt(t)
             return self._servo(context)
+        elif self.phase == "relook" and not self.withdrawn and t - self.phase_started >= 2 * s.init_view_s:
+            # not seen where they were, from here: a hand may hide part of them; move the hands further away first
+            self.withdrawn = True
+            self.targets = {side: self._withdrawn_pose(context, side, centre) for side in SIDES}
+            self._enter("relook", t)
         elif t - self.phase_started > s.recovery.relook_s:
             return TaskOutput(self.phase, failure=f"after backing off ({self.history[-1]}), the objects were not "
-                                                  f"seen again within {s.recovery.relook_s:.0f} s")
+                                                  f"seen again within {s.recovery.relook_s:.0f} s of withdrawing "
+                                                  f"the hands {s.recovery.withdraw * 1e3:.0f} mm further")
         looking = t - self.phase_started - 2 * s.init_view_s  # not seen where they were: look around there
         if self.phase == "relook" and looking > 0:
             centre = centre + s.recovery.look_around * _AROUND[int(looking / s.init_view_s) % len(_AROUND)]
         return TaskOutput(self.phase, arm_targets=dict(self.targets), gaze=point_area(centre, "initialization"),
                           force_mode="safety", stages=dict(self.stage))
+
+    def _reposition(self, context: TickContext) -> TaskOutput:
+        """The platform drives to where both hands reach the objects, the hands held still in the world; then the
+        objects are looked at again before the next attempt."""
+        drive = self.drive
+        assert drive is not None
+        out = drive.step(context)
+        if out.failure is not None:
+            return TaskOutput("reposition", failure=f"after backing off ({self.history[-1]}) the "
+                                                    f"{', '.join(self.taught.objects)} was out of reach, and the "
+                                                    f"platform could not stand anywhere better: {out.failure}")
+        if out.done:
+            self._enter("relook", context.time)  # hands stay withdrawn: no second withdrawal
+        return TaskOutput("reposition", arm_targets=dict(self.targets), gaze=out.gaze,
+                          platform_target=out.platform_target, wants_table=out.wants_table, force_mode="safety",
+                          stages=dict(self.stage))
 
     def _out_of_reach(self, context: TickContext) -> str | None:
         """Why the next attempt cannot succeed from where the platform stands (the object moved away), if so."""

@@ -20,6 +20,9 @@ class RecoverySettings:
     empty_closure: float = 0.9  # a hand whose fingers closed this far (0 open, 1 closed) holds nothing
     relook_s: float = 8.0  # [s] to see the objects again after backing off: first where they were, then around
     look_around: float = 0.15  # [m] how far around the last place the gaze looks for them
+    # [m] objects not seen again from where the hands backed off to (a hand in front of a handle hides part of it in
+    # both eyes): the hands move this much further from the objects' centre, sideways, and the look starts over
+    withdraw: float = 0.08
     # a hand pushed by more than sidestep_force aims its next attempt this much further along the push (away from
     # the obstacle: the counter under a thumb pushes it up), up to max_sidestep in all
     sidestep: float = 0.004  # [m]
@@ -29,7 +32,7 @@ class RecoverySettings:
 
     def __post_init__(self) -> None:
         for name in ("stall_s", "stall_progress", "contact_force", "contact_s", "stale_object_s", "target_jump",
-                     "retreat_timeout_s", "relook_s", "look_around"):
+                     "retreat_timeout_s", "relook_s", "look_around", "withdraw"):
             if getattr(self, name) <= 0:
                 raise ValueError(f"{name} must be positive")
         if self.attempts < 1:
