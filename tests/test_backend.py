@@ -67,6 +67,47 @@ def test_a_frame_carries_the_encoders_of_its_capture_time(profile: RobotProfile)
     sim.close()
 
 
+def _moving_head(profile: RobotProfile) -> Command:
+    command = Command.zero(profile)
+    head = np.full(len(profile.head.joints), 0.4)  # [rad/s] every head joint: the view changes from frame to frame
+    return Command(arms=command.arms, head=head, hip=command.hip, platform_twist=np.array([0.05, 0.0, 0.1]),
+                   hands=command.hands)
+
+
+def test_a_frame_drawn_on_demand_is_the_frame_drawn_at_capture(profile: RobotProfile) -> None:
+    """Oracle: the same simulation drawing every frame at capture. Frames on demand are looked at only after the
+    scene has moved on (0.6 s later) and must still show, pixel for pixel, what the cameras saw at capture."""
+    every = SimBackend(settings(seed=5, **{"sim.frames": "every"}), profile)
+    on_demand = SimBackend(settings(seed=5, **{"sim.frames": "on_demand"}), profile)
+    frames: dict[str, dict[int, object]] = {"every": {}, "on_demand": {}}
+    command = _moving_head(profile)
+    for _ in range(60):
+        for name, sim in (("every", every), ("on_demand", on_demand)):
+            sim.send(command)
+            sim.step()
+            frame = sim.read().stereo
+            if frame is not None:
+                frames[name][frame.sequence] = frame
+    assert frames["every"].keys() == frames["on_demand"].keys() and len(frames["every"]) >= 15
+    assert on_demand.stats.frames_drawn == 0 and every.stats.frames_drawn == every.stats.frames_captured
+    assert not any(f.drawn for f in frames["on_demand"].values())
+    looked_at = sorted(frames["every"])[::3]
+    for k in looked_at:
+        eager, deferred = frames["every"][k], frames["on_demand"][k]
+        assert deferred.capture_time == eager.capture_time
+        np.testing.assert_array_equal(deferred.q_capture, eager.q_capture)
+        for side in SIDES:
+            np.testing.assert_array_equal(deferred.image(side), eager.image(side))
+        assert not deferred.left.flags.writeable
+    assert on_demand.stats.frames_drawn == len(looked_at)  # each looked-at frame drawn once, the others never
+    consecutive = [frames["every"][k].left for k in sorted(frames["every"])[:2]]
+    assert not np.array_equal(*consecutive)  # the scene did change between frames: the comparison can fail
+    with pytest.raises(AttributeError):
+        deferred.sequence = 0  # type: ignore[misc]
+    every.close()
+    on_demand.close()
+
+
 def test_bad_commands_never_reach_the_robot(profile: RobotProfile) -> None:
     zero = Command.zero(profile)
     with pytest.raises(CommandError, match="finite"):

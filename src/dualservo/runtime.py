@@ -58,6 +58,15 @@ class TickRecord:
     servo: dict[Side, ServoStep | None] = field(default_factory=dict)  # each arm's step, with its diagnostics
 
 
+@dataclass(slots=True)
+class ControllerTiming:
+    """Where the controller's wall time went, summed over its ticks [s]."""
+
+    perception: float = 0.0  # finding markers, objects and the counter in the images
+    images: float = 0.0  # waiting for the images (a simulator draws them when first looked at: not the controller's)
+    control: float = 0.0  # everything else: estimation, the task, the servo laws, the gaze
+
+
 class Controller:
     def __init__(self, nominal: NominalModel, settings: ControllerSettings, task: Task,
                  head_eye: HeadEyeModel | None = None, mode: str = "servo", ik: FixationIK | None = None) -> None:
@@ -79,8 +88,19 @@ class Controller:
         self._last_sequence = -1
         self._wants_table = False  # the task asked for the counter's edge: find it in the next frame
         self.stereo_health = StereoHealth(settings.perception)  # do the eyes agree? (a hint when things go wrong)
+        self.timing = ControllerTiming()
 
     def tick(self, reading: SensorReading) -> TickRecord:
+        began = wallclock.perf_counter()
+        record = self._tick(reading)
+        percept = record.percept
+        seen = (percept.seconds, percept.image_seconds) if percept is not None else (0.0, 0.0)
+        self.timing.perception += seen[0]
+        self.timing.images += seen[1]
+        self.timing.control += wallclock.perf_counter() - began - sum(seen)
+        return record
+
+    def _tick(self, reading: SensorReading) -> TickRecord:
         percept, fixed, gated = self._perceive(reading)
         start = wallclock.perf_counter()
         q, now = reading.q, reading.time

@@ -62,7 +62,7 @@ def pose_distance_mm_deg(T_a: np.ndarray, T_b: np.ndarray) -> tuple[float, float
     return position * 1e3, float(np.degrees(rotation))
 
 
-TIMING_KEYS = ("wall_time_s", "realtime_factor")  # the only metrics that depend on the machine, not on the seed
+TIMING_KEYS = ("wall_time_s", "realtime_factor", "wall_breakdown_s")  # the only metrics that depend on the machine
 
 
 @dataclass(slots=True)
@@ -186,6 +186,18 @@ class Run:
         end = closing[0] if closing else len(self.trace.phase)
         return {s: round(max(self.trace.true_force[s][:end] or [0.0]), 2) for s in SIDES}
 
+    def wall_breakdown(self) -> dict[str, float]:
+        """[s] of the run's wall time: physics, drawing the eye images (with their noise), the controller's
+        perception and the rest of its ticks (control), and everything else (recording, observers); and the
+        controller's share of the whole."""
+        stats, timing = self.backend.stats, self.controller.timing
+        parts = {"physics": stats.physics_seconds, "rendering": stats.render_seconds,
+                 "perception": timing.perception, "control": timing.control}
+        parts["other"] = self.wall_seconds - sum(parts.values())
+        out = {name: round(value, 3) for name, value in parts.items()}
+        out["controller_share"] = round((timing.perception + timing.control) / max(self.wall_seconds, 1e-9), 4)
+        return out
+
     def metrics(self) -> dict[str, Any]:
         sim_time = self.backend.time
         base = {
@@ -203,6 +215,7 @@ class Run:
             "sim_time_s": round(sim_time, 3),
             "wall_time_s": round(self.wall_seconds, 3),
             "realtime_factor": round(sim_time / max(self.wall_seconds, 1e-9), 3),
+            "wall_breakdown_s": self.wall_breakdown(),
             "velocity_clips": self.backend.stats.velocity_clips,
             "position_clips": self.backend.stats.position_clips,  # physics steps a motor was stopped at a limit
             "visual_updates": {"used": self.controller.gaze.gate.passed, "blocked": self.controller.gaze.gate.blocked},

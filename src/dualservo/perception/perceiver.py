@@ -42,6 +42,7 @@ class Percept:
     table: TableEstimate | None = None  # the counter's edge, when it was asked for and seen
     # objects seen in both eyes whose fit was rejected only for its residual: the residual [px] (see ObjectLocalizer)
     rejected_fits: dict[str, float] = field(default_factory=dict)
+    image_seconds: float = 0.0  # [s] waiting for the images (a simulator draws them when first looked at)
 
 
 class Perception:
@@ -78,10 +79,13 @@ class Perception:
             self._state.update(frame.q_capture)
             capture = self._state
         stereo = self.head_eye.stereo(capture)
+        waiting = time.perf_counter()
+        images = {side: frame.image(side) for side in SIDES}
+        image_seconds = time.perf_counter() - waiting
         segmentations: dict[Side, Segmentation | None] = {}
         for side in SIDES:
             camera = self.profile.cameras[side]
-            image = valid_image(frame.image(side), (camera.height, camera.width))
+            image = valid_image(images[side], (camera.height, camera.width))
             segmentations[side] = Segmentation(image) if image is not None else None
         usable = {side: segmentations[side] is not None for side in SIDES}
         markers: list[MarkerCandidate] = []
@@ -104,4 +108,4 @@ class Perception:
                 rejected[name] = localizer.rejected_fit_px
         table = self.table.detect(segmentations, stereo, table_height) if table_height is not None else None
         return Percept(frame.capture_time, frame.sequence, stereo, tuple(markers), found, usable,
-                       time.perf_counter() - start, mismatch, table, rejected)
+                       time.perf_counter() - start - image_seconds, mismatch, table, rejected, image_seconds)

@@ -6,7 +6,7 @@ value is immutable: arrays are copied and made read-only on construction.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -56,32 +56,87 @@ class Wrench:
         return np.concatenate([self.force, self.torque])
 
 
-@dataclass(frozen=True, slots=True)
+def _frozen_image(image: np.ndarray) -> np.ndarray:
+    image = np.asarray(image)
+    if image.flags.writeable or image.base is not None:
+        image = image.copy()
+        image.setflags(write=False)
+    return image
+
+
 class StereoFrame:
     """One stereo pair with the joint readings at the moment it was captured.
 
     The camera poses at capture time follow from ``q_capture`` through the
     nominal head-eye model; the frame itself reaches the controller later
     (camera latency), so the current encoders would place it wrongly.
+
+    A frame may be *deferred* (:meth:`deferred`): its images are drawn the first
+    time they are looked at, from what the cameras saw at capture, so that a
+    simulator need not draw frames no one looks at. To its reader a deferred
+    frame is the same as one made with its images.
     """
 
-    left: np.ndarray  # (H, W, 3) uint8 RGB
-    right: np.ndarray  # (H, W, 3) uint8 RGB
+    __slots__ = ("capture_time", "q_capture", "sequence", "_images", "_draw", "__weakref__")
     capture_time: float  # [s]
     q_capture: np.ndarray  # (nq,) encoder readings at capture time [rad, m]
     sequence: int  # counts frames from 0
+    _images: tuple[np.ndarray, np.ndarray] | None
+    _draw: Callable[[], tuple[np.ndarray, np.ndarray]] | None
 
-    def __post_init__(self) -> None:
-        for name in ("left", "right"):
-            image = np.asarray(getattr(self, name))
-            if image.flags.writeable or image.base is not None:
-                image = image.copy()
-                image.setflags(write=False)
-            object.__setattr__(self, name, image)
-        object.__setattr__(self, "q_capture", frozen_array(self.q_capture, name="q_capture"))
+    def __init__(self, left: np.ndarray, right: np.ndarray, capture_time: float, q_capture: np.ndarray,
+                 sequence: int) -> None:
+        self._set(capture_time, q_capture, sequence, (_frozen_image(left), _frozen_image(right)), None)
+
+    @classmethod
+    def deferred(cls, draw: Callable[[], tuple[np.ndarray, np.ndarray]], capture_time: float, q_capture: np.ndarray,
+                 sequence: int) -> StereoFrame:
+        """A frame whose (left, right) images ``draw()`` gives when first needed (called at most once)."""
+        frame = cls.__new__(cls)
+        frame._set(capture_time, q_capture, sequence, None, draw)
+        return frame
+
+    def _set(self, capture_time: float, q_capture: np.ndarray, sequence: int,
+             images: tuple[np.ndarray, np.ndarray] | None, draw: Callable[[], tuple[np.ndarray, np.ndarray]] | None,
+             ) -> None:
+        object.__setattr__(self, "capture_time", float(capture_time))
+        object.__setattr__(self, "q_capture", frozen_array(q_capture, name="q_capture"))
+        object.__setattr__(self, "sequence", int(sequence))
+        object.__setattr__(self, "_images", images)
+        object.__setattr__(self, "_draw", draw)
+
+    def __setattr__(self, name: str, value: object) -> None:
+        raise AttributeError(f"StereoFrame is immutable: cannot set {name}")
+
+    @property
+    def drawn(self) -> bool:
+        """Whether the images exist yet (always, for a frame made with them)."""
+        return self._images is not None
+
+    def _pair(self) -> tuple[np.ndarray, np.ndarray]:
+        if self._images is None:
+            assert self._draw is not None
+            left, right = self._draw()
+            object.__setattr__(self, "_images", (_frozen_image(left), _frozen_image(right)))
+            object.__setattr__(self, "_draw", None)
+        assert self._images is not None
+        return self._images
+
+    @property
+    def left(self) -> np.ndarray:
+        """(H, W, 3) uint8 RGB"""
+        return self._pair()[0]
+
+    @property
+    def right(self) -> np.ndarray:
+        """(H, W, 3) uint8 RGB"""
+        return self._pair()[1]
 
     def image(self, side: Side) -> np.ndarray:
         return self.left if side == "left" else self.right
+
+    def __repr__(self) -> str:
+        return f"StereoFrame(sequence={self.sequence}, capture_time={self.capture_time:.3f}, drawn={self.drawn})"
 
 
 @dataclass(frozen=True, slots=True)

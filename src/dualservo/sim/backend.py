@@ -15,12 +15,16 @@ How the true robot moves (all hidden from the controller):
   it without.
 * Fingers are force-limited servos; their encoders read the link.
 * Cameras capture at their own rate; each frame arrives after a latency,
-  carrying the encoder readings of its capture time.
+  carrying the encoder readings of its capture time. A frame's images are
+  drawn when first looked at (``sim.frames = "on_demand"``), from a copy of
+  the scene at capture: the same pixels, and no cost for the frames that the
+  controller's gaze gate turns away or that are superseded unseen.
 """
 
 from __future__ import annotations
 
 import time as wallclock
+import weakref
 from collections import deque
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
@@ -44,9 +48,11 @@ class SimStats:
 
     physics_steps: int = 0
     frames_captured: int = 0
+    frames_drawn: int = 0  # pairs whose images were drawn (all of them with sim.frames = "every")
     velocity_clips: int = 0  # commands beyond the velocity limits, clipped by the robot
     position_clips: int = 0  # physics steps in which a joint's motor was stopped at its limit (commanded beyond)
-    render_seconds: float = 0.0  # wall time spent rendering eye images [s]
+    render_seconds: float = 0.0  # wall time spent drawing eye images, with their noise [s]
+    physics_seconds: float = 0.0  # wall time of the physics steps, without drawing [s]
 
 
 @dataclass(slots=True)
@@ -87,7 +93,9 @@ class SimBackend:
         self.stats = SimStats()
         self._renderer: Renderer | None = None
         camera = self._profile.cameras["left"]
-        self._noise = ImageNoise(parameters.image_noise, (camera.height, camera.width, 3), self._streams.image)
+        self._image_shape = (camera.height, camera.width, 3)
+        self._noise = ImageNoise(parameters.image_noise, self._image_shape, self._streams.image)
+        self._scenes: list[mujoco.MjData] = []  # spare copies of the scene for frames drawn on demand
         self.reset()
 
     # --- the robot boundary -------------------------------------------------------------
@@ -138,11 +146,13 @@ class SimBackend:
             self._closure[side] = command.hands[side]
 
     def step(self) -> None:
+        start, drawing = wallclock.perf_counter(), self.stats.render_seconds
         for _ in range(self._substeps):
             self._drive(self.model.opt.timestep)
             mujoco.mj_step(self.model, self.data)
             self.stats.physics_steps += 1
             self._cameras()
+        self.stats.physics_seconds += wallclock.perf_counter() - start - (self.stats.render_seconds - drawing)
 
     # --- setup --------------------------------------------------------------------------
 
@@ -287,20 +297,42 @@ class SimBackend:
             self._latest_frame = self._pending.popleft().frame
 
     def _capture(self, now: float) -> None:
+        offsets = [self._noise.draw(self._image_shape) for _ in SIDES]
+        q = self._encoders()
+        if self.settings.sim.frames == "every":
+            frame = StereoFrame(*self._draw(self.data, offsets), now, q, self._sequence)
+        else:
+            scene = self._scenes.pop() if self._scenes else mujoco.MjData(self.model)
+            mujoco.mj_copyData(scene, self.model, self.data)  # what the cameras see now, positions computed
+            frame = StereoFrame.deferred(_Deferred(self, scene, offsets), now, q, self._sequence)
+            weakref.finalize(frame, self._scenes.append, scene)  # a frame no one looked at gives its copy back
+        self._sequence += 1
+        self.stats.frames_captured += 1
+        self._pending.append(_PendingFrame(now + self.gap.parameters.camera_latency_s, frame))
+
+    def _draw(self, data: mujoco.MjData, offsets: list[tuple[int, int]]) -> tuple[np.ndarray, np.ndarray]:
+        """Both eyes' images of the scene in ``data``, with the image noise at ``offsets``."""
         start = wallclock.perf_counter()
         if self._renderer is None:
             camera = self._profile.cameras["left"]
             self._renderer = Renderer(self.model, camera.width, camera.height)
-        images = []
-        for side in SIDES:
-            image = self._noise.apply(self._renderer.render(self.data, self._profile.cameras[side].device))
+        left, right = (self._noise.apply(self._renderer.render(data, self._profile.cameras[side].device), offset)
+                       for side, offset in zip(SIDES, offsets, strict=True))
+        for image in (left, right):
             image.setflags(write=False)  # handed over as is: StereoFrame need not copy it
-            images.append(image)
-        frame = StereoFrame(images[0], images[1], now, self._encoders(), self._sequence)
-        self._sequence += 1
-        self.stats.frames_captured += 1
+        self.stats.frames_drawn += 1
         self.stats.render_seconds += wallclock.perf_counter() - start
-        self._pending.append(_PendingFrame(now + self.gap.parameters.camera_latency_s, frame))
+        return left, right
+
+
+class _Deferred:
+    """Draws a frame's images from the scene copied at its capture, once, when they are first looked at."""
+
+    def __init__(self, backend: SimBackend, scene: mujoco.MjData, offsets: list[tuple[int, int]]) -> None:
+        self.backend, self.scene, self.offsets = backend, scene, offsets
+
+    def __call__(self) -> tuple[np.ndarray, np.ndarray]:
+        return self.backend._draw(self.scene, self.offsets)
 
 
 def _rotate(yaw: float, twist: np.ndarray) -> np.ndarray:

@@ -21,6 +21,11 @@ class Renderer:
 
     def __init__(self, model: mujoco.MjModel, width: int, height: int) -> None:
         _ensure_offscreen_platform()
+        # The offscreen buffer the size of the image, not the model's largest (fewer pixels cleared and read back;
+        # the image is the same): the context takes its size from the model when it is made.
+        global_ = model.vis.global_
+        largest = (global_.offwidth, global_.offheight)
+        global_.offwidth, global_.offheight = width, height
         try:
             self._renderer = mujoco.Renderer(model, height=height, width=width)
         except Exception as e:
@@ -29,6 +34,8 @@ class Renderer:
                 "(export MUJOCO_GL=egl) and Mesa's EGL must be installed "
                 "(Debian: libegl1 libegl-mesa0 libgl1-mesa-dri)"
             ) from None
+        finally:
+            global_.offwidth, global_.offheight = largest
         self.width = width
         self.height = height
 
@@ -79,10 +86,18 @@ class ImageNoise:
             self._plus = np.maximum(noise, 0).astype(np.uint8)
             self._minus = np.maximum(-noise, 0).astype(np.uint8)
 
-    def apply(self, image: np.ndarray) -> np.ndarray:
+    def draw(self, shape: tuple[int, ...]) -> tuple[int, int]:
+        """The window's offset for the next frame of ``shape`` (H, W, ...): drawn at capture, applied later."""
+        if self._plus is None:
+            return (0, 0)
+        dy, dx = (int(v) for v in self._rng.integers(0, shape[:2]))
+        return dy, dx
+
+    def apply(self, image: np.ndarray, offset: tuple[int, int] | None = None) -> np.ndarray:
+        """``image`` with the noise window at ``offset`` (drawn now when None) added."""
         if self._plus is None or self._minus is None:
             return image
         h, w = image.shape[:2]
-        dy, dx = (int(v) for v in self._rng.integers(0, (h, w)))
+        dy, dx = offset if offset is not None else self.draw(image.shape)
         out = cv2.subtract(image, self._minus[dy : dy + h, dx : dx + w])
         return cv2.add(out, self._plus[dy : dy + h, dx : dx + w])

@@ -43,6 +43,9 @@ class SimSettings:
     control_rate_hz: float = 100.0
     camera_rate_hz: float = 30.0
     settle_s: float = 0.5  # physics run at reset so that sag and objects settle [s]
+    # "on_demand": a captured pair is drawn when someone first looks at its images, as the cameras saw it at capture
+    # (identical images); "every": each pair is drawn at capture (the serial path, for comparison)
+    frames: str = "on_demand"
     gap: GapSettings = field(default_factory=GapSettings)
 
     def __post_init__(self) -> None:
@@ -53,6 +56,8 @@ class SimSettings:
             raise InvalidFieldError("physics_rate_hz", "must be a whole multiple of control_rate_hz")
         if self.settle_s < 0:
             raise InvalidFieldError("settle_s", "must not be negative")
+        if self.frames not in ("on_demand", "every"):
+            raise InvalidFieldError("frames", f"must be 'on_demand' or 'every', not {self.frames!r}")
 
 
 @dataclass(frozen=True, slots=True)

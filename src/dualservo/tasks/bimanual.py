@@ -13,16 +13,8 @@
 
 Beyond the paper: each hand on its way is watched (``tasks/progress.py``). A
 stuck hand (no progress, pushed back, or touching things while its object goes
-unseen) makes both hands back off the way they came, by the pre-pose's distance
-along the approach direction (*retreat*); the gaze then rests on the initialization view with the
-hands out of the way until every object has been seen again (*relook*: a pushed
-object is re-localized, not trusted where it was), and the grasp starts over.
-Objects still unseen after a first look (a hand that backed off may still hide
-part of one in both eyes) make the hands withdraw sideways, away from the
-objects, and the look starts over once. An object seen again out of reach from
-where the platform stands (pushed away) makes the platform drive again, as it
-did to get here (``tasks/approach.py``), with the hands held where they are;
-then the object is looked at once more and the grasp starts over.
+unseen) makes both hands back off, look again and, if need be, stand elsewhere
+(``tasks/recovery.py``); then the grasp starts over.
 After ``recovery.attempts`` tries the task stops and says what happened each time.
 """
 
@@ -39,10 +31,11 @@ from dualservo.tasks.base import TaskOutput, TickContext, point_area
 from dualservo.tasks.poses import TaughtTask
 from dualservo.tasks.progress import HandClosure, ProgressMonitor, Settle, Stuck, step_aside
 from dualservo.tasks.reach import PlatformPlanner
+from dualservo.tasks.recovery import PHASES as RECOVERY_PHASES
+from dualservo.tasks.recovery import Recovery
 from dualservo.tasks.settings import GraspSettings
 
 _ABOVE_CENTRE = np.array([0.0, 0.0, 0.05])  # [m] the objects' centre is looked at this far above their origins
-_AROUND = np.array([[0.0, 1.0, 0.0], [0.0, -1.0, 0.0], [0.7, 0.0, 0.0], [-0.7, 0.0, 0.0], [0.0, 0.0, 0.0]])
 
 
 class BimanualGrasp:
@@ -53,9 +46,8 @@ class BimanualGrasp:
                  reach: PlatformPlanner | None = None, profile: RobotProfile | None = None,
                  platform: PlatformApproach | None = None) -> None:
         self.taught = taught
-        self.reach = reach  # to check, before trying again, that the grasps are in reach from here
-        self.drive = platform  # to stand elsewhere when they are not (None: that is a safe stop)
-        self.platform = profile.index(profile.platform.joints) if profile is not None else None
+        joints = profile.index(profile.platform.joints) if profile is not None else None
+        self.recovery = Recovery(taught, settings, reach, joints, platform)
         self.closure = HandClosure(profile) if profile is not None else None  # to tell a grasp from a miss
         self.settings = settings
         self.attention = attention
@@ -71,8 +63,6 @@ class BimanualGrasp:
         self.attempt_started = 0.0
         self.history: list[str] = []  # what went wrong in each attempt that ended in backing off
         self.sidestep = {side: np.zeros(3) for side in SIDES}  # [m] added to a hand's targets after a push
-        self.withdrawn = False  # in this relook, the hands have withdrawn further from the objects
-        self.repositioned = False  # since the last back-off, the platform has driven again
 
     def _enter(self, phase: str, time: float) -> None:
         self.phase = phase
@@ -105,10 +95,8 @@ class BimanualGrasp:
                 return self._back_off(context, f"not at the grasp poses after {s.timeout_s:.0f} s ({remaining})")
             return self._servo(context)
         assert centre is not None  # objects once seen stay tracked
-        if self.phase in ("retreat", "relook"):
+        if self.phase in RECOVERY_PHASES:
             return self._recover(context, centre)
-        if self.phase == "reposition":
-            return self._reposition(context)
         if self.phase == "close":
             if t - self.phase_started >= s.close_s:
                 empty = self.closure.empty(context.q, s.recovery.empty_closure) if self.closure else None
@@ -211,95 +199,21 @@ class BimanualGrasp:
                                                   f"back-off and a new look at the {objects}: "
                                                   + "; ".join(self.history))
         self.attempt += 1
-        self.withdrawn = self.repositioned = False
+        self.recovery.begin(context, self.history[-1])
         self._enter("retreat", context.time)
-        self.targets = {side: self._retreat_pose(context, side) for side in SIDES}
         self.stage = {side: "pre" for side in SIDES}
         centre = self._object_centre(context.estimate)
         assert centre is not None
         return self._recover(context, centre)
 
-    def _retreat_pose(self, context: TickContext, side: Side) -> np.ndarray:
-        """Where the hand is, moved back the way it came: by the taught grasp-to-pre-pose displacement."""
-        hand = self.taught.hand(side)
-        T_object = context.estimate.objects[hand.object].T_world_object
-        T = np.array(context.estimate.hands[side].T_world_tcp)
-        T[:3, 3] += (T_object @ hand.pre.matrix)[:3, 3] - (T_object @ hand.grasp.matrix)[:3, 3]
-        return T
-
-    def _withdrawn_pose(self, context: TickContext, side: Side, centre: np.ndarray) -> np.ndarray:
-        """The retreat pose moved ``recovery.withdraw`` further from the objects' centre, horizontally (along the
-        way back when the hand is right above the centre)."""
-        T = np.array(self.targets[side])
-        away = T[:3, 3] - centre
-        away[2] = 0.0
-        if float(np.linalg.norm(away)) < 1e-3:
-            away = self._retreat_pose(context, side)[:3, 3] - context.estimate.hands[side].position
-        norm = float(np.linalg.norm(away))
-        if norm > 1e-9:
-            T[:3, 3] += self.settings.recovery.withdraw * away / norm
-        return T
-
     def _recover(self, context: TickContext, centre: np.ndarray) -> TaskOutput:
-        """Retreat: both hands back the way they came. Relook: the gaze on the whole object, hands out of the
-        way, until every object has been seen again; then the next attempt starts from the pre-poses."""
-        s, t, estimate = self.settings, context.time, context.estimate
-        if self.phase == "retreat":
-            back = all(distance(self.targets[side][:3, 3], estimate.hands[side].position) < s.pre_tolerance
-                       for side in SIDES)
-            if back or t - self.phase_started > s.recovery.retreat_timeout_s:
-                self._enter("relook", t)
-        elif t - self.phase_started >= s.init_view_s and context.gaze_arrived and self._objects_seen(
-                estimate, self.phase_started):
-            out_of_reach = self._out_of_reach(context)
-            if out_of_reach is not None and self.drive is not None and not self.repositioned:
-                self.repositioned = True
-                self.drive.restart()
-                self._enter("reposition", t)
-                return self._reposition(context)
-            if out_of_reach is not None:
-                return TaskOutput(self.phase, failure=out_of_reach)
-            self._start_attempt(t)
+        """Retreat, relook, reposition (``tasks/recovery.py``); then the next attempt, from the pre-poses."""
+        estimate = context.estimate
+        out = self.recovery.step(context, centre, lambda since: self._objects_seen(estimate, since),
+                                 lambda side, stage: self._target(side, estimate, stage))
+        if out is None:
+            self._start_attempt(context.time)
             return self._servo(context)
-        elif self.phase == "relook" and not self.withdrawn and t - self.phase_started >= 2 * s.init_view_s:
-            # not seen where they were, from here: a hand may hide part of them; move the hands further away first
-            self.withdrawn = True
-            self.targets = {side: self._withdrawn_pose(context, side, centre) for side in SIDES}
-            self._enter("relook", t)
-        elif t - self.phase_started > s.recovery.relook_s:
-            return TaskOutput(self.phase, failure=f"after backing off ({self.history[-1]}), the objects were not "
-                                                  f"seen again within {s.recovery.relook_s:.0f} s of withdrawing "
-                                                  f"the hands {s.recovery.withdraw * 1e3:.0f} mm further")
-        looking = t - self.phase_started - 2 * s.init_view_s  # not seen where they were: look around there
-        if self.phase == "relook" and looking > 0:
-            centre = centre + s.recovery.look_around * _AROUND[int(looking / s.init_view_s) % len(_AROUND)]
-        return TaskOutput(self.phase, arm_targets=dict(self.targets), gaze=point_area(centre, "initialization"),
-                          force_mode="safety", stages=dict(self.stage))
-
-    def _reposition(self, context: TickContext) -> TaskOutput:
-        """The platform drives to where both hands reach the objects, the hands held still in the world; then the
-        objects are looked at again before the next attempt."""
-        drive = self.drive
-        assert drive is not None
-        out = drive.step(context)
-        if out.failure is not None:
-            return TaskOutput("reposition", failure=f"after backing off ({self.history[-1]}) the "
-                                                    f"{', '.join(self.taught.objects)} was out of reach, and the "
-                                                    f"platform could not stand anywhere better: {out.failure}")
-        if out.done:
-            self._enter("relook", context.time)  # hands stay withdrawn: no second withdrawal
-        return TaskOutput("reposition", arm_targets=dict(self.targets), gaze=out.gaze,
-                          platform_target=out.platform_target, wants_table=out.wants_table, force_mode="safety",
-                          stages=dict(self.stage))
-
-    def _out_of_reach(self, context: TickContext) -> str | None:
-        """Why the next attempt cannot succeed from where the platform stands (the object moved away), if so."""
-        if self.reach is None or self.platform is None:
-            return None
-        targets = {side: (self._target(side, context.estimate, "pre"), self._target(side, context.estimate, "grasp"))
-                   for side in SIDES}
-        short = self.reach.unreachable_from(context.q[self.platform], targets, context.q)
-        if short is None:
-            return None
-        return (f"after backing off ({self.history[-1]}) the {', '.join(self.taught.objects)} was found out of "
-                f"reach from where the platform stands: the {short[0]} hand would stay {short[1] * 1e3:.0f} mm short")
+        self.phase = out.phase
+        self.targets = dict(self.recovery.targets)
+        return out
