@@ -147,3 +147,42 @@ def test_search_sweeps_until_the_target_is_found_or_says_it_is_not(profile: Robo
             assert found is not None, "the cup was in the search area but not found"
         else:
             assert found is None and status.exhausted and status.index == len(search_points(area))
+
+
+def test_the_analytic_image_jacobian_is_the_finite_difference_one(profile: RobotProfile,
+                                                                  nominal: NominalModel) -> None:
+    """Oracle: central differences of the projection through the head-eye model's cameras (PinholeCamera), at
+    random head configurations and targets in front of the robot."""
+    ik = FixationIK(nominal, HeadEyeModel(nominal), jacobian="analytic")
+    joints = np.concatenate([ik.neck, ik.eyes])
+    rng = np.random.default_rng(11)
+    offsets = np.array([[3.0, -2.0], [0.0, 5.0]])
+    for _ in range(10):
+        q = profile.posture("tucked")
+        q[joints] = rng.uniform(nominal.lower[joints] * 0.6, nominal.upper[joints] * 0.6)
+        target = rng.uniform([0.5, -0.5, 0.7], [1.4, 0.5, 1.3])
+        errors, J = ik.image_jacobian(q, target, offsets, joints)
+        np.testing.assert_allclose(errors, ik._image_error(q, target, offsets), atol=1e-9)
+        numeric = np.empty_like(J)
+        for k, joint in enumerate(joints):
+            dq = np.zeros_like(q)
+            dq[joint] = 1e-6
+            numeric[:, k] = (ik._image_error(q + dq, target, offsets) - ik._image_error(q - dq, target, offsets)) / 2e-6
+        assert np.abs(J - numeric).max() < 1e-5 * max(1.0, np.abs(numeric).max())
+
+
+def test_analytic_and_numeric_fixation_agree(profile: RobotProfile, nominal: NominalModel) -> None:
+    """The same fixation either way (to 1e-5 rad), with the neck where the eyes alone cannot reach."""
+    head_eye = HeadEyeModel(nominal)
+    numeric, analytic = FixationIK(nominal, head_eye), FixationIK(nominal, head_eye, jacobian="analytic")
+    q = profile.posture("tucked")
+    rng = np.random.default_rng(12)
+    necks = 0
+    for target in [*NEAR, *FAR, *rng.uniform([0.45, -0.6, 0.7], [1.5, 0.6, 1.3], (8, 3))]:
+        a, b = numeric.solve(q, np.array(target)), analytic.solve(q, np.array(target))
+        assert a.uses_neck == b.uses_neck
+        assert np.abs(a.q - b.q).max() < 1e-5 and b.residual_px < 0.5
+        necks += b.uses_neck
+    assert necks >= 2  # both branches compared
+    with pytest.raises(ValueError, match="jacobian"):
+        FixationIK(nominal, head_eye, jacobian="symbolic")

@@ -77,7 +77,8 @@ class Controller:
         self.head_eye = head_eye if head_eye is not None else HeadEyeModel(nominal)
         self.perception = Perception(nominal, settings.perception, settings.objects, self.head_eye)
         self.estimator = StateEstimator(nominal, settings.estimation, task.objects, self.mode)
-        ik = ik if ik is not None else FixationIK(nominal, self.head_eye, settings.gaze.eye_margin_deg)
+        ik = ik if ik is not None else FixationIK(nominal, self.head_eye, settings.gaze.eye_margin_deg,
+                                                 settings.gaze.ik_jacobian)
         self.gaze = GazeDirector(self.profile, ik, settings.gaze)
         self.arms = ArmsControl(nominal, settings.control)
         self.platform = PlatformServo(settings.control.platform, self.profile.platform.max_twist)
@@ -158,5 +159,5 @@ def compose(nominal: NominalModel, settings: ControllerSettings, build_task: Cal
             head_eye: HeadEyeModel | None = None, mode: str = "servo") -> Controller:
     """The composition root: a controller and its task, sharing one head-eye model and one fixation IK."""
     head_eye = head_eye if head_eye is not None else HeadEyeModel(nominal)
-    ik = FixationIK(nominal, head_eye, settings.gaze.eye_margin_deg)
+    ik = FixationIK(nominal, head_eye, settings.gaze.eye_margin_deg, settings.gaze.ik_jacobian)
     return Controller(nominal, settings, build_task(ik), head_eye, mode, ik)

@@ -6,6 +6,10 @@ joints, four image coordinates, so vergence follows from the distance); only
 if the eyes would end near a limit does the neck (pitch and yaw) join in, as
 little as keeps the eyes inside their range. Neck roll and the upper head
 pitch never move.
+
+The Gauss-Newton steps use the image Jacobian of the fixated point, either
+analytic (ViSP's point-feature interaction matrix times each camera's velocity
+from the eye link's Jacobian) or by finite differences (``jacobian``).
 """
 
 from __future__ import annotations
@@ -13,6 +17,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import pinocchio as pin
 
 from dualservo.model.nominal import NominalModel
 from dualservo.perception.head_eye import HeadEyeModel
@@ -32,15 +37,25 @@ class Fixation:
 class FixationIK:
     """Fixation configurations on the controller's head-eye model."""
 
-    def __init__(self, nominal: NominalModel, head_eye: HeadEyeModel, eye_margin_deg: float = 3.0) -> None:
+    def __init__(self, nominal: NominalModel, head_eye: HeadEyeModel, eye_margin_deg: float = 3.0,
+                 jacobian: str = "numeric") -> None:
+        if jacobian not in ("analytic", "numeric"):
+            raise ValueError(f"jacobian must be 'analytic' or 'numeric', not {jacobian!r}")
         self.nominal = nominal
         self.head_eye = head_eye
+        self.jacobian = jacobian
         profile = nominal.profile
         head = profile.head
         self.eyes = profile.index([head.eye_tilt, head.eye_pan_left, head.eye_pan_right])
         self.neck = profile.index([head.neck_pitch, head.neck_yaw])
         self.margin = np.radians(eye_margin_deg)
         self._state = nominal.state()
+        self._data = nominal.model.createData()
+        self._links = {side: nominal.frame_id(head_eye.eyes[side].link_frame) for side in SIDES}
+        self._mounting = {side: (head_eye.eyes[side].T_link_camera[:3, :3], head_eye.eyes[side].T_link_camera[:3, 3])
+                          for side in SIDES}
+        self._focal = {side: (head_eye.eyes[side].fx, head_eye.eyes[side].fy) for side in SIDES}
+        self._cost_jacobians: dict[bytes, np.ndarray] = {}
 
     def _image_error(self, q: np.ndarray, target: np.ndarray, offsets: np.ndarray) -> np.ndarray:
         self._state.update(q)
@@ -49,6 +64,66 @@ class FixationIK:
             camera = self.head_eye.camera(self._state, side)
             out.append(camera.project(target)[0] - camera.K[:2, 2] - offsets[k])
         return np.concatenate(out)
+
+    def image_jacobian(self, q: np.ndarray, target: np.ndarray, offsets: np.ndarray, joints: np.ndarray,
+                       ) -> tuple[np.ndarray, np.ndarray]:
+        """Image errors (4,) [px] of ``target`` in both eyes and their Jacobian (4, len(joints)) [px/rad].
+
+        A world point seen from a camera moving with (v, w), at the eye link's origin o, moves in the camera's
+        frame by -R^T (w x (p - o) + v); ViSP's point feature maps that to the image.
+        """
+        model, data = self.nominal.model, self._data
+        pin.computeJointJacobians(model, data, q)
+        errors, rows = np.empty(4), np.empty((4, joints.size))
+        for k, side in enumerate(SIDES):
+            link = self._links[side]
+            placement = pin.updateFramePlacement(model, data, link)
+            J = pin.getFrameJacobian(model, data, link, pin.LOCAL_WORLD_ALIGNED)[:, joints]
+            R_link, origin = placement.rotation, placement.translation
+            R_mount, t_mount = self._mounting[side]
+            R = R_link @ R_mount
+            lever = target - origin
+            point = R.T @ (lever - R_link @ t_mount)
+            z = point[2]
+            x, y = point[0] / z, point[1] / z
+            fx, fy = self._focal[side]
+            errors[2 * k] = fx * x - offsets[k, 0]
+            errors[2 * k + 1] = fy * y - offsets[k, 1]
+            lx, ly, lz = lever
+            lever_x = np.array([[0.0, -lz, ly], [lz, 0.0, -lx], [-ly, lx, 0.0]])
+            motion = R.T @ (lever_x @ J[3:] - J[:3])  # (3, n): d(point in camera)/dq = -R^T (w x lever + v)
+            rows[2 * k] = (fx / z) * (motion[0] - x * motion[2])
+            rows[2 * k + 1] = (fy / z) * (motion[1] - y * motion[2])
+        return errors, rows
+
+    def _linearized(self, q: np.ndarray, target: np.ndarray, offsets: np.ndarray, neck0: np.ndarray | None,
+                    joints: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The residuals of :meth:`_residuals` and their analytic Jacobian over ``joints``."""
+        e, J = self.image_jacobian(q, target, offsets, joints)
+        if neck0 is None:
+            return e, J
+        lower, upper = self.nominal.lower[self.eyes] + self.margin, self.nominal.upper[self.eyes] - self.margin
+        eyes = q[self.eyes]
+        outside = (eyes < lower) | (eyes > upper)
+        over = np.minimum(eyes - lower, 0.0) + np.maximum(eyes - upper, 0.0)
+        n_neck = self.neck.size
+        r = np.empty(4 + n_neck + eyes.size)
+        r[:4], r[4 : 4 + n_neck], r[4 + n_neck :] = e, NECK_COST * (q[self.neck] - neck0), LIMIT_COST * over
+        full = np.zeros((r.size, joints.size))
+        full[:4] = J
+        full[4:] = self._cost_rows(joints)
+        full[4 + n_neck :] *= outside[:, None]
+        return r, full
+
+    def _cost_rows(self, joints: np.ndarray) -> np.ndarray:
+        """d(neck cost, limit cost)/d(joints) with every eye outside its margin (rows of inside eyes: zeroed)."""
+        key = joints.tobytes()
+        rows = self._cost_jacobians.get(key)
+        if rows is None:
+            rows = np.vstack([NECK_COST * (joints[None, :] == self.neck[:, None]),
+                              LIMIT_COST * (joints[None, :] == self.eyes[:, None])]).astype(float)
+            self._cost_jacobians[key] = rows
+        return rows
 
     def _residuals(self, q: np.ndarray, target: np.ndarray, offsets: np.ndarray, neck0: np.ndarray | None,
                    ) -> np.ndarray:
@@ -63,22 +138,29 @@ class FixationIK:
 
     def _solve(self, q: np.ndarray, target: np.ndarray, joints: np.ndarray, offsets: np.ndarray,
                use_neck: bool, iterations: int = 30) -> np.ndarray:
-        """Gauss-Newton over ``joints`` with a numerical Jacobian."""
+        """Gauss-Newton over ``joints`` (Jacobian analytic or by finite differences)."""
         lower, upper = self.nominal.lower, self.nominal.upper
         q = np.array(q, dtype=float)
         neck0 = q[self.neck].copy() if use_neck else None
         for _ in range(iterations):
-            r = self._residuals(q, target, offsets, neck0)
-            J = np.empty((r.size, joints.size))
-            for k, joint in enumerate(joints):
-                dq = np.zeros_like(q)
-                dq[joint] = 1e-6
-                J[:, k] = (self._residuals(q + dq, target, offsets, neck0) - r) / 1e-6
-            step = np.linalg.lstsq(J, -r, rcond=None)[0]
+            if self.jacobian == "analytic":
+                r, J = self._linearized(q, target, offsets, neck0, joints)
+                step = _gauss_newton_step(J, r)
+            else:
+                r = self._residuals(q, target, offsets, neck0)
+                J = np.empty((r.size, joints.size))
+                for k, joint in enumerate(joints):
+                    dq = np.zeros_like(q)
+                    dq[joint] = 1e-6
+                    J[:, k] = (self._residuals(q + dq, target, offsets, neck0) - r) / 1e-6
+                step = np.linalg.lstsq(J, -r, rcond=None)[0]
+            before = q[joints]
             q[joints] += np.clip(step, -0.3, 0.3)
             q = np.clip(q, lower, upper)
             if np.max(np.abs(step)) < 1e-5:  # 0.0006 deg: far below a pixel
                 break
+            if self.jacobian == "analytic" and np.max(np.abs(q[joints] - before)) < 1e-5:
+                break  # held at a limit: the steps go on, the joints no longer move
         return q
 
     def solve(self, q: np.ndarray, target_world: np.ndarray, offsets_px: np.ndarray | None = None,
@@ -101,3 +183,11 @@ class FixationIK:
         with_neck = self._solve(with_neck, target, self.eyes, offsets, use_neck=False)  # exact on the eyes
         residual = float(np.max(np.abs(self._image_error(with_neck, target, offsets))))
         return Fixation(with_neck, residual, True)
+
+
+def _gauss_newton_step(J: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """The least-squares step -J^+ r, by the normal equations (J has full column rank here), else by SVD."""
+    try:
+        return np.linalg.solve(J.T @ J, -(J.T @ r))
+    except np.linalg.LinAlgError:
+        return np.linalg.lstsq(J, -r, rcond=None)[0]

@@ -31,6 +31,9 @@ class GazeSettings:
     arrive_tolerance_deg: float = 0.5  # the gaze has arrived when every gaze joint is this close
     refixate_distance: float = 0.015  # [m] the fixation IK is solved again once the point or platform moves this far
     refixate_yaw_deg: float = 0.5  # ... or the platform turns this far
+    # the fixation IK's image Jacobian: "analytic" (ViSP's point feature; about 10x faster) or "numeric" (finite
+    # differences, what the committed evaluations ran with; the two agree to 1e-6 rad)
+    ik_jacobian: str = "numeric"
     search: SearchArea = field(default_factory=SearchArea)
 
     def __post_init__(self) -> None:
@@ -38,5 +41,7 @@ class GazeSettings:
                      "refixate_yaw_deg"):
             if getattr(self, name) <= 0:
                 raise ValueError(f"{name} must be positive")
+        if self.ik_jacobian not in ("analytic", "numeric"):
+            raise ValueError(f"ik_jacobian must be 'analytic' or 'numeric', not {self.ik_jacobian!r}")
         if self.settle_s < 0 or self.eye_margin_deg < 0 or self.fit_margin_px < 0:
             raise ValueError("settle_s, eye_margin_deg and fit_margin_px must not be negative")
