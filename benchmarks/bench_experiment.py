@@ -3,9 +3,11 @@
 Run: ``.venv/bin/python benchmarks/bench_experiment.py`` (or ``make bench``). Prints figures; asserts nothing.
 
 Each path runs the same seed end to end: ``sim.frames = "every"`` draws every captured stereo pair at capture (the
-serial path), ``"on_demand"`` only the pairs someone looks at (the controller's perception, after its gaze gate).
-Both give the same commands at every tick (``tests/test_wok.py``). The simulator alone is the backend stepping a
-held command at the same rates, drawing every pair. The breakdown is the run's ``wall_breakdown_s``.
+serial path), ``"on_demand"`` only the pairs someone looks at (the controller's perception, after its gaze gate),
+``"ahead"`` every pair at capture in a second process while physics and control go on. All give the same commands
+at every tick (``tests/test_wok.py``). ``--ik-jacobian analytic`` times the fixation IK's analytic Jacobian. The
+simulator alone is the backend stepping a held command at the same rates, drawing every pair. The breakdown is the
+run's ``wall_breakdown_s``.
 """
 
 from __future__ import annotations
@@ -36,8 +38,9 @@ def simulator_alone(seconds: float) -> float:
     return factor
 
 
-def experiment(seed: int, frames: str) -> dict:
-    run = prepare(WOK, load_settings(overrides={"seed": seed, "sim.frames": frames}, defaults=WOK.scene()))
+def experiment(seed: int, frames: str, jacobian: str) -> dict:
+    overrides = {"seed": seed, "sim.frames": frames, "gaze.ik_jacobian": jacobian}
+    run = prepare(WOK, load_settings(overrides=overrides, defaults=WOK.scene()))
     metrics = execute(run)
     stats = run.backend.stats
     metrics["frames"] = (stats.frames_drawn, stats.frames_captured)
@@ -45,27 +48,30 @@ def experiment(seed: int, frames: str) -> dict:
     return metrics
 
 
-def main(seed: int, seconds: float) -> None:
+def main(seed: int, seconds: float, jacobian: str) -> None:
     alone = simulator_alone(seconds)
     print(f"simulator alone (physics 500 Hz, every stereo pair drawn at 30 Hz, image noise): real-time factor "
           f"{alone:.2f}x")
-    results = {frames: experiment(seed, frames) for frames in ("every", "on_demand")}
+    results = {frames: experiment(seed, frames, jacobian) for frames in ("every", "on_demand", "ahead")}
     for frames, m in results.items():
         b = m["wall_breakdown_s"]
         drawn, captured = m["frames"]
-        print(f"whole wok experiment, frames {frames}: {m['sim_time_s']:.1f} s simulated in {m['wall_time_s']:.1f} s, "
+        print(f"whole wok experiment, frames {frames}, fixation IK {jacobian}: {m['sim_time_s']:.1f} s simulated "
+              f"in {m['wall_time_s']:.1f} s, "
               f"real-time factor {m['realtime_factor']:.2f}x ({m['realtime_factor'] / alone:.2f} of the simulator "
               f"alone); success {m['success']}; {drawn} of {captured} pairs drawn")
         print(f"  wall time: physics {b['physics']:.1f} s, rendering {b['rendering']:.1f} s, perception "
               f"{b['perception']:.1f} s, control {b['control']:.1f} s, other {b['other']:.1f} s; the controller's "
               f"share {b['controller_share']:.1%} (goal <= 15 %)")
-    speedup = results["every"]["wall_time_s"] / results["on_demand"]["wall_time_s"]
-    print(f"on demand against every frame: {speedup:.2f}x faster (goal 2x)")
+    for frames in ("on_demand", "ahead"):
+        speedup = results["every"]["wall_time_s"] / results[frames]["wall_time_s"]
+        print(f"{frames} against every frame at capture: {speedup:.2f}x faster (goal 2x)")
 
 
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--seconds", type=float, default=5.0, help="simulated seconds of the simulator alone")
+    parser.add_argument("--ik-jacobian", choices=("numeric", "analytic"), default="numeric")
     args = parser.parse_args()
-    main(args.seed, args.seconds)
+    main(args.seed, args.seconds, args.ik_jacobian)

@@ -31,6 +31,7 @@ def main(scenes: int = 20, repeats: int = 20) -> None:
         random_scene(backend, nominal, rng)
         frame = backend.read().stereo
         assert frame is not None
+        _ = frame.left, frame.right  # drawn now (frames are drawn when first looked at), not inside the timing
         for _ in range(repeats):
             start = time.perf_counter()
             percept = perception.perceive(frame)

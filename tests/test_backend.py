@@ -108,6 +108,35 @@ def test_a_frame_drawn_on_demand_is_the_frame_drawn_at_capture(profile: RobotPro
     on_demand.close()
 
 
+def test_frames_drawn_ahead_in_a_second_process_are_the_frames_drawn_at_capture(profile: RobotProfile) -> None:
+    """Oracle: the serial path. Half the frames are looked at as they arrive (drawn by the second process), the
+    rest only at the end, long after their slot in shared memory was drawn over (drawn again here)."""
+    every = SimBackend(settings(seed=6, **{"sim.frames": "every"}), profile)
+    ahead = SimBackend(settings(seed=6, **{"sim.frames": "ahead"}), profile)
+    command = _moving_head(profile)
+    pairs: dict[int, list] = {}
+    for _ in range(60):
+        for sim in (every, ahead):
+            sim.send(command)
+            sim.step()
+        eager, drawn = every.read().stereo, ahead.read().stereo
+        if eager is None or drawn is None:  # none delivered yet (the latency)
+            assert eager is None and drawn is None
+            continue
+        assert eager.sequence == drawn.sequence
+        if eager.sequence % 2 == 0 and eager.sequence not in pairs:
+            _ = drawn.left  # at once
+        pairs[eager.sequence] = [eager, drawn]
+    assert len(pairs) >= 15
+    for eager, drawn in pairs.values():
+        for side in SIDES:
+            np.testing.assert_array_equal(drawn.image(side), eager.image(side))
+    process = ahead._ahead._process  # type: ignore[union-attr]
+    ahead.close()
+    assert process.poll() is not None  # the drawing process is gone
+    every.close()
+
+
 def test_bad_commands_never_reach_the_robot(profile: RobotProfile) -> None:
     zero = Command.zero(profile)
     with pytest.raises(CommandError, match="finite"):

@@ -161,13 +161,14 @@ def test_a_wok_turned_and_placed_elsewhere_along_the_counter_is_grasped(position
 
 
 @pytest.mark.slow
-def test_drawing_frames_on_demand_changes_nothing_in_a_run() -> None:
+def test_drawing_frames_on_demand_or_ahead_changes_nothing_in_a_run() -> None:
     """Oracle: the serial path that draws every frame at capture. The first 14 s of a run (search, drive, the
-    grasp begun) must give the same command at every tick, while far fewer frames are drawn."""
+    grasp begun) must give the same command at every tick when frames are drawn on demand (far fewer of them)
+    and when they are drawn ahead in a second process."""
     from dualservo.settings import load_settings
 
     runs, commands = {}, {}
-    for frames in ("every", "on_demand"):
+    for frames in ("every", "on_demand", "ahead"):
         settings = load_settings(overrides={"seed": 3, "sim.frames": frames}, defaults=WOK.scene())
         runs[frames] = prepare(WOK, settings)
         sent: list[np.ndarray] = []
@@ -178,10 +179,13 @@ def test_drawing_frames_on_demand_changes_nothing_in_a_run() -> None:
             sent.append(np.concatenate([*c.arms.values(), c.head, c.platform_twist, list(c.hands.values())]))
 
         execute(runs[frames], on_tick=keep, time_limit_s=14.0)
+        runs[frames].backend.close()
     stats = {frames: run.backend.stats for frames, run in runs.items()}
     print(f"\nframes drawn: {stats['every'].frames_drawn} at capture, {stats['on_demand'].frames_drawn} on demand "
-          f"(of {stats['on_demand'].frames_captured}); phases reached {runs['on_demand'].trace.phase[-1]}")
-    assert len(commands["every"]) == len(commands["on_demand"]) > 1000
+          f"(of {stats['on_demand'].frames_captured}), {stats['ahead'].frames_drawn} ahead; phase reached "
+          f"{runs['on_demand'].trace.phase[-1]}")
+    assert len(commands["every"]) == len(commands["on_demand"]) == len(commands["ahead"]) > 1000
     np.testing.assert_array_equal(np.array(commands["every"]), np.array(commands["on_demand"]))
+    np.testing.assert_array_equal(np.array(commands["every"]), np.array(commands["ahead"]))
     assert stats["on_demand"].frames_captured == stats["every"].frames_drawn
     assert stats["on_demand"].frames_drawn < 0.8 * stats["every"].frames_drawn

@@ -18,7 +18,9 @@ How the true robot moves (all hidden from the controller):
   carrying the encoder readings of its capture time. A frame's images are
   drawn when first looked at (``sim.frames = "on_demand"``), from a copy of
   the scene at capture: the same pixels, and no cost for the frames that the
-  controller's gaze gate turns away or that are superseded unseen.
+  controller's gaze gate turns away or that are superseded unseen. With
+  ``sim.frames = "ahead"`` every pair is drawn at capture in a second process
+  (``sim/ahead.py``) while physics and control go on: the same pixels again.
 """
 
 from __future__ import annotations
@@ -34,6 +36,7 @@ import numpy as np
 
 from dualservo.robot.profile import SIDES, RobotProfile, Side, load_profile
 from dualservo.robot.types import Command, SensorReading, StereoFrame, Wrench
+from dualservo.sim.ahead import AheadRenderer
 from dualservo.sim.gap import GapSample, apply_gap, draw_gap, gap_parameters
 from dualservo.sim.rendering import ImageNoise, Renderer
 from dualservo.sim.world import World, build_world
@@ -96,6 +99,8 @@ class SimBackend:
         self._image_shape = (camera.height, camera.width, 3)
         self._noise = ImageNoise(parameters.image_noise, self._image_shape, self._streams.image)
         self._scenes: list[mujoco.MjData] = []  # spare copies of the scene for frames drawn on demand
+        self._ahead: AheadRenderer | None = None  # the drawing process (sim.frames = "ahead")
+        self._scene_qpos = np.zeros(self.model.nq)  # the joint positions whose kinematics are in data now
         self.reset()
 
     # --- the robot boundary -------------------------------------------------------------
@@ -147,8 +152,11 @@ class SimBackend:
 
     def step(self) -> None:
         start, drawing = wallclock.perf_counter(), self.stats.render_seconds
+        ahead = self.settings.sim.frames == "ahead"
         for _ in range(self._substeps):
             self._drive(self.model.opt.timestep)
+            if ahead:  # mj_step leaves the kinematics of the positions it began from
+                self._scene_qpos[:] = self.data.qpos
             mujoco.mj_step(self.model, self.data)
             self.stats.physics_steps += 1
             self._cameras()
@@ -177,6 +185,7 @@ class SimBackend:
             mujoco.mj_step(self.model, self.data)
         self.data.time = 0.0
         mujoco.mj_forward(self.model, self.data)
+        self._scene_qpos[:] = self.data.qpos
         self._pending: deque[_PendingFrame] = deque()
         self._latest_frame: StereoFrame | None = None
         self._next_capture = 0.0
@@ -187,6 +196,9 @@ class SimBackend:
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
+        if self._ahead is not None:
+            self._ahead.close()
+            self._ahead = None
 
     def __enter__(self) -> SimBackend:
         return self
@@ -301,6 +313,11 @@ class SimBackend:
         q = self._encoders()
         if self.settings.sim.frames == "every":
             frame = StereoFrame(*self._draw(self.data, offsets), now, q, self._sequence)
+        elif self.settings.sim.frames == "ahead":
+            qpos = self._scene_qpos.copy()
+            self._drawing_process().submit(self._sequence, qpos, offsets)
+            self.stats.frames_drawn += 1
+            frame = StereoFrame.deferred(_Drawn(self, self._sequence, qpos, offsets), now, q, self._sequence)
         else:
             scene = self._scenes.pop() if self._scenes else mujoco.MjData(self.model)
             mujoco.mj_copyData(scene, self.model, self.data)  # what the cameras see now, positions computed
@@ -309,6 +326,30 @@ class SimBackend:
         self._sequence += 1
         self.stats.frames_captured += 1
         self._pending.append(_PendingFrame(now + self.gap.parameters.camera_latency_s, frame))
+
+    def _drawing_process(self) -> AheadRenderer:
+        if self._ahead is None:
+            camera = self._profile.cameras["left"]
+            noise = self._noise.fields
+            self._ahead = AheadRenderer(self.model, (camera.device, self._profile.cameras["right"].device),
+                                        camera.width, camera.height, noise)
+        return self._ahead
+
+    def _images_drawn(self, sequence: int, qpos: np.ndarray,
+                      offsets: list[tuple[int, int]]) -> tuple[np.ndarray, np.ndarray]:
+        """Frame ``sequence``'s images from the drawing process (or drawn here, the same, if drawn over)."""
+        start = wallclock.perf_counter()
+        images = self._drawing_process().images(sequence)
+        self.stats.render_seconds += wallclock.perf_counter() - start
+        if images is not None:
+            for image in images:
+                image.setflags(write=False)
+            return images
+        scene = mujoco.MjData(self.model)
+        scene.qpos[:] = qpos
+        mujoco.mj_kinematics(self.model, scene)
+        mujoco.mj_camlight(self.model, scene)
+        return self._draw(scene, offsets)
 
     def _draw(self, data: mujoco.MjData, offsets: list[tuple[int, int]]) -> tuple[np.ndarray, np.ndarray]:
         """Both eyes' images of the scene in ``data``, with the image noise at ``offsets``."""
@@ -323,6 +364,16 @@ class SimBackend:
         self.stats.frames_drawn += 1
         self.stats.render_seconds += wallclock.perf_counter() - start
         return left, right
+
+
+class _Drawn:
+    """A frame's images from the drawing process, copied out when first looked at."""
+
+    def __init__(self, backend: SimBackend, sequence: int, qpos: np.ndarray, offsets: list[tuple[int, int]]) -> None:
+        self.backend, self.sequence, self.qpos, self.offsets = backend, sequence, qpos, offsets
+
+    def __call__(self) -> tuple[np.ndarray, np.ndarray]:
+        return self.backend._images_drawn(self.sequence, self.qpos, self.offsets)
 
 
 class _Deferred:

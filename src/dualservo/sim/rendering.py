@@ -86,6 +86,11 @@ class ImageNoise:
             self._plus = np.maximum(noise, 0).astype(np.uint8)
             self._minus = np.maximum(-noise, 0).astype(np.uint8)
 
+    @property
+    def fields(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """(plus, minus): the noise field's positive and negative parts (None without noise)."""
+        return None if self._plus is None or self._minus is None else (self._plus, self._minus)
+
     def draw(self, shape: tuple[int, ...]) -> tuple[int, int]:
         """The window's offset for the next frame of ``shape`` (H, W, ...): drawn at capture, applied later."""
         if self._plus is None:

@@ -44,7 +44,9 @@ class SimSettings:
     camera_rate_hz: float = 30.0
     settle_s: float = 0.5  # physics run at reset so that sag and objects settle [s]
     # "on_demand": a captured pair is drawn when someone first looks at its images, as the cameras saw it at capture
-    # (identical images); "every": each pair is drawn at capture (the serial path, for comparison)
+    # (identical images); "every": each pair is drawn at capture (the serial path, for comparison); "ahead": each
+    # pair is drawn at capture in a second process, while physics and control go on (for a single run on a machine
+    # with a core to spare)
     frames: str = "on_demand"
     gap: GapSettings = field(default_factory=GapSettings)
 
@@ -56,8 +58,8 @@ class SimSettings:
             raise InvalidFieldError("physics_rate_hz", "must be a whole multiple of control_rate_hz")
         if self.settle_s < 0:
             raise InvalidFieldError("settle_s", "must not be negative")
-        if self.frames not in ("on_demand", "every"):
-            raise InvalidFieldError("frames", f"must be 'on_demand' or 'every', not {self.frames!r}")
+        if self.frames not in ("on_demand", "every", "ahead"):
+            raise InvalidFieldError("frames", f"must be 'on_demand', 'every' or 'ahead', not {self.frames!r}")
 
 
 @dataclass(frozen=True, slots=True)

@@ -1,0 +1,169 @@
+"""Eye images drawn ahead, in a second process, while physics and control go on (``sim.frames = "ahead"``).
+
+At each capture the backend sends the scene's joint positions to the drawing
+process, which sets them in its own copy of the model, computes the
+kinematics and draws both eyes, with the image noise, into a ring of shared
+memory slots; the frame's images are copied out when first looked at. The
+positions sent are those the physics step began from: the ones whose
+kinematics MuJoCo leaves in ``MjData`` after ``mj_step``, which the serial
+path draws; the pixels are the same.
+
+A frame looked at so late that its slot was drawn over (more than
+``slots`` captures later) is drawn again in the looking process, from the same
+positions.
+"""
+
+from __future__ import annotations
+
+import os
+import pickle
+import subprocess
+import sys
+import tempfile
+import time as wallclock
+from dataclasses import dataclass
+from multiprocessing.connection import Client, Connection, Listener
+from multiprocessing.shared_memory import SharedMemory
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from dualservo.errors import DualservoError
+
+SLOTS = 8  # frames in flight (captured, not yet copied out); at 30 Hz, 0.27 s of frames
+
+
+@dataclass(frozen=True, slots=True)
+class _Setup:
+    model: bytes  # the pickled MjModel, with the reality gap applied
+    cameras: tuple[str, str]
+    width: int
+    height: int
+    noise: tuple[np.ndarray, np.ndarray] | None  # (plus, minus) windows of the image noise field
+    memory: str  # the shared memory's name
+
+
+def _serve(connection: Connection) -> None:
+    """The drawing process: draws each scene it is sent into its slot and says so."""
+    import cv2
+    import mujoco
+
+    from dualservo.sim.gl import choose_gl_backend
+    from dualservo.sim.rendering import Renderer
+
+    choose_gl_backend()
+    setup: _Setup = connection.recv()
+    model = pickle.loads(setup.model)
+    data = mujoco.MjData(model)
+    renderer = Renderer(model, setup.width, setup.height)
+    memory = SharedMemory(name=setup.memory)
+    from multiprocessing import resource_tracker
+
+    resource_tracker.unregister(memory._name, "shared_memory")  # type: ignore[attr-defined]  # the owner unlinks it
+    images = np.ndarray((SLOTS, 2, setup.height, setup.width, 3), np.uint8, memory.buf)
+    connection.send("ready")
+    while True:
+        try:
+            request = connection.recv()
+        except (EOFError, OSError):  # the looking process went away without closing
+            break
+        if request is None:
+            break
+        sequence, qpos, offsets = request
+        data.qpos[:] = qpos
+        mujoco.mj_kinematics(model, data)
+        mujoco.mj_camlight(model, data)
+        slot = sequence % SLOTS
+        for k, camera in enumerate(setup.cameras):
+            image = renderer.render(data, camera)
+            if setup.noise is not None:
+                plus, minus = setup.noise
+                dy, dx = offsets[k]
+                image = cv2.add(cv2.subtract(image, minus[dy : dy + setup.height, dx : dx + setup.width]),
+                                plus[dy : dy + setup.height, dx : dx + setup.width])
+            images[slot, k] = image
+        connection.send(sequence)
+    renderer.close()
+    del images
+    memory.close()
+
+
+class AheadRenderer:
+    """The looking process's side: sends scenes to draw, hands out the images when asked."""
+
+    def __init__(self, model: Any, cameras: tuple[str, str], width: int, height: int,
+                 noise: tuple[np.ndarray, np.ndarray] | None) -> None:
+        self.shape = (height, width, 3)
+        self._memory = SharedMemory(create=True, size=SLOTS * 2 * height * width * 3)
+        self._images = np.ndarray((SLOTS, 2, height, width, 3), np.uint8, self._memory.buf)
+        setup = _Setup(pickle.dumps(model), cameras, width, height, noise, self._memory.name)
+        # A fresh interpreter (not a fork: its own GL context, no copied threads; not multiprocessing's spawn,
+        # which would import the caller's main script again), met on a private socket.
+        self._folder = tempfile.TemporaryDirectory(prefix="dualservo-eyes-")
+        address = str(Path(self._folder.name) / "socket")
+        key = os.urandom(16)
+        with Listener(address, family="AF_UNIX", authkey=key) as listener:
+            self._process = subprocess.Popen([sys.executable, "-m", "dualservo.sim.ahead", address],
+                                             stdin=subprocess.PIPE)
+            assert self._process.stdin is not None
+            self._process.stdin.write(key)
+            self._process.stdin.close()
+            listener._listener._socket.settimeout(60.0)  # type: ignore[attr-defined]
+            try:
+                self._connection = listener.accept()
+            except OSError:
+                self._process.kill()
+                raise DualservoError("the eye-drawing process did not start (sim.frames = 'ahead'); "
+                                     "try sim.frames = 'on_demand'") from None
+        self._connection.send(setup)
+        self._drawn = -1  # newest sequence the drawing process has finished
+        self._sent = -1
+        self.wait_seconds = 0.0  # [s] the looking process waited for images
+        if not self._connection.poll(60.0) or self._connection.recv() != "ready":
+            self.close()
+            raise DualservoError("the eye-drawing process could not draw (sim.frames = 'ahead'); "
+                                 "try sim.frames = 'on_demand'")
+
+    def submit(self, sequence: int, qpos: np.ndarray, offsets: list[tuple[int, int]]) -> None:
+        """Draw the scene at joint positions ``qpos`` as frame ``sequence`` (sequences increase by one)."""
+        self._collect(block=False)
+        self._connection.send((sequence, qpos, offsets))
+        self._sent = sequence
+
+    def images(self, sequence: int) -> tuple[np.ndarray, np.ndarray] | None:
+        """Copies of frame ``sequence``'s images once drawn; None if its slot has since been drawn over."""
+        start = wallclock.perf_counter()
+        while self._drawn < sequence:
+            self._collect(block=True)
+        out = None
+        if self._sent - sequence < SLOTS:  # not drawn over yet: no later frame in its slot was sent
+            out = (self._images[sequence % SLOTS, 0].copy(), self._images[sequence % SLOTS, 1].copy())
+        self.wait_seconds += wallclock.perf_counter() - start
+        return out
+
+    def _collect(self, block: bool) -> None:
+        while block or self._connection.poll():
+            if self._process.poll() is not None and not self._connection.poll():
+                raise DualservoError("the eye-drawing process stopped (sim.frames = 'ahead')")
+            if block and not self._connection.poll(1.0):
+                continue
+            self._drawn = self._connection.recv()
+            block = False
+
+    def close(self) -> None:
+        if self._process.poll() is None:
+            try:
+                self._connection.send(None)
+                self._process.wait(5.0)
+            except (BrokenPipeError, OSError, subprocess.TimeoutExpired):
+                self._process.kill()
+        self._connection.close()
+        del self._images
+        self._memory.close()
+        self._memory.unlink()
+        self._folder.cleanup()
+
+
+if __name__ == "__main__":  # the drawing process: python -m dualservo.sim.ahead SOCKET (the key on stdin)
+    _serve(Client(sys.argv[1], family="AF_UNIX", authkey=sys.stdin.buffer.read()))
