@@ -352,3 +352,27 @@ def test_out_of_reach_again_or_nowhere_to_stand_is_a_safe_stop_that_says_why(fai
         assert "out of reach from where the platform stands" in message and "45 mm short" in message
     else:
         assert "could not stand anywhere better" in message and failure in message
+
+
+def test_the_counter_edge_seen_again_where_it_was_keeps_the_platform_goal() -> None:
+    """Oracle: the edge's geometry (along y at x = 0.40): a sighting 5 mm off the line and 0.5 deg turned is the
+    same edge with a 10 mm tolerance, 20 mm off or 3 deg turned is not; with no tolerance only the same estimate."""
+    from dualservo.gaze import GazeSearch, SearchArea
+    from dualservo.tasks.approach import PlatformApproach
+    from dualservo.tasks.settings import ApproachSettings
+
+    def approach(distance: float) -> PlatformApproach:
+        a = PlatformApproach(NOMINAL, TAUGHT, ApproachSettings(replan_edge_distance=distance),
+                             GazeSearch(SearchArea()))
+        a._planned_table = EDGE
+        return a
+
+    near = TableEstimate(EDGE.yaw + math.radians(0.5), EDGE.point + np.array([0.005, 0.30, 0.0]))
+    off = TableEstimate(EDGE.yaw, EDGE.point + np.array([0.02, 0.0, 0.0]))
+    turned = TableEstimate(EDGE.yaw + math.radians(3.0), EDGE.point)
+    tolerant, strict = approach(0.01), approach(0.0)
+    assert tolerant._same_edge(EDGE) and tolerant._same_edge(near)
+    assert not tolerant._same_edge(off) and not tolerant._same_edge(turned) and not tolerant._same_edge(None)
+    assert strict._same_edge(EDGE) and not strict._same_edge(near)
+    with pytest.raises(ValueError, match="replan_edge_distance"):
+        ApproachSettings(replan_edge_distance=-0.01)

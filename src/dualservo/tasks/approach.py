@@ -81,7 +81,7 @@ class PlatformApproach:
     def _replan(self, context: TickContext, targets: dict[Side, tuple[np.ndarray, np.ndarray]]) -> str | None:
         """Choose the platform's goal again if the objects or the counter's edge changed; a failure, if any."""
         anchor = self._anchor(context)
-        if self._planned_at is not None and context.table is self._planned_table:
+        if self._planned_at is not None and self._same_edge(context.table):
             moved = float(np.linalg.norm(anchor[:3, 3] - self._planned_at[:3, 3]))
             turned = abs(wrap_angle(yaw(anchor) - yaw(self._planned_at)))
             if moved < self.settings.replan_distance and turned < np.radians(self.settings.replan_yaw_deg):
@@ -100,6 +100,19 @@ class PlatformApproach:
                     f"({plan.blocked_by_counter} more overlap the counter)")
         self._object_platform = np.linalg.solve(anchor, planar_pose(*plan.pose))
         return None
+
+    def _same_edge(self, table: TableEstimate | None) -> bool:
+        """The counter's edge as when the goal was chosen: the same estimate, or (with ``replan_edge_distance``
+        positive) one within that distance and ``replan_yaw_deg`` of it."""
+        planned = self._planned_table
+        if table is planned:
+            return True
+        limit = self.settings.replan_edge_distance
+        if table is None or planned is None or limit <= 0:
+            return False
+        normal = np.array([-np.sin(planned.yaw), np.cos(planned.yaw)])
+        offset = abs(float(normal @ (table.point[:2] - planned.point[:2])))
+        return offset < limit and abs(wrap_angle(table.yaw - planned.yaw)) < np.radians(self.settings.replan_yaw_deg)
 
     def platform_target(self, context: TickContext) -> np.ndarray:
         """(3,) x, y, yaw in W: the planned pose relative to the object, for the object's latest estimate."""

@@ -102,9 +102,14 @@ class ApproachSettings:
     lost_after_frames: int = 20  # looked for in this many frames in a row while driving and not seen: search again
     replan_distance: float = 0.02  # [m] the objects moved this far since the platform's goal was chosen: again
     replan_yaw_deg: float = 2.0
+    # [m] the counter's edge seen again within this of where it was (and replan_yaw_deg) keeps the goal; 0: every
+    # new sighting of the edge chooses it again (what the committed evaluations ran with: about 45 plans a run)
+    replan_edge_distance: float = 0.0
     reach: ReachSettings = field(default_factory=ReachSettings)  # where the platform may stand
 
     def __post_init__(self) -> None:
+        if self.replan_edge_distance < 0:
+            raise ValueError("replan_edge_distance must not be negative")
         if min(self.search_dwell_s, self.timeout_s, self.fresh_s) <= 0 or self.lost_after_frames < 1:
             raise ValueError("search_dwell_s, timeout_s and fresh_s must be positive, lost_after_frames at least 1")
 
