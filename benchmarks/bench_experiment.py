@@ -5,7 +5,9 @@ Run: ``.venv/bin/python benchmarks/bench_experiment.py`` (or ``make bench``). Pr
 Each path runs the same seed end to end: ``sim.frames = "every"`` draws every captured stereo pair at capture (the
 serial path), ``"on_demand"`` only the pairs someone looks at (the controller's perception, after its gaze gate),
 ``"ahead"`` every pair at capture in a second process while physics and control go on. All give the same commands
-at every tick (``tests/test_wok.py``). ``--ik-jacobian analytic`` times the fixation IK's analytic Jacobian. The
+at every tick (``tests/test_wok.py``). A last run adds the controller's speed switches that change results slightly
+and are not yet the defaults (the committed evaluations ran without them): the analytic fixation IK, keeping the
+platform's goal while the counter's edge is seen where it was, and segmenting only around the predictions. The
 simulator alone is the backend stepping a held command at the same rates, drawing every pair. The breakdown is the
 run's ``wall_breakdown_s``.
 """
@@ -38,8 +40,11 @@ def simulator_alone(seconds: float) -> float:
     return factor
 
 
-def experiment(seed: int, frames: str, jacobian: str) -> dict:
-    overrides = {"seed": seed, "sim.frames": frames, "gaze.ik_jacobian": jacobian}
+SWITCHES = {"gaze.ik_jacobian": "analytic", "tasks.approach.replan_edge_distance": 0.01, "perception.focus": True}
+
+
+def experiment(seed: int, frames: str, switches: bool = False) -> dict:
+    overrides = {"seed": seed, "sim.frames": frames, **(SWITCHES if switches else {})}
     run = prepare(WOK, load_settings(overrides=overrides, defaults=WOK.scene()))
     metrics = execute(run)
     stats = run.backend.stats
@@ -48,22 +53,23 @@ def experiment(seed: int, frames: str, jacobian: str) -> dict:
     return metrics
 
 
-def main(seed: int, seconds: float, jacobian: str) -> None:
+def main(seed: int, seconds: float) -> None:
     alone = simulator_alone(seconds)
     print(f"simulator alone (physics 500 Hz, every stereo pair drawn at 30 Hz, image noise): real-time factor "
           f"{alone:.2f}x")
-    results = {frames: experiment(seed, frames, jacobian) for frames in ("every", "on_demand", "ahead")}
+    results = {frames: experiment(seed, frames) for frames in ("every", "on_demand", "ahead")}
+    results["on_demand + switches"] = experiment(seed, "on_demand", switches=True)
     for frames, m in results.items():
         b = m["wall_breakdown_s"]
         drawn, captured = m["frames"]
-        print(f"whole wok experiment, frames {frames}, fixation IK {jacobian}: {m['sim_time_s']:.1f} s simulated "
+        print(f"whole wok experiment, frames {frames}: {m['sim_time_s']:.1f} s simulated "
               f"in {m['wall_time_s']:.1f} s, "
               f"real-time factor {m['realtime_factor']:.2f}x ({m['realtime_factor'] / alone:.2f} of the simulator "
               f"alone); success {m['success']}; {drawn} of {captured} pairs drawn")
         print(f"  wall time: physics {b['physics']:.1f} s, rendering {b['rendering']:.1f} s, perception "
               f"{b['perception']:.1f} s, control {b['control']:.1f} s, other {b['other']:.1f} s; the controller's "
               f"share {b['controller_share']:.1%} (goal <= 15 %)")
-    for frames in ("on_demand", "ahead"):
+    for frames in ("on_demand", "ahead", "on_demand + switches"):
         speedup = results["every"]["wall_time_s"] / results[frames]["wall_time_s"]
         print(f"{frames} against every frame at capture: {speedup:.2f}x faster (goal 2x)")
 
@@ -72,6 +78,5 @@ if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--seconds", type=float, default=5.0, help="simulated seconds of the simulator alone")
-    parser.add_argument("--ik-jacobian", choices=("numeric", "analytic"), default="numeric")
     args = parser.parse_args()
-    main(args.seed, args.seconds, args.ik_jacobian)
+    main(args.seed, args.seconds)

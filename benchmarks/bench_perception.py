@@ -7,6 +7,7 @@ Both markers and all objects, over seeded random scenes, on one core
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import time
 
 import cv2
@@ -15,6 +16,7 @@ import numpy as np
 from dualservo.evaluation.perception import random_scene
 from dualservo.model import NominalModel
 from dualservo.perception import Perception
+from dualservo.perception.regions import Focus
 from dualservo.settings import load_settings
 from dualservo.sim import SimBackend
 
@@ -25,8 +27,9 @@ def main(scenes: int = 20, repeats: int = 20) -> None:
     backend = SimBackend(settings)
     nominal = NominalModel(backend.profile)
     perception = Perception(nominal, settings.perception, settings.objects)
+    focused = Perception(nominal, dataclasses.replace(settings.perception, focus=True), settings.objects)
     rng = np.random.default_rng(0)
-    times, parts = [], {"markers": 0, "objects": 0}
+    times, parts, focus_times = [], {"markers": 0, "objects": 0}, []
     for _ in range(scenes):
         random_scene(backend, nominal, rng)
         frame = backend.read().stereo
@@ -38,11 +41,21 @@ def main(scenes: int = 20, repeats: int = 20) -> None:
             times.append(time.perf_counter() - start)
         parts["markers"] += len(percept.markers)
         parts["objects"] += len(percept.objects)
+        # Predictions where the whole-image percept found things, as a fresh track would give them.
+        objects = {name: (o.T_world_object, 0.03 + 0.002) for name, o in percept.objects.items() if o.complete}
+        focus = Focus(tuple(m.position for m in percept.markers), 0.05 + 0.015, objects)
+        for _ in range(repeats):
+            start = time.perf_counter()
+            focused.perceive(frame, list(objects), focus=focus)
+            focus_times.append(time.perf_counter() - start)
     backend.close()
     ms = np.array(times) * 1e3
     print(f"full perception of a stereo pair (markers, wok, cup, carton), {scenes} scenes x {repeats}: "
           f"median {np.median(ms):.2f} ms, p90 {np.percentile(ms, 90):.2f} ms, one core "
           f"({parts['markers'] / scenes:.1f} markers and {parts['objects'] / scenes:.1f} objects found per scene)")
+    ms = np.array(focus_times) * 1e3
+    print(f"  searching only around fresh predictions (perception.focus): median {np.median(ms):.2f} ms, "
+          f"p90 {np.percentile(ms, 90):.2f} ms (goal 3 ms)")
 
 
 if __name__ == "__main__":

@@ -122,3 +122,63 @@ def test_one_good_image_still_finds_the_cup(profile: RobotProfile, nominal: Nomi
     assert one.objects["cup"].quality < both.objects["cup"].quality
     assert one.markers == ()
     backend.close()
+
+
+def test_searching_around_the_predictions_finds_what_the_whole_image_shows(profile: RobotProfile,
+                                                                           nominal: NominalModel) -> None:
+    """Oracle: perception of the whole images. With boxes around predictions taken from that percept (objects
+    where it found them, markers where it triangulated them), the same markers and poses come out, to the bit; a
+    prediction 40 cm off finds nothing of that object; a box that cuts a blob falls back to the whole image."""
+    import dataclasses
+
+    from dualservo.perception.regions import Focus
+
+    config = settings(seed=41)
+    backend = SimBackend(config, profile)
+    whole = Perception(nominal, config.perception, config.objects)
+    focused = Perception(nominal, dataclasses.replace(config.perception, focus=True), config.objects)
+    rng = np.random.default_rng(41)
+    compared = 0
+    for _ in range(6):
+        random_scene(backend, nominal, rng)
+        frame = next_frame(backend)
+        full = whole.perceive(frame)
+        if not full.objects or not full.markers:
+            continue
+        objects = {name: (obs.T_world_object, 0.03) for name, obs in full.objects.items() if obs.complete}
+        focus = Focus(tuple(m.position for m in full.markers), 0.05, objects)
+        seen = focused.perceive(frame, list(objects), focus=focus)
+        assert [m.position.tolist() for m in seen.markers] == [m.position.tolist() for m in full.markers]
+        for name in objects:
+            np.testing.assert_array_equal(seen.objects[name].T_world_object, full.objects[name].T_world_object)
+        compared += 1
+        name, (T, _) = next(iter(objects.items()))
+        away = np.array(T)
+        away[:3, 3] += [0.0, 0.8, 0.0]
+        assert name not in focused.perceive(frame, [name], focus=Focus((), 0.05, {name: (away, 0.0)})).objects
+        tight = {name: (T, -0.01)}  # boxes hugging the model points: the blobs (thicker) reach their edges
+        np.testing.assert_array_equal(focused.perceive(frame, [name], focus=Focus((), 0.05, tight)).objects[name]
+                                      .T_world_object, full.objects[name].T_world_object)
+    assert compared >= 3
+    backend.close()
+
+
+def test_a_box_around_a_blob_finds_it_alone_and_a_box_that_cuts_it_searches_everything(
+        profile: RobotProfile, nominal: NominalModel) -> None:
+    """Oracle: the whole image's blobs of the same colour."""
+    config = settings(seed=42)
+    backend = SimBackend(config, profile)
+    random_scene(backend, nominal, np.random.default_rng(42))
+    image = np.ascontiguousarray(next_frame(backend).left)
+    colour = config.perception.wok_handle
+    full = Segmentation(image).blobs(colour, 48)
+    assert len(full) >= 2
+    x, y, w, h = full[0].bbox
+    around = Segmentation(image, regions={colour: [(x - 10, y - 10, x + w + 10, y + h + 10)]})
+    alone = around.blobs(colour, 48)
+    assert len(alone) == 1 and alone[0].centroid.tolist() == full[0].centroid.tolist()
+    assert around._small is None  # the whole image was never looked at
+    cutting = Segmentation(image, regions={colour: [(x + 3, y + 3, x + w - 3, y + h - 3)]})
+    assert [b.centroid.tolist() for b in cutting.blobs(colour, 48)] == [b.centroid.tolist() for b in full]
+    assert cutting._small is not None
+    backend.close()

@@ -28,6 +28,7 @@ from dualservo.estimation import VISION_MODES, Estimate, StateEstimator, VisionM
 from dualservo.gaze import FixationIK, GazeDirector
 from dualservo.model import NominalModel
 from dualservo.perception import HeadEyeModel, Percept, Perception, StereoHealth
+from dualservo.perception.regions import Focus
 from dualservo.perception.table import TableEstimate
 from dualservo.robot.profile import SIDES, Side
 from dualservo.robot.types import Command, SensorReading, freeze
@@ -144,8 +145,10 @@ class Controller:
         usable = self.perception.usable_readings(frame)
         if usable:
             self.capture.update(frame.q_capture)
-        percept = self.perception.perceive(frame, self.estimator.wanted(), priors,
-                                           self.capture if usable else None, table_height)
+        wanted = self.estimator.wanted()
+        focus = self._focus(wanted, frame.capture_time) if usable else None
+        percept = self.perception.perceive(frame, wanted, priors, self.capture if usable else None, table_height,
+                                           focus)
         self.stereo_health.add(percept)
         if percept.table is not None:
             self.table = percept.table
@@ -153,6 +156,23 @@ class Controller:
             return percept, frozenset(), False
         update = self.estimator.visual_update(percept, self.capture)
         return percept, update.hands_fixed, False
+
+
+    def _focus(self, wanted: list[str], capture_time: float) -> Focus | None:
+        """Where to look in the frame (``perception.focus``): around the predicted markers and objects, when
+        every object wanted was seen within ``focus_fresh_s``; None: everywhere."""
+        settings = self.perception.settings
+        if not settings.focus:
+            return None
+        objects = {}
+        for name in wanted:
+            estimate = self.estimator.objects[name].estimate(capture_time)
+            if estimate is None or estimate.age > settings.focus_fresh_s:
+                return None
+            objects[name] = (estimate.T_world_object, settings.focus_margin_m + estimate.sigma)
+        markers = tuple(hand.predicted_marker(self.capture) for hand in self.estimator.hands.values())
+        radius = self.estimator.settings.allocation_radius + max(self.profile.arms[s].marker_radius for s in SIDES)
+        return Focus(markers, radius, objects)
 
 
 def compose(nominal: NominalModel, settings: ControllerSettings, build_task: Callable[[FixationIK], Task],

@@ -19,8 +19,9 @@ from dualservo.perception.camera import StereoPair
 from dualservo.perception.head_eye import HeadEyeModel
 from dualservo.perception.markers import MarkerCandidate, MarkerDetector
 from dualservo.perception.objects import ObjectLocalizer, ObjectObservation, make_localizers
+from dualservo.perception.regions import Box, Focus, search_regions
 from dualservo.perception.segmentation import Segmentation, valid_image
-from dualservo.perception.settings import PerceptionSettings
+from dualservo.perception.settings import ColourClass, PerceptionSettings
 from dualservo.perception.table import TableEdgeDetector, TableEstimate
 from dualservo.robot.profile import SIDES, Side
 from dualservo.robot.types import StereoFrame
@@ -58,6 +59,17 @@ class Perception:
         self.table = TableEdgeDetector(settings)
         self._state = nominal.state()
 
+    def _regions(self, focus: Focus | None, stereo: StereoPair) -> dict[Side, dict[ColourClass, list[Box]]]:
+        if focus is None or not self.settings.focus:
+            return {}
+        extents = {}
+        for name in focus.objects:
+            extent = self.localizers[name].extent()
+            if extent is None:
+                return {}
+            extents[name] = extent
+        return search_regions(focus, stereo, self.settings.marker, extents)
+
     def usable_readings(self, frame: StereoFrame) -> bool:
         """The frame's capture readings are a finite joint vector of the robot's size."""
         q = np.asarray(frame.q_capture, dtype=float)
@@ -65,11 +77,12 @@ class Perception:
 
     def perceive(self, frame: StereoFrame, objects: Iterable[str] | None = None,
                  priors: Mapping[str, np.ndarray] | None = None, capture: KinematicState | None = None,
-                 table_height: float | None = None) -> Percept:
+                 table_height: float | None = None, focus: Focus | None = None) -> Percept:
         """Markers and the named objects (default all) in ``frame``; ``priors`` help label partial views.
 
         ``capture`` is the kinematic state of the frame's capture readings, if the caller has it.
-        With ``table_height`` [m] the counter's edge is found too, cast onto that height.
+        With ``table_height`` [m] the counter's edge is found too, cast onto that height. With ``focus`` (and
+        ``settings.focus``) markers and objects are searched only around where it predicts them.
         """
         start = time.perf_counter()
         if not self.usable_readings(frame):
@@ -82,11 +95,12 @@ class Perception:
         waiting = time.perf_counter()
         images = {side: frame.image(side) for side in SIDES}
         image_seconds = time.perf_counter() - waiting
+        regions = self._regions(focus, stereo)
         segmentations: dict[Side, Segmentation | None] = {}
         for side in SIDES:
             camera = self.profile.cameras[side]
             image = valid_image(images[side], (camera.height, camera.width))
-            segmentations[side] = Segmentation(image) if image is not None else None
+            segmentations[side] = Segmentation(image, regions=regions.get(side)) if image is not None else None
         usable = {side: segmentations[side] is not None for side in SIDES}
         markers: list[MarkerCandidate] = []
         mismatch = None

@@ -3,15 +3,18 @@
 Each image is converted to HSV once; every colour class thresholds that. A
 blob is an outer contour with its holes filled (a cup's dark opening belongs
 to the cup), described by pixel-count moments, so its centroid is sub-pixel.
+A colour class may be searched only inside given boxes (``perception/regions.py``).
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import cv2
 import numpy as np
 
+from dualservo.perception.regions import Box, within
 from dualservo.perception.settings import ColourClass
 
 
@@ -65,13 +68,50 @@ class Segmentation:
     thresholding every full image for every colour.
     """
 
-    def __init__(self, rgb: np.ndarray, scale: int = 2) -> None:
+    def __init__(self, rgb: np.ndarray, scale: int = 2, regions: Mapping[ColourClass, Sequence[Box]] | None = None,
+                 ) -> None:
         self.shape = rgb.shape[:2]
         self._rgb = rgb
         self._scale = scale
-        small = cv2.resize(rgb, (rgb.shape[1] // scale, rgb.shape[0] // scale), interpolation=cv2.INTER_NEAREST)
-        self._hsv_small = cv2.cvtColor(small, cv2.COLOR_RGB2HSV)
+        self._regions = {colour: within(boxes, self.shape, scale) for colour, boxes in (regions or {}).items()}
+        self._small: np.ndarray | None = None  # the whole image at half resolution, in HSV, once needed
         self._blobs: dict[tuple[ColourClass, float], list[Blob]] = {}
+
+    def _hsv_small(self) -> np.ndarray:
+        if self._small is None:
+            k, rgb = self._scale, self._rgb
+            small = cv2.resize(rgb, (rgb.shape[1] // k, rgb.shape[0] // k), interpolation=cv2.INTER_NEAREST)
+            self._small = cv2.cvtColor(small, cv2.COLOR_RGB2HSV)
+        return self._small
+
+    def _coarse(self, colour: ColourClass) -> Sequence[np.ndarray]:
+        """Outer contours of ``colour`` at half resolution: in its boxes if it has any and every contour lies
+        inside them, else in the whole image."""
+        boxes = self._regions.get(colour)
+        if boxes is not None:
+            k = self._scale
+            found: list[np.ndarray] = []
+            for x0, y0, x1, y1 in boxes:
+                crop = np.ascontiguousarray(self._rgb[y0:y1, x0:x1])
+                small = cv2.resize(crop, ((x1 - x0) // k, (y1 - y0) // k), interpolation=cv2.INTER_NEAREST)
+                contours, _ = cv2.findContours(self._threshold(cv2.cvtColor(small, cv2.COLOR_RGB2HSV), colour),
+                                               cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+                w, h = (x1 - x0) // k, (y1 - y0) // k
+                for contour in contours:
+                    bx, by, bw, bh = cv2.boundingRect(contour)
+                    cut = (bx == 0 and x0 > 0) or (by == 0 and y0 > 0) or \
+                        (bx + bw == w and x1 < self.shape[1] // k * k) or (by + bh == h and y1 < self.shape[0] // k * k)
+                    if cut:
+                        break  # a blob reaches the box's edge: search the whole image
+                    found.append(contour + (x0 // k, y0 // k))
+                else:
+                    continue
+                break
+            else:
+                return found
+        contours, _ = cv2.findContours(self._threshold(self._hsv_small(), colour), cv2.RETR_EXTERNAL,
+                                       cv2.CHAIN_APPROX_SIMPLE)
+        return contours
 
     @staticmethod
     def _threshold(hsv: np.ndarray, colour: ColourClass) -> np.ndarray:
@@ -97,8 +137,7 @@ class Segmentation:
 
     def _find(self, colour: ColourClass, min_area: float) -> list[Blob]:
         k = self._scale
-        coarse, _ = cv2.findContours(self._threshold(self._hsv_small, colour), cv2.RETR_EXTERNAL,
-                                     cv2.CHAIN_APPROX_SIMPLE)
+        coarse = self._coarse(colour)
         height, width = self.shape
         blobs: list[Blob] = []
         for contour in coarse:

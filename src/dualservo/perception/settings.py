@@ -66,12 +66,17 @@ class PerceptionSettings:
     # check (epipolar distance, reprojection, object fit residual) is widened by it, so that an uncalibrated head
     # still finds things, less precisely; `dualservo calibrate head` is the better cure.
     stereo_error_px: float = 0.0
+    # search each colour only in boxes around the predicted markers and objects while every object was seen within
+    # focus_fresh_s (perception/regions.py); off: the whole of every image, as the committed evaluations ran
+    focus: bool = False
+    focus_fresh_s: float = 0.5  # [s]
+    focus_margin_m: float = 0.03  # [m] around an object's predicted model points, beyond its track's uncertainty
 
     def __post_init__(self) -> None:
         if self.min_blob_area_px < 1:
             raise ValueError("min_blob_area_px must be at least 1")
         positive = ("epipolar_tolerance_px", "max_reprojection_px", "marker_size_tolerance", "max_range_m",
-                    "max_fit_residual_px")
+                    "max_fit_residual_px", "focus_fresh_s", "focus_margin_m")
         for name in positive:
             if getattr(self, name) <= 0:
                 raise ValueError(f"{name} must be positive")

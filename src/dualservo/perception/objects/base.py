@@ -16,6 +16,7 @@ import numpy as np
 
 from dualservo.geometry import planar_pose
 from dualservo.perception.camera import PinholeCamera, StereoPair
+from dualservo.perception.regions import Extent
 from dualservo.perception.segmentation import Blob, Segmentation
 from dualservo.perception.settings import PerceptionSettings
 from dualservo.robot.profile import Side
@@ -128,6 +129,10 @@ class ObjectLocalizer(ABC):
             self.rejected_fit_px = rms
             return False
         return True
+
+    def extent(self) -> Extent | None:
+        """Its colour and the model points its image spans (for search boxes); None: search the whole image."""
+        return None
 
     @abstractmethod
     def localize(self, segmentations: dict[Side, Segmentation | None], stereo: StereoPair,

@@ -24,6 +24,7 @@ from dualservo.perception.objects.base import (
     quality,
     silhouette_features,
 )
+from dualservo.perception.regions import Extent
 from dualservo.perception.segmentation import Blob, Segmentation
 from dualservo.perception.settings import ColourClass, PerceptionSettings
 from dualservo.robot.profile import SIDES, Side
@@ -55,6 +56,9 @@ class SilhouetteLocalizer(ObjectLocalizer):
     centre_height: float  # [m] height of the outline's centre above the base
     fit_yaw: bool
     yaw_period: float = 2 * np.pi  # [rad] symmetry of the shape about z
+
+    def extent(self) -> Extent:
+        return Extent(self.colour, self.outline_O)
 
     def _blob(self, segmentation: Segmentation | None) -> Blob | None:
         if segmentation is None:

@@ -26,6 +26,7 @@ from dualservo.perception.objects.base import (
     pose_from_parameters,
     quality,
 )
+from dualservo.perception.regions import Extent
 from dualservo.perception.segmentation import Blob, Segmentation
 from dualservo.perception.settings import PerceptionSettings
 from dualservo.robot.profile import SIDES, Side
@@ -61,6 +62,10 @@ class WokLocalizer(ObjectLocalizer):
         self.inner_O = {k: np.array([0.0, sign[k] * inner, h]) for k in HANDLES}
         self.tip_O = {k: np.array([0.0, sign[k] * outer, h]) for k in HANDLES}
         self.centre_O = {k: c for k, c in zip(HANDLES, model.handle_centres_O, strict=True)}
+
+    def extent(self) -> Extent:
+        ends = [v for k in HANDLES for v in (self.inner_O[k], self.tip_O[k])]
+        return Extent(self.settings.wok_handle, np.array(ends))
 
     def _handles(self, segmentation: Segmentation | None) -> list[HandleFeatures]:
         if segmentation is None:
