@@ -23,6 +23,34 @@ def test_allocation_goes_to_the_nearest_hand_within_the_radius() -> None:
     assert set(allocation.rejected) == {2, 3}  # too far, and the right hand already has a nearer one
 
 
+def test_a_hand_never_seen_takes_its_first_marker_from_farther_away(profile: RobotProfile,
+                                                                    nominal: NominalModel) -> None:
+    """Oracle: the radii themselves. A marker 8 cm from the kinematic prediction of a hand never seen goes to it
+    with first_fix_radius = 10 cm, not with the default; once that hand has been fixed, 8 cm is too far again."""
+    from dualservo.estimation import StateEstimator
+    from dualservo.perception import Percept
+    from dualservo.perception.markers import MarkerCandidate
+
+    q = profile.posture("tucked")
+    capture = nominal.state(q)
+    allocations = {}
+    for first in (0.0, 0.10):
+        estimator = StateEstimator(nominal, EstimationSettings(first_fix_radius=first), [])
+        predicted = estimator.hands["left"].predicted_marker(capture)
+        off = predicted + np.array([0.0, 0.0, 0.08])
+
+        def frame(time: float, position: np.ndarray) -> Percept:
+            marker = MarkerCandidate(position, {"left": np.zeros(2), "right": np.zeros(2)},
+                                     {"left": 5.0, "right": 5.0}, 0.0, 0.0)
+            return Percept(time, 0, None, (marker,))
+
+        allocations[first] = estimator.visual_update(frame(0.0, off), capture).hands_fixed
+        if first > 0:
+            moved = estimator.hands["left"].predicted_marker(capture) + np.array([0.0, 0.0, 0.08])
+            assert estimator.visual_update(frame(0.1, moved), capture).hands_fixed == frozenset()
+    assert allocations[0.0] == frozenset() and allocations[0.10] == frozenset({"left"})
+
+
 def _record(rig: Rig, truth: SimTruth, side: Side, estimated: list[float], kinematic: list[float]) -> None:
     """True TCP errors [mm] of the fused estimate and of nominal FK alone."""
     estimate = rig.estimator.estimate(rig.nominal.state(rig.backend.read().q), rig.backend.time).hands[side]

@@ -3,7 +3,8 @@
 Every hand's marker is predicted from its kinematics at capture time and its
 last offset (eq. 2 applied to the marker). A detected marker within the
 allocation radius of a prediction goes to the nearest hand; a hand takes at
-most one marker, the nearest; everything else is rejected.
+most one marker, the nearest; everything else is rejected. The radius may
+differ per hand (a hand never seen is predicted less well).
 """
 
 from __future__ import annotations
@@ -23,13 +24,16 @@ class Allocation:
     distances: dict[Side, float]  # [m] from prediction to the assigned marker
 
 
-def allocate(detections: Sequence[np.ndarray], predicted: Mapping[Side, np.ndarray], radius: float) -> Allocation:
-    """Nearest-hand allocation of marker positions (W) within ``radius`` of the predictions."""
+def allocate(detections: Sequence[np.ndarray], predicted: Mapping[Side, np.ndarray],
+             radius: float | Mapping[Side, float]) -> Allocation:
+    """Nearest-hand allocation of marker positions (W) within ``radius`` (per hand, or one for all) of the
+    predictions."""
+    radii = radius if isinstance(radius, Mapping) else {side: radius for side in predicted}
     options = []
     for k, position in enumerate(detections):
         distances = {side: float(np.linalg.norm(position - p)) for side, p in predicted.items()}
         side = min(distances, key=lambda s: distances[s])
-        if distances[side] <= radius:
+        if distances[side] <= radii[side]:
             options.append((distances[side], k, side))
     assigned: dict[Side, int] = {}
     chosen: dict[Side, float] = {}

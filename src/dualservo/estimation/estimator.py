@@ -64,7 +64,10 @@ class StateEstimator:
         """
         predicted = {side: hand.predicted_marker(capture) for side, hand in self.hands.items()}
         detections = [m.position for m in percept.markers] if self.mode.hand_fixes else []
-        allocation = allocate(detections, predicted, self.settings.allocation_radius)
+        s = self.settings
+        radius = {side: max(s.first_fix_radius, s.allocation_radius) if hand.fix_time is None else s.allocation_radius
+                  for side, hand in self.hands.items()}
+        allocation = allocate(detections, predicted, radius)
         for side, k in allocation.assigned.items():
             self.hands[side].fix(capture, percept.capture_time, detections[k])
             self._fixed_now.add(side)

@@ -8,6 +8,9 @@ from dataclasses import dataclass
 @dataclass(frozen=True, slots=True)
 class EstimationSettings:
     allocation_radius: float = 0.05  # [m] a marker farther than this from every hand's estimate is rejected
+    # [m] the same for a hand never seen yet, predicted by its kinematics alone (a large reality gap puts its marker
+    # farther); 0: allocation_radius, as the committed evaluations ran
+    first_fix_radius: float = 0.0
     average_radius: float = 0.003  # [m] fixes taken within this of each other are averaged
     average_fixes: int = 10  # at most this many
     visual_sigma: float = 0.002  # [m] uncertainty of a fresh visual hand estimate
@@ -28,6 +31,8 @@ class EstimationSettings:
                 raise ValueError(f"{name} must be positive")
         if self.velocity_min_observations < 3 or self.velocity_min_span_s <= 0:
             raise ValueError("velocity_min_observations must be at least 3 and velocity_min_span_s positive")
+        if self.first_fix_radius < 0:
+            raise ValueError("first_fix_radius must not be negative")
         if self.average_radius < 0 or self.average_fixes < 1:
             raise ValueError("average_radius must not be negative and average_fixes at least 1")
         if self.travel_sigma < 0 or self.velocity_deadband < 0 or not 0 <= self.object_min_quality <= 1:
