@@ -16,6 +16,7 @@ import numpy as np
 from dualservo.control import ArmServo, ArmServoSettings
 from dualservo.experiments.runner import Run, execute, prepare
 from dualservo.experiments.scenarios import SCENARIOS
+from dualservo.gaze import FixationIK
 from dualservo.model import KinematicState, NominalModel
 from dualservo.perception import load_head_eye
 from dualservo.robot import load_profile
@@ -89,6 +90,27 @@ def servo_step(repeats: int = 50000, rounds: int = 5) -> None:
 
 
 SERVOING = ("approach", "grasp", "lift", "hold")
+
+
+def fixation_ik(repeats: int = 20) -> None:
+    """Median time of one fixation solve, numeric and analytic Jacobian, for targets the eyes reach alone and
+    targets that need the neck."""
+    profile = load_profile("armar3")
+    nominal = NominalModel(profile)
+    head_eye = load_head_eye(nominal, "")
+    q = profile.posture("tucked")
+    targets = {"eyes only": np.array([0.62, 0.05, 1.0]), "with the neck": np.array([0.5, 0.55, 1.0])}
+    figures = []
+    for jacobian in ("numeric", "analytic"):
+        ik = FixationIK(nominal, head_eye, jacobian=jacobian)
+        for name, target in targets.items():
+            times = []
+            for _ in range(repeats):
+                start = time.perf_counter()
+                ik.solve(q, target)
+                times.append(time.perf_counter() - start)
+            figures.append(f"{jacobian} {name} {np.median(times) * 1e3:.2f} ms")
+    print("fixation IK solve (median): " + "; ".join(figures))
 
 
 def _fresh_controller(run: Run) -> Controller:
@@ -172,4 +194,5 @@ if __name__ == "__main__":
     args = parser.parse_args()
     with one_core():
         servo_step()
+        fixation_ik()
     experiment(args.seed)

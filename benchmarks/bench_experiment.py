@@ -5,9 +5,9 @@ Run: ``.venv/bin/python benchmarks/bench_experiment.py`` (or ``make bench``). Pr
 Each path runs the same seed end to end: ``sim.frames = "every"`` draws every captured stereo pair at capture (the
 serial path), ``"on_demand"`` only the pairs someone looks at (the controller's perception, after its gaze gate),
 ``"ahead"`` every pair at capture in a second process while physics and control go on. All give the same commands
-at every tick (``tests/test_wok.py``). A last run adds the controller's speed switches that change results slightly
-and are not yet the defaults (the committed evaluations ran without them): the analytic fixation IK, keeping the
-platform's goal while the counter's edge is seen where it was, and segmenting only around the predictions. The
+at every tick (``tests/test_wok.py``). A last run turns off the controller's own savings, which change results
+slightly (the controller as it was before 2026-12-14): the numeric fixation IK, a new platform plan at every sighting
+of the counter's edge, segmenting the whole of every image, and one allocation radius for every hand. The
 simulator alone is the backend stepping a held command at the same rates, drawing every pair. The breakdown is the
 run's ``wall_breakdown_s``.
 """
@@ -40,11 +40,12 @@ def simulator_alone(seconds: float) -> float:
     return factor
 
 
-SWITCHES = {"gaze.ik_jacobian": "analytic", "tasks.approach.replan_edge_distance": 0.01, "perception.focus": True}
+BEFORE = {"gaze.ik_jacobian": "numeric", "tasks.approach.replan_edge_distance": 0.0, "perception.focus": False,
+            "estimation.first_fix_radius": 0.0}
 
 
-def experiment(seed: int, frames: str, switches: bool = False) -> dict:
-    overrides = {"seed": seed, "sim.frames": frames, **(SWITCHES if switches else {})}
+def experiment(seed: int, frames: str, before: bool = False) -> dict:
+    overrides = {"seed": seed, "sim.frames": frames, **(BEFORE if before else {})}
     run = prepare(WOK, load_settings(overrides=overrides, defaults=WOK.scene()))
     metrics = execute(run)
     stats = run.backend.stats
@@ -57,8 +58,8 @@ def main(seed: int, seconds: float) -> None:
     alone = simulator_alone(seconds)
     print(f"simulator alone (physics 500 Hz, every stereo pair drawn at 30 Hz, image noise): real-time factor "
           f"{alone:.2f}x")
-    results = {frames: experiment(seed, frames) for frames in ("every", "on_demand", "ahead")}
-    results["on_demand + switches"] = experiment(seed, "on_demand", switches=True)
+    results = {"every, controller as before (the serial path)": experiment(seed, "every", before=True)}
+    results.update({frames: experiment(seed, frames) for frames in ("every", "on_demand", "ahead")})
     for frames, m in results.items():
         b = m["wall_breakdown_s"]
         drawn, captured = m["frames"]
@@ -69,9 +70,10 @@ def main(seed: int, seconds: float) -> None:
         print(f"  wall time: physics {b['physics']:.1f} s, rendering {b['rendering']:.1f} s, perception "
               f"{b['perception']:.1f} s, control {b['control']:.1f} s, other {b['other']:.1f} s; the controller's "
               f"share {b['controller_share']:.1%} (goal <= 15 %)")
-    for frames in ("on_demand", "ahead", "on_demand + switches"):
-        speedup = results["every"]["wall_time_s"] / results[frames]["wall_time_s"]
-        print(f"{frames} against every frame at capture: {speedup:.2f}x faster (goal 2x)")
+    serial = next(iter(results.values()))["wall_time_s"]
+    for frames in ("every", "on_demand", "ahead"):
+        print(f"frames {frames} against the serial path: {serial / results[frames]['wall_time_s']:.2f}x faster "
+              f"(goal 2x)")
 
 
 if __name__ == "__main__":

@@ -171,7 +171,9 @@ class Controller:
                 return None
             objects[name] = (estimate.T_world_object, settings.focus_margin_m + estimate.sigma)
         markers = tuple(hand.predicted_marker(self.capture) for hand in self.estimator.hands.values())
-        radius = self.estimator.settings.allocation_radius + max(self.profile.arms[s].marker_radius for s in SIDES)
+        allocation = self.estimator.settings
+        radius = max(allocation.allocation_radius, allocation.first_fix_radius) + max(
+            self.profile.arms[s].marker_radius for s in SIDES)  # a marker farther would not be taken anyway
         return Focus(markers, radius, objects)
 
 

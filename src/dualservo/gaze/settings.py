@@ -32,8 +32,8 @@ class GazeSettings:
     refixate_distance: float = 0.015  # [m] the fixation IK is solved again once the point or platform moves this far
     refixate_yaw_deg: float = 0.5  # ... or the platform turns this far
     # the fixation IK's image Jacobian: "analytic" (ViSP's point feature; about 10x faster) or "numeric" (finite
-    # differences, what the committed evaluations ran with; the two agree to 1e-6 rad)
-    ik_jacobian: str = "numeric"
+    # differences, as in evaluations before 2026-12-14; the two agree to 1e-6 rad)
+    ik_jacobian: str = "analytic"
     search: SearchArea = field(default_factory=SearchArea)
 
     def __post_init__(self) -> None:

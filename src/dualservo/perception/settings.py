@@ -67,8 +67,8 @@ class PerceptionSettings:
     # still finds things, less precisely; `dualservo calibrate head` is the better cure.
     stereo_error_px: float = 0.0
     # search each colour only in boxes around the predicted markers and objects while every object was seen within
-    # focus_fresh_s (perception/regions.py); off: the whole of every image, as the committed evaluations ran
-    focus: bool = False
+    # focus_fresh_s (perception/regions.py); off: the whole of every image (evaluations before 2026-12-14)
+    focus: bool = True
     focus_fresh_s: float = 0.5  # [s]
     focus_margin_m: float = 0.03  # [m] around an object's predicted model points, beyond its track's uncertainty
 

@@ -103,8 +103,8 @@ class ApproachSettings:
     replan_distance: float = 0.02  # [m] the objects moved this far since the platform's goal was chosen: again
     replan_yaw_deg: float = 2.0
     # [m] the counter's edge seen again within this of where it was (and replan_yaw_deg) keeps the goal; 0: every
-    # new sighting of the edge chooses it again (what the committed evaluations ran with: about 45 plans a run)
-    replan_edge_distance: float = 0.0
+    # new sighting of the edge chooses it again (evaluations before 2026-12-14: about 45 plans a run, 3 with 1 cm)
+    replan_edge_distance: float = 0.01
     reach: ReachSettings = field(default_factory=ReachSettings)  # where the platform may stand
 
     def __post_init__(self) -> None:
