@@ -376,3 +376,46 @@ def test_the_counter_edge_seen_again_where_it_was_keeps_the_platform_goal() -> N
     assert strict._same_edge(EDGE) and not strict._same_edge(near)
     with pytest.raises(ValueError, match="replan_edge_distance"):
         ApproachSettings(replan_edge_distance=-0.01)
+
+
+class NoPose:
+    """A planner that finds no platform pose; the closest candidate half a metre in front of the wok."""
+
+    def __init__(self) -> None:
+        self.calls: list[float] = []
+
+    def plan(self, targets, approach, approach_yaw, object_yaw, table, q):
+        from dualservo.tasks.reach import PlatformPlan, Reach
+
+        self.calls.append(float(q[PROFILE.index(PROFILE.platform.joints)][0]))
+        short = {side: (Reach(0.0, 0.0), Reach(0.045, 0.0)) for side in SIDES}
+        return PlatformPlan(None, short, 20, 0, np.array([0.08, 0.0, 0.0]))
+
+
+def test_no_platform_pose_from_afar_drives_closer_and_plans_again_before_it_gives_up() -> None:
+    """Oracle: the scripted planner (never a pose) and the confirm distance: from 1.5 m the platform is sent to the
+    closest candidate, without a failure; arrived there (0.5 m from the wok) the plan is made again and fails."""
+    from dualservo.estimation import Estimate, HandEstimate, ObjectEstimate
+    from dualservo.gaze import GazeSearch, SearchArea
+    from dualservo.tasks.approach import PlatformApproach
+    from dualservo.tasks.base import TickContext
+    from dualservo.tasks.settings import ApproachSettings
+
+    approach = PlatformApproach(NOMINAL, TAUGHT, ApproachSettings(), GazeSearch(SearchArea()))
+    approach.planner = NoPose()  # type: ignore[assignment]
+    T_wok = planar_pose(0.58, 0.0, 0.0, 0.90)
+    hands = {side: HandEstimate(np.eye(4), np.eye(4), np.zeros(3), None, 0.0, 0.01, False) for side in SIDES}
+    platform = PROFILE.index(PROFILE.platform.joints)
+
+    def context(x: float, time: float) -> TickContext:
+        q = PROFILE.posture("tucked")
+        q[platform] = (x, 0.0, 0.0)
+        wok = ObjectEstimate("wok", T_wok, np.zeros(3), 0.0, time, 0.0, 0.002)
+        return TickContext(time, q, Estimate(time, hands, {"wok": wok}), {s: np.zeros(3) for s in SIDES}, True)
+
+    far = approach.step(context(-0.92, 0.0))  # 1.5 m from the wok
+    assert far.failure is None and approach.provisional
+    np.testing.assert_allclose(far.platform_target, [0.08, 0.0, 0.0], atol=1e-9)
+    near = approach.step(context(0.08, 0.1))  # arrived at the closest candidate
+    assert near.failure is not None and "planned again from close by" in near.failure and "45 mm short" in near.failure
+    assert approach.planner.calls == [-0.92, 0.08]  # type: ignore[attr-defined]

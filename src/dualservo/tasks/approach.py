@@ -7,8 +7,10 @@ the counter's front edge (``tasks/reach.py``); first choice is the pose that
 shows the object as it stood when the grasp was taught. That pose is kept
 relative to the object and recomputed from every new visual estimate, so
 odometry drift is corrected as the robot drives; it is chosen again when the
-object's estimate moves or the counter's edge is first seen. A grasp that no
-platform pose allows is reported at once. An object that
+object's estimate moves or the counter's edge is seen elsewhere. A grasp that no
+platform pose allows is reported at once, unless the object is still far (its
+estimate rough): then the platform drives to the candidate that came closest and
+plans again there, for good. An object that
 goes unseen for a while although the gaze is on it is not where the track says:
 the platform stops and the search starts again. (Unseen means looked for in
 frames the gaze gate let through: while the platform turns, no frame passes,
@@ -51,6 +53,7 @@ class PlatformApproach:
         self.looked_since: float | None = None
         self.target: np.ndarray | None = None
         self.relocations = 0  # times an object was lost while driving and searched for again
+        self.provisional = False  # the goal is the closest candidate of a plan that found none, made from afar
 
     def restart(self) -> None:
         """Drive again, to a goal chosen afresh (the objects were found elsewhere after the platform had arrived)."""
@@ -89,6 +92,12 @@ class PlatformApproach:
         plan = self.planner.plan(targets, self.taught.approach,
                                  np.radians(self.taught.approach_yaw_deg), yaw(anchor), context.table, context.q)
         self._planned_at, self._planned_table = np.array(anchor), context.table
+        far = float(np.linalg.norm(anchor[:2, 3] - context.q[self.platform][:2])) > self.settings.confirm_distance
+        self.provisional = plan.pose is None and plan.nearest is not None and far
+        if self.provisional:
+            assert plan.nearest is not None
+            self._object_platform = np.linalg.solve(anchor, planar_pose(*plan.nearest))
+            return None
         if plan.pose is None:
             objects = ", ".join(self.taught.objects)
             side, short = plan.worst
@@ -140,16 +149,25 @@ class PlatformApproach:
         if failure is not None:
             return TaskOutput("drive", failure=failure)
         centre = np.mean([T[1][:3, 3] for T in targets.values()], axis=0)
-        self.target = self.platform_target(context)
-        pose = context.q[self.platform]
-        arrived = bool(np.linalg.norm(self.target[:2] - pose[:2]) < self.tolerance
-                       and abs(wrap_angle(self.target[2] - pose[2])) < self.yaw_tolerance)
+        arrived = self._arrived(context)
+        if arrived and self.provisional:  # near now: plan again, for good
+            self._planned_at = None
+            failure = self._replan(context, targets)
+            if failure is not None:
+                return TaskOutput("drive", failure=failure + " (planned again from close by)")
+            arrived = self._arrived(context)
         if arrived:
             self.phase = "done"
         gaze = point_area(centre, "objects")
         if self.phase == "done":
             return TaskOutput("drive", gaze=gaze, done=True)
         return TaskOutput("drive", gaze=gaze, platform_target=self.target, wants_table=True)
+
+    def _arrived(self, context: TickContext) -> bool:
+        self.target = self.platform_target(context)
+        pose = context.q[self.platform]
+        return bool(np.linalg.norm(self.target[:2] - pose[:2]) < self.tolerance
+                    and abs(wrap_angle(self.target[2] - pose[2])) < self.yaw_tolerance)
 
     def _search(self, context: TickContext) -> TaskOutput:
         status = self.search.status()

@@ -88,6 +88,7 @@ class PlatformPlan:
     reaches: dict[Side, tuple[Reach, Reach]]  # (pre, grasp) per hand, at the chosen (or the best) candidate
     tried: int
     blocked_by_counter: int  # candidates too close to the counter's edge
+    nearest: np.ndarray | None = None  # (3,) when pose is None: the candidate that came closest (None: all blocked)
 
     @property
     def worst(self) -> tuple[Side | None, float]:
@@ -132,7 +133,7 @@ class PlatformPlanner:
                     best = plan
         if best is not None and best.worst[1] <= s.give_up:
             return PlatformPlan(best.pose, best.reaches, tried, blocked)
-        return PlatformPlan(None, best.reaches if best else {}, tried, blocked)
+        return PlatformPlan(None, best.reaches if best else {}, tried, blocked, best.pose if best else None)
 
     def unreachable_from(self, pose: np.ndarray, targets: dict[Side, tuple[np.ndarray, np.ndarray]],
                          q: np.ndarray) -> tuple[Side, float] | None:

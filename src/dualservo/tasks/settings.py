@@ -105,6 +105,9 @@ class ApproachSettings:
     # [m] the counter's edge seen again within this of where it was (and replan_yaw_deg) keeps the goal; 0: every
     # new sighting of the edge chooses it again (evaluations before 2026-12-14: about 45 plans a run, 3 with 1 cm)
     replan_edge_distance: float = 0.01
+    # [m] a plan that finds no pose while the objects are farther than this from the platform is provisional (an
+    # estimate from afar is rough): the platform drives to the candidate that came closest and plans again there
+    confirm_distance: float = 1.0
     reach: ReachSettings = field(default_factory=ReachSettings)  # where the platform may stand
 
     def __post_init__(self) -> None:
