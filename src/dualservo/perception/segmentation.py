@@ -150,10 +150,17 @@ class Segmentation:
             fine, _ = cv2.findContours(self._threshold(roi, colour), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
             for part in fine:
                 blob = _measure(part + (x0, y0), min_area, width, height)
-                if blob is not None and not any(np.allclose(blob.centroid, b.centroid) for b in blobs):
+                if blob is not None and not any(_same_place(blob.centroid, b.centroid) for b in blobs):
                     blobs.append(blob)
         blobs.sort(key=lambda b: -b.area)
         return blobs
+
+
+def _same_place(a: np.ndarray, b: np.ndarray) -> bool:
+    """``np.allclose(a, b)`` for two centroids (its default tolerances), without its cost: the same blob met twice."""
+    ax, ay = float(a[0]), float(a[1])
+    bx, by = float(b[0]), float(b[1])
+    return abs(ax - bx) <= 1e-8 + 1e-5 * abs(bx) and abs(ay - by) <= 1e-8 + 1e-5 * abs(by)
 
 
 def _measure(contour: np.ndarray, min_area: float, width: int, height: int) -> Blob | None:
