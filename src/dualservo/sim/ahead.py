@@ -19,12 +19,10 @@ import os
 import pickle
 import subprocess
 import sys
-import tempfile
 import time as wallclock
 from dataclasses import dataclass
-from multiprocessing.connection import Client, Connection, Listener
+from multiprocessing.connection import Connection
 from multiprocessing.shared_memory import SharedMemory
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -44,7 +42,7 @@ class _Setup:
     memory: str  # the shared memory's name
 
 
-def _serve(connection: Connection) -> None:
+def _serve(requests: Connection, replies: Connection) -> None:
     """The drawing process: draws each scene it is sent into its slot and says so."""
     import cv2
     import mujoco
@@ -53,7 +51,7 @@ def _serve(connection: Connection) -> None:
     from dualservo.sim.rendering import Renderer
 
     choose_gl_backend()
-    setup: _Setup = connection.recv()
+    setup: _Setup = requests.recv()
     model = pickle.loads(setup.model)
     data = mujoco.MjData(model)
     renderer = Renderer(model, setup.width, setup.height)
@@ -62,10 +60,10 @@ def _serve(connection: Connection) -> None:
 
     resource_tracker.unregister(memory._name, "shared_memory")  # type: ignore[attr-defined]  # the owner unlinks it
     images = np.ndarray((SLOTS, 2, setup.height, setup.width, 3), np.uint8, memory.buf)
-    connection.send("ready")
+    replies.send("ready")
     while True:
         try:
-            request = connection.recv()
+            request = requests.recv()
         except (EOFError, OSError):  # the looking process went away without closing
             break
         if request is None:
@@ -83,7 +81,7 @@ def _serve(connection: Connection) -> None:
                 image = cv2.add(cv2.subtract(image, minus[dy : dy + setup.height, dx : dx + setup.width]),
                                 plus[dy : dy + setup.height, dx : dx + setup.width])
             images[slot, k] = image
-        connection.send(sequence)
+        replies.send(sequence)
     renderer.close()
     del images
     memory.close()
@@ -99,28 +97,24 @@ class AheadRenderer:
         self._images = np.ndarray((SLOTS, 2, height, width, 3), np.uint8, self._memory.buf)
         setup = _Setup(pickle.dumps(model), cameras, width, height, noise, self._memory.name)
         # A fresh interpreter (not a fork: its own GL context, no copied threads; not multiprocessing's spawn,
-        # which would import the caller's main script again), met on a private socket.
-        self._folder = tempfile.TemporaryDirectory(prefix="dualservo-eyes-")
-        address = str(Path(self._folder.name) / "socket")
-        key = os.urandom(16)
-        with Listener(address, family="AF_UNIX", authkey=key) as listener:
-            self._process = subprocess.Popen([sys.executable, "-m", "dualservo.sim.ahead", address],
-                                             stdin=subprocess.PIPE)
-            assert self._process.stdin is not None
-            self._process.stdin.write(key)
-            self._process.stdin.close()
-            listener._listener._socket.settimeout(60.0)  # type: ignore[attr-defined]
-            try:
-                self._connection = listener.accept()
-            except OSError:
-                self._process.kill()
-                raise DualservoError("the eye-drawing process did not start (sim.frames = 'ahead'); "
-                                     "try sim.frames = 'on_demand'") from None
-        self._connection.send(setup)
+        # which would import the caller's main script again), spoken to through two pipes it inherits.
+        their_requests, my_requests = os.pipe()
+        my_replies, their_replies = os.pipe()
+        self._process = subprocess.Popen([sys.executable, "-m", "dualservo.sim.ahead", str(their_requests),
+                                          str(their_replies)], pass_fds=(their_requests, their_replies))
+        os.close(their_requests)
+        os.close(their_replies)
+        self._requests = Connection(my_requests, readable=False)
+        self._replies = Connection(my_replies, writable=False)
+        self._requests.send(setup)
         self._drawn = -1  # newest sequence the drawing process has finished
         self._sent = -1
         self.wait_seconds = 0.0  # [s] the looking process waited for images
-        if not self._connection.poll(60.0) or self._connection.recv() != "ready":
+        try:
+            ready = self._replies.poll(60.0) and self._replies.recv() == "ready"
+        except (EOFError, OSError):  # it died before it could draw (its error went to stderr)
+            ready = False
+        if not ready:
             self.close()
             raise DualservoError("the eye-drawing process could not draw (sim.frames = 'ahead'); "
                                  "try sim.frames = 'on_demand'")
@@ -128,7 +122,7 @@ class AheadRenderer:
     def submit(self, sequence: int, qpos: np.ndarray, offsets: list[tuple[int, int]]) -> None:
         """Draw the scene at joint positions ``qpos`` as frame ``sequence`` (sequences increase by one)."""
         self._collect(block=False)
-        self._connection.send((sequence, qpos, offsets))
+        self._requests.send((sequence, qpos, offsets))
         self._sent = sequence
 
     def images(self, sequence: int) -> tuple[np.ndarray, np.ndarray] | None:
@@ -143,27 +137,27 @@ class AheadRenderer:
         return out
 
     def _collect(self, block: bool) -> None:
-        while block or self._connection.poll():
-            if self._process.poll() is not None and not self._connection.poll():
+        while block or self._replies.poll():
+            if self._process.poll() is not None and not self._replies.poll():
                 raise DualservoError("the eye-drawing process stopped (sim.frames = 'ahead')")
-            if block and not self._connection.poll(1.0):
+            if block and not self._replies.poll(1.0):
                 continue
-            self._drawn = self._connection.recv()
+            self._drawn = self._replies.recv()
             block = False
 
     def close(self) -> None:
         if self._process.poll() is None:
             try:
-                self._connection.send(None)
+                self._requests.send(None)
                 self._process.wait(5.0)
             except (BrokenPipeError, OSError, subprocess.TimeoutExpired):
                 self._process.kill()
-        self._connection.close()
+        self._requests.close()
+        self._replies.close()
         del self._images
         self._memory.close()
         self._memory.unlink()
-        self._folder.cleanup()
 
 
-if __name__ == "__main__":  # the drawing process: python -m dualservo.sim.ahead SOCKET (the key on stdin)
-    _serve(Client(sys.argv[1], family="AF_UNIX", authkey=sys.stdin.buffer.read()))
+if __name__ == "__main__":  # the drawing process: python -m dualservo.sim.ahead REQUESTS_FD REPLIES_FD
+    _serve(Connection(int(sys.argv[1]), writable=False), Connection(int(sys.argv[2]), readable=False))
