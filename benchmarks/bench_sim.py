@@ -19,7 +19,7 @@ from dualservo.sim.rendering import Renderer
 
 
 def main(seconds: float = 5.0, frames: int = 200) -> None:
-    backend = SimBackend(load_settings())
+    backend = SimBackend(load_settings(overrides={"sim.frames": "every"}))  # every pair drawn: the simulator's cost
     model, data = backend.model, backend.data
     print(f"model: nq={model.nq} nv={model.nv} nbody={model.nbody} ngeom={model.ngeom} "
           f"timestep={model.opt.timestep * 1e3:.1f} ms")
