@@ -19,7 +19,7 @@ demo: $(BIN)/.installed
 	$(BIN)/dualservo perceive --out $(OUT)/perception
 	$(BIN)/dualservo run wok --out $(OUT)/wok
 
-# The committed evaluation behind the README's results, each robot taught first (about 1 h 30 min on 2 cores;
+# The committed evaluation behind the README's results, each robot taught first (about 1 h on 2 cores;
 # --resume goes on after a stop).
 evaluate: $(BIN)/.installed
 	$(BIN)/dualservo evaluate wok --trials 200 --first-seed 55000 --teach --workers 2 \
