@@ -17,14 +17,14 @@ from __future__ import annotations
 
 import math
 import time as wallclock
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from dualservo.control import ArmsControl, PlatformServo, ServoStep
 from dualservo.controller_settings import ControllerSettings
-from dualservo.estimation import VISION_MODES, Estimate, StateEstimator, VisionMode, vision_mode
+from dualservo.estimation import VISION_MODES, Estimate, ObjectEstimate, StateEstimator, VisionMode, vision_mode
 from dualservo.gaze import FixationIK, GazeDirector
 from dualservo.model import NominalModel
 from dualservo.perception import HeadEyeModel, Percept, Perception, StereoHealth
@@ -64,8 +64,7 @@ class ControllerTiming:
     """Where the controller's wall time went, summed over its ticks [s]."""
 
     perception: float = 0.0  # finding markers, objects and the counter in the images
-    images: float = 0.0  # waiting for the images (a simulator draws them when first looked at: not the controller's)
-    control: float = 0.0  # everything else: estimation, the task, the servo laws, the gaze
+    control: float = 0.0  # everything else but waiting for the images: estimation, the task, the servo laws, the gaze
 
 
 class Controller:
@@ -96,10 +95,9 @@ class Controller:
         began = wallclock.perf_counter()
         record = self._tick(reading)
         percept = record.percept
-        seen = (percept.seconds, percept.image_seconds) if percept is not None else (0.0, 0.0)
-        self.timing.perception += seen[0]
-        self.timing.images += seen[1]
-        self.timing.control += wallclock.perf_counter() - began - sum(seen)
+        perception, waiting = (percept.seconds, percept.image_seconds) if percept is not None else (0.0, 0.0)
+        self.timing.perception += perception
+        self.timing.control += wallclock.perf_counter() - began - perception - waiting  # drawing is the robot's
         return record
 
     def _tick(self, reading: SensorReading) -> TickRecord:
@@ -139,14 +137,15 @@ class Controller:
         self._last_sequence = frame.sequence
         if not self.gaze.allows(frame.capture_time):
             return None, frozenset(), True
-        priors = self.estimator.object_poses(frame.capture_time)
+        estimates = self.estimator.object_estimates(frame.capture_time)
+        priors = {name: np.array(e.T_world_object) for name, e in estimates.items()}
         heights = [T[2, 3] for T in priors.values()]
         table_height = float(np.median(heights)) if self._wants_table and heights else None
         usable = self.perception.usable_readings(frame)
         if usable:
             self.capture.update(frame.q_capture)
         wanted = self.estimator.wanted()
-        focus = self._focus(wanted, frame.capture_time) if usable else None
+        focus = self._focus(wanted, estimates) if usable else None
         percept = self.perception.perceive(frame, wanted, priors, self.capture if usable else None, table_height,
                                            focus)
         self.stereo_health.add(percept)
@@ -157,8 +156,7 @@ class Controller:
         update = self.estimator.visual_update(percept, self.capture)
         return percept, update.hands_fixed, False
 
-
-    def _focus(self, wanted: list[str], capture_time: float) -> Focus | None:
+    def _focus(self, wanted: list[str], estimates: Mapping[str, ObjectEstimate]) -> Focus | None:
         """Where to look in the frame (``perception.focus``): around the predicted markers and objects, when
         every object wanted was seen within ``focus_fresh_s``; None: everywhere."""
         settings = self.perception.settings
@@ -166,7 +164,7 @@ class Controller:
             return None
         objects = {}
         for name in wanted:
-            estimate = self.estimator.objects[name].estimate(capture_time)
+            estimate = estimates.get(name)
             if estimate is None or estimate.age > settings.focus_fresh_s:
                 return None
             objects[name] = (estimate.T_world_object, settings.focus_margin_m + estimate.sigma)

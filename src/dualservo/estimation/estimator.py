@@ -77,22 +77,21 @@ class StateEstimator:
                 used.add(name)
         return VisualUpdate(percept.capture_time, allocation, frozenset(allocation.assigned), frozenset(used))
 
-    def object_poses(self, time: float) -> dict[str, np.ndarray]:
-        """(4, 4) predicted pose of every object seen so far, at ``time`` (no other effect)."""
-        poses = {}
+    def object_estimates(self, time: float) -> dict[str, ObjectEstimate]:
+        """Every object seen so far, predicted to ``time`` (no other effect)."""
+        estimates = {}
         for name, tracker in self.objects.items():
             estimate = tracker.estimate(time)
             if estimate is not None:
-                poses[name] = np.array(estimate.T_world_object)
-        return poses
+                estimates[name] = estimate
+        return estimates
+
+    def object_poses(self, time: float) -> dict[str, np.ndarray]:
+        """(4, 4) predicted pose of every object seen so far, at ``time`` (no other effect)."""
+        return {name: np.array(e.T_world_object) for name, e in self.object_estimates(time).items()}
 
     def estimate(self, now: KinematicState, time: float) -> Estimate:
         """Eq. (2) for both hands and the object tracks, at the readings (state ``now``) of ``time``."""
         hands = {side: hand.estimate(now, side in self._fixed_now) for side, hand in self.hands.items()}
         self._fixed_now.clear()
-        objects = {}
-        for name, tracker in self.objects.items():
-            estimate = tracker.estimate(time)
-            if estimate is not None:
-                objects[name] = estimate
-        return Estimate(time, hands, objects)
+        return Estimate(time, hands, self.object_estimates(time))

@@ -24,7 +24,6 @@ from dualservo.tasks.base import Task
 from dualservo.tasks.bimanual import BimanualGrasp
 from dualservo.tasks.coupled import CoupledLift
 from dualservo.tasks.poses import TaughtTask
-from dualservo.tasks.reach import PlatformPlanner
 from dualservo.tasks.sequence import Step, TaskSequence
 
 WOK_AT = (0.58, 0.0)  # [m] the wok's place on the counter (kitchen frame)
@@ -73,8 +72,7 @@ class WokScenario(Scenario):
         approach = PlatformApproach(nominal, taught, settings.tasks.approach, GazeSearch(settings.gaze.search))
         steps: list[Step] = [
             approach,
-            BimanualGrasp(taught, settings.tasks.grasp, attention,
-                          PlatformPlanner(nominal, settings.tasks.approach.reach), nominal.profile, approach),
+            BimanualGrasp(taught, settings.tasks.grasp, attention, approach.planner, nominal.profile, approach),
             CoupledLift(settings.tasks.lift),
         ]
         return TaskSequence(self.name, steps, taught.objects)

@@ -88,30 +88,31 @@ class Segmentation:
         """Outer contours of ``colour`` at half resolution: in its boxes if it has any and every contour lies
         inside them, else in the whole image."""
         boxes = self._regions.get(colour)
-        if boxes is not None:
-            k = self._scale
-            found: list[np.ndarray] = []
-            for x0, y0, x1, y1 in boxes:
-                crop = np.ascontiguousarray(self._rgb[y0:y1, x0:x1])
-                small = cv2.resize(crop, ((x1 - x0) // k, (y1 - y0) // k), interpolation=cv2.INTER_NEAREST)
-                contours, _ = cv2.findContours(self._threshold(cv2.cvtColor(small, cv2.COLOR_RGB2HSV), colour),
-                                               cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
-                w, h = (x1 - x0) // k, (y1 - y0) // k
-                for contour in contours:
-                    bx, by, bw, bh = cv2.boundingRect(contour)
-                    cut = (bx == 0 and x0 > 0) or (by == 0 and y0 > 0) or \
-                        (bx + bw == w and x1 < self.shape[1] // k * k) or (by + bh == h and y1 < self.shape[0] // k * k)
-                    if cut:
-                        break  # a blob reaches the box's edge: search the whole image
-                    found.append(contour + (x0 // k, y0 // k))
-                else:
-                    continue
-                break
-            else:
-                return found
+        found = self._in_boxes(colour, boxes) if boxes is not None else None
+        if found is not None:
+            return found
         contours, _ = cv2.findContours(self._threshold(self._hsv_small(), colour), cv2.RETR_EXTERNAL,
                                        cv2.CHAIN_APPROX_SIMPLE)
         return contours
+
+    def _in_boxes(self, colour: ColourClass, boxes: Sequence[Box]) -> list[np.ndarray] | None:
+        """Half-resolution outer contours of ``colour`` inside ``boxes`` (image coordinates at half resolution);
+        None when one reaches a box's edge inside the image (it may go on outside: search the whole image)."""
+        k = self._scale
+        right, bottom = self.shape[1] // k * k, self.shape[0] // k * k
+        found: list[np.ndarray] = []
+        for x0, y0, x1, y1 in boxes:
+            w, h = (x1 - x0) // k, (y1 - y0) // k
+            small = cv2.resize(np.ascontiguousarray(self._rgb[y0:y1, x0:x1]), (w, h), interpolation=cv2.INTER_NEAREST)
+            contours, _ = cv2.findContours(self._threshold(cv2.cvtColor(small, cv2.COLOR_RGB2HSV), colour),
+                                           cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+            for contour in contours:
+                bx, by, bw, bh = cv2.boundingRect(contour)
+                if (bx == 0 and x0 > 0) or (by == 0 and y0 > 0) or (bx + bw == w and x1 < right) or \
+                        (by + bh == h and y1 < bottom):
+                    return None
+                found.append(contour + (x0 // k, y0 // k))
+        return found
 
     @staticmethod
     def _threshold(hsv: np.ndarray, colour: ColourClass) -> np.ndarray:

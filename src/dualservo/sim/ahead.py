@@ -19,7 +19,6 @@ import os
 import pickle
 import subprocess
 import sys
-import time as wallclock
 from dataclasses import dataclass
 from multiprocessing.connection import Connection
 from multiprocessing.shared_memory import SharedMemory
@@ -92,7 +91,6 @@ class AheadRenderer:
 
     def __init__(self, model: Any, cameras: tuple[str, str], width: int, height: int,
                  noise: tuple[np.ndarray, np.ndarray] | None) -> None:
-        self.shape = (height, width, 3)
         self._memory = SharedMemory(create=True, size=SLOTS * 2 * height * width * 3)
         self._images = np.ndarray((SLOTS, 2, height, width, 3), np.uint8, self._memory.buf)
         setup = _Setup(pickle.dumps(model), cameras, width, height, noise, self._memory.name)
@@ -109,7 +107,6 @@ class AheadRenderer:
         self._requests.send(setup)
         self._drawn = -1  # newest sequence the drawing process has finished
         self._sent = -1
-        self.wait_seconds = 0.0  # [s] the looking process waited for images
         try:
             ready = self._replies.poll(60.0) and self._replies.recv() == "ready"
         except (EOFError, OSError):  # it died before it could draw (its error went to stderr)
@@ -127,13 +124,11 @@ class AheadRenderer:
 
     def images(self, sequence: int) -> tuple[np.ndarray, np.ndarray] | None:
         """Copies of frame ``sequence``'s images once drawn; None if its slot has since been drawn over."""
-        start = wallclock.perf_counter()
         while self._drawn < sequence:
             self._collect(block=True)
         out = None
         if self._sent - sequence < SLOTS:  # not drawn over yet: no later frame in its slot was sent
             out = (self._images[sequence % SLOTS, 0].copy(), self._images[sequence % SLOTS, 1].copy())
-        self.wait_seconds += wallclock.perf_counter() - start
         return out
 
     def _collect(self, block: bool) -> None:

@@ -29,6 +29,7 @@ import time as wallclock
 import weakref
 from collections import deque
 from dataclasses import dataclass
+from functools import partial
 from typing import TYPE_CHECKING
 
 import mujoco
@@ -317,11 +318,12 @@ class SimBackend:
             qpos = self._scene_qpos.copy()
             self._drawing_process().submit(self._sequence, qpos, offsets)
             self.stats.frames_drawn += 1
-            frame = StereoFrame.deferred(_Drawn(self, self._sequence, qpos, offsets), now, q, self._sequence)
+            frame = StereoFrame.deferred(partial(self._images_drawn, self._sequence, qpos, offsets), now, q,
+                                         self._sequence)
         else:
             scene = self._scenes.pop() if self._scenes else mujoco.MjData(self.model)
             mujoco.mj_copyData(scene, self.model, self.data)  # what the cameras see now, positions computed
-            frame = StereoFrame.deferred(_Deferred(self, scene, offsets), now, q, self._sequence)
+            frame = StereoFrame.deferred(partial(self._draw, scene, offsets), now, q, self._sequence)
             weakref.finalize(frame, self._scenes.append, scene)  # a frame no one looked at gives its copy back
         self._sequence += 1
         self.stats.frames_captured += 1
@@ -364,26 +366,6 @@ class SimBackend:
         self.stats.frames_drawn += 1
         self.stats.render_seconds += wallclock.perf_counter() - start
         return left, right
-
-
-class _Drawn:
-    """A frame's images from the drawing process, copied out when first looked at."""
-
-    def __init__(self, backend: SimBackend, sequence: int, qpos: np.ndarray, offsets: list[tuple[int, int]]) -> None:
-        self.backend, self.sequence, self.qpos, self.offsets = backend, sequence, qpos, offsets
-
-    def __call__(self) -> tuple[np.ndarray, np.ndarray]:
-        return self.backend._images_drawn(self.sequence, self.qpos, self.offsets)
-
-
-class _Deferred:
-    """Draws a frame's images from the scene copied at its capture, once, when they are first looked at."""
-
-    def __init__(self, backend: SimBackend, scene: mujoco.MjData, offsets: list[tuple[int, int]]) -> None:
-        self.backend, self.scene, self.offsets = backend, scene, offsets
-
-    def __call__(self) -> tuple[np.ndarray, np.ndarray]:
-        return self.backend._draw(self.scene, self.offsets)
 
 
 def _rotate(yaw: float, twist: np.ndarray) -> np.ndarray:

@@ -98,11 +98,11 @@ class ImageNoise:
         dy, dx = (int(v) for v in self._rng.integers(0, shape[:2]))
         return dy, dx
 
-    def apply(self, image: np.ndarray, offset: tuple[int, int] | None = None) -> np.ndarray:
-        """``image`` with the noise window at ``offset`` (drawn now when None) added."""
+    def apply(self, image: np.ndarray, offset: tuple[int, int]) -> np.ndarray:
+        """``image`` with the noise window at ``offset`` (from :meth:`draw`) added."""
         if self._plus is None or self._minus is None:
             return image
         h, w = image.shape[:2]
-        dy, dx = offset if offset is not None else self.draw(image.shape)
+        dy, dx = offset
         out = cv2.subtract(image, self._minus[dy : dy + h, dx : dx + w])
         return cv2.add(out, self._plus[dy : dy + h, dx : dx + w])
