@@ -41,10 +41,25 @@ def main(seconds: float = 5.0, frames: int = 200) -> None:
         for side in ("left", "right"):
             renderer.render(data, backend.profile.cameras[side].device)
         times.append(time.perf_counter() - t0)
-    renderer.close()
     ms = np.array(times) * 1e3
     print(f"stereo frame {camera.width}x{camera.height} (both eyes): median {np.median(ms):.2f} ms, "
           f"p90 {np.percentile(ms, 90):.2f} ms")
+    # The same image from the model's largest offscreen buffer (what mujoco.Renderer makes), interleaved with the
+    # image-sized one that Renderer makes, so that both see the same machine.
+    largest = mujoco.Renderer(model, height=camera.height, width=camera.width)
+    sized, full = [], []
+    for _ in range(frames):
+        t0 = time.perf_counter()
+        renderer.render(data, camera.device)
+        t1 = time.perf_counter()
+        largest.update_scene(data, camera=camera.device)
+        largest.render()
+        sized.append(t1 - t0)
+        full.append(time.perf_counter() - t1)
+    largest.close()
+    renderer.close()
+    print(f"one eye image, interleaved: offscreen buffer the image's size {np.median(sized) * 1e3:.2f} ms, "
+          f"the model's {model.vis.global_.offwidth}x{model.vis.global_.offheight} {np.median(full) * 1e3:.2f} ms")
 
     backend.reset()
     hold = Command.zero(backend.profile)
