@@ -41,7 +41,7 @@ def simulator_alone(seconds: float) -> float:
 
 
 BEFORE = {"gaze.ik_jacobian": "numeric", "tasks.approach.replan_edge_distance": 0.0, "perception.focus": False,
-            "estimation.first_fix_radius": 0.0}
+          "estimation.first_fix_radius": 0.0, "perception.delay_ticks": 0}
 
 
 def experiment(seed: int, frames: str, before: bool = False) -> dict:

@@ -131,7 +131,7 @@ def test_frames_drawn_ahead_in_a_second_process_are_the_frames_drawn_at_capture(
     for eager, drawn in pairs.values():
         for side in SIDES:
             np.testing.assert_array_equal(drawn.image(side), eager.image(side))
-    process = ahead._ahead._process  # type: ignore[union-attr]
+    process = ahead._ahead._helper.process  # type: ignore[union-attr]
     ahead.close()
     assert process.poll() is not None  # the drawing process is gone
     every.close()

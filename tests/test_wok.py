@@ -161,31 +161,37 @@ def test_a_wok_turned_and_placed_elsewhere_along_the_counter_is_grasped(position
 
 
 @pytest.mark.slow
-def test_drawing_frames_on_demand_or_ahead_changes_nothing_in_a_run() -> None:
-    """Oracle: the serial path that draws every frame at capture. The first 14 s of a run (search, drive, the
-    grasp begun) must give the same command at every tick when frames are drawn on demand (far fewer of them)
-    and when they are drawn ahead in a second process."""
+def test_where_frames_are_drawn_and_perceived_changes_nothing_in_a_run() -> None:
+    """Oracle: the serial path that draws every frame at capture and perceives it in the loop. The first 14 s of
+    a run (search, drive, the grasp begun) must give the same command at every tick when frames are drawn on
+    demand (far fewer of them), when they are drawn ahead in a second process, and when they are perceived in
+    a process of their own (the default)."""
     from dualservo.settings import load_settings
 
+    paths = {"every": {"sim.frames": "every", "perception.worker": "inline"},
+             "on_demand": {"sim.frames": "on_demand"}, "ahead": {"sim.frames": "ahead"}}
     runs, commands = {}, {}
-    for frames in ("every", "on_demand", "ahead"):
-        settings = load_settings(overrides={"seed": 3, "sim.frames": frames}, defaults=WOK.scene())
-        runs[frames] = prepare(WOK, settings)
+    for path, overrides in paths.items():
+        settings = load_settings(overrides={"seed": 3, **overrides}, defaults=WOK.scene())
+        runs[path] = prepare(WOK, settings)
         sent: list[np.ndarray] = []
-        commands[frames] = sent
+        commands[path] = sent
 
         def keep(run: Run, record: TickRecord, sent: list[np.ndarray] = sent) -> None:
             c = record.command
             sent.append(np.concatenate([*c.arms.values(), c.head, c.platform_twist, list(c.hands.values())]))
 
-        execute(runs[frames], on_tick=keep, time_limit_s=14.0)
-        runs[frames].backend.close()
-    stats = {frames: run.backend.stats for frames, run in runs.items()}
+        execute(runs[path], on_tick=keep, time_limit_s=14.0)
+        runs[path].backend.close()
+    stats = {path: run.backend.stats for path, run in runs.items()}
+    worker = {path: run.controller.timing.perception_worker for path, run in runs.items()}
     print(f"\nframes drawn: {stats['every'].frames_drawn} at capture, {stats['on_demand'].frames_drawn} on demand "
           f"(of {stats['on_demand'].frames_captured}), {stats['ahead'].frames_drawn} ahead; phase reached "
-          f"{runs['on_demand'].trace.phase[-1]}")
+          f"{runs['on_demand'].trace.phase[-1]}; perception {worker['every']:.2f} s in the loop, "
+          f"{worker['on_demand']:.2f} s in its process")
     assert len(commands["every"]) == len(commands["on_demand"]) == len(commands["ahead"]) > 1000
     np.testing.assert_array_equal(np.array(commands["every"]), np.array(commands["on_demand"]))
     np.testing.assert_array_equal(np.array(commands["every"]), np.array(commands["ahead"]))
     assert stats["on_demand"].frames_captured == stats["every"].frames_drawn
     assert stats["on_demand"].frames_drawn < 0.8 * stats["every"].frames_drawn
+    assert runs["on_demand"].controller.pipeline.in_process and not runs["every"].controller.pipeline.in_process

@@ -26,12 +26,13 @@ from dualservo.control import ArmsControl, PlatformServo, ServoStep
 from dualservo.controller_settings import ControllerSettings
 from dualservo.estimation import VISION_MODES, Estimate, ObjectEstimate, StateEstimator, VisionMode, vision_mode
 from dualservo.gaze import FixationIK, GazeDirector
-from dualservo.model import NominalModel
+from dualservo.model import KinematicState, NominalModel
 from dualservo.perception import HeadEyeModel, Percept, Perception, StereoHealth
+from dualservo.perception.pipeline import PerceptionPipeline
 from dualservo.perception.regions import Focus
 from dualservo.perception.table import TableEstimate
 from dualservo.robot.profile import SIDES, Side
-from dualservo.robot.types import Command, SensorReading, freeze
+from dualservo.robot.types import Command, SensorReading, StereoFrame, freeze
 from dualservo.tasks.base import Task, TaskOutput, TickContext
 
 __all__ = ["VISION_MODES", "Controller", "TickRecord", "VisionMode", "compose"]
@@ -63,8 +64,9 @@ class TickRecord:
 class ControllerTiming:
     """Where the controller's wall time went, summed over its ticks [s]."""
 
-    perception: float = 0.0  # finding markers, objects and the counter in the images
+    perception: float = 0.0  # of the loop's time: perceiving inline, or waiting for the perception worker
     control: float = 0.0  # everything else but waiting for the images: estimation, the task, the servo laws, the gaze
+    perception_worker: float = 0.0  # perception's own time, wherever it ran (beside the loop in a worker thread)
 
 
 class Controller:
@@ -89,15 +91,26 @@ class Controller:
         self._last_sequence = -1
         self._wants_table = False  # the task asked for the counter's edge: find it in the next frame
         self.stereo_health = StereoHealth(settings.perception)  # do the eyes agree? (a hint when things go wrong)
+        self.pipeline: PerceptionPipeline[KinematicState | None] = PerceptionPipeline(
+            self.perception, settings.perception.delay_ticks, settings.perception.worker)
         self.timing = ControllerTiming()
+        self._ticks = 0
+        self._image_seconds = 0.0  # of this tick: drawing the images of a frame before perceiving it
+
+    def close(self) -> None:
+        """Stop the perception worker."""
+        self.pipeline.close()
 
     def tick(self, reading: SensorReading) -> TickRecord:
         began = wallclock.perf_counter()
+        loop, worked = self.pipeline.loop_seconds, self.pipeline.worked
+        self._image_seconds = 0.0
         record = self._tick(reading)
-        percept = record.percept
-        perception, waiting = (percept.seconds, percept.image_seconds) if percept is not None else (0.0, 0.0)
-        self.timing.perception += perception
-        self.timing.control += wallclock.perf_counter() - began - perception - waiting  # drawing is the robot's
+        self._ticks += 1
+        loop = self.pipeline.loop_seconds - loop
+        self.timing.perception += loop
+        self.timing.perception_worker += self.pipeline.worked - worked
+        self.timing.control += wallclock.perf_counter() - began - loop - self._image_seconds  # drawing is the robot's
         return record
 
     def _tick(self, reading: SensorReading) -> TickRecord:
@@ -130,31 +143,52 @@ class Controller:
                           wallclock.perf_counter() - start, steps)
 
     def _perceive(self, reading: SensorReading) -> tuple[Percept | None, frozenset[Side], bool]:
-        """A new frame the gaze gate lets through: perceived at its capture's kinematics, then estimated."""
+        """(the percept used this tick, the hands it fixed, whether a new frame was dropped by the gaze gate).
+
+        A new frame the gaze gate lets through is perceived at its capture's kinematics; its percept is used
+        ``perception.delay_ticks`` ticks later (:class:`PerceptionPipeline`), or when the next frame comes.
+        """
         frame = reading.stereo
-        if frame is None or frame.sequence == self._last_sequence:
-            return None, frozenset(), False
-        self._last_sequence = frame.sequence
-        if not self.gaze.allows(frame.capture_time):
-            return None, frozenset(), True
+        fresh = frame is not None and frame.sequence != self._last_sequence
+        gated = False
+        if frame is not None and fresh:
+            self._last_sequence = frame.sequence
+            gated = not self.gaze.allows(frame.capture_time)
+        taken: tuple[Percept | None, frozenset[Side]] = (None, frozenset())
+        if frame is not None and fresh and not gated:
+            waiting = wallclock.perf_counter()
+            for side in SIDES:  # drawn now, in the loop, by a simulator that draws frames when first looked at
+                frame.image(side)
+            self._image_seconds += wallclock.perf_counter() - waiting
+        if self.pipeline.due(self._ticks) or (fresh and not gated and self.pipeline.busy):
+            taken = self._use(*self.pipeline.take())
+        if frame is not None and fresh and not gated:
+            self._submit(frame)
+            if self.pipeline.due(self._ticks):  # no delay: used in the tick that delivered it
+                taken = self._use(*self.pipeline.take())
+        return taken[0], taken[1], gated
+
+    def _submit(self, frame: StereoFrame) -> None:
         estimates = self.estimator.object_estimates(frame.capture_time)
         priors = {name: np.array(e.T_world_object) for name, e in estimates.items()}
         heights = [T[2, 3] for T in priors.values()]
         table_height = float(np.median(heights)) if self._wants_table and heights else None
-        usable = self.perception.usable_readings(frame)
-        if usable:
+        capture = None
+        if self.perception.usable_readings(frame):
             self.capture.update(frame.q_capture)
+            capture = self.capture
         wanted = self.estimator.wanted()
-        focus = self._focus(wanted, estimates) if usable else None
-        percept = self.perception.perceive(frame, wanted, priors, self.capture if usable else None, table_height,
-                                           focus)
+        focus = self._focus(wanted, estimates) if capture is not None else None
+        self.pipeline.submit(self._ticks, frame, wanted, priors, capture, table_height, focus, capture)
+
+    def _use(self, percept: Percept, capture: KinematicState | None) -> tuple[Percept, frozenset[Side]]:
+        """A percept's effects: the eyes' health, the counter's edge, and the visual update of the estimates."""
         self.stereo_health.add(percept)
         if percept.table is not None:
             self.table = percept.table
-        if percept.stereo is None:
-            return percept, frozenset(), False
-        update = self.estimator.visual_update(percept, self.capture)
-        return percept, update.hands_fixed, False
+        if percept.stereo is None or capture is None:
+            return percept, frozenset()
+        return percept, self.estimator.visual_update(percept, capture).hands_fixed
 
     def _focus(self, wanted: list[str], estimates: Mapping[str, ObjectEstimate]) -> Focus | None:
         """Where to look in the frame (``perception.focus``): around the predicted markers and objects, when

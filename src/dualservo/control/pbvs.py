@@ -83,6 +83,18 @@ class ArmServo:
                                   settings.limit_horizon_s])
         self._limits = np.array([self.position_limit.lower, self.position_limit.upper,
                                  self.velocity_limit.max_velocity])
+        self._compile(nominal)
+
+    def _compile(self, nominal: NominalModel) -> None:
+        """Load the compiled kernels now, with the argument types of a real step, not in the first control tick
+        (a fifth of a second there, from Numba's cache)."""
+        state = nominal.state()
+        identity = np.eye(4)
+        error, J = self.feature.error(state, identity, identity)
+        n = self.columns.size
+        kernel.singular_values(J)
+        kernel.servo_step(J, error, self._scalars.copy(), _ZERO3, state.q[self.columns], self._limits,
+                          self.settings.damping ** 2, np.empty(n), np.empty(6), np.empty(n, dtype=np.bool_))
 
     def task_velocity(self, error: np.ndarray, feedforward: np.ndarray | None, task_weight: float) -> np.ndarray:
         """(6,) dx: the scheduled gain on ``error``, scaled by ``task_weight``, plus ``feedforward`` (3,) [m/s]."""

@@ -19,7 +19,7 @@ from dualservo.geometry import pose_distance
 from dualservo.model import NominalModel
 from dualservo.perception import load_head_eye
 from dualservo.robot.loop import control_loop
-from dualservo.robot.profile import SIDES, Side
+from dualservo.robot.profile import SIDES, Side, load_profile
 from dualservo.runtime import Controller, TickRecord, compose
 from dualservo.settings import Settings, load_settings
 from dualservo.sim import SimBackend, SimTruth
@@ -188,13 +188,14 @@ class Run:
 
     def wall_breakdown(self) -> dict[str, float]:
         """[s] of the run's wall time: physics, drawing the eye images (with their noise), the controller's
-        perception and the rest of its ticks (control), and everything else (recording, observers); and the
-        controller's share of the whole."""
+        perception (inline, or waiting for its worker) and the rest of its ticks (control), and everything else
+        (recording, observers); perception's own time wherever it ran; and the controller's share of the whole."""
         stats, timing = self.backend.stats, self.controller.timing
         parts = {"physics": stats.physics_seconds, "rendering": stats.render_seconds,
                  "perception": timing.perception, "control": timing.control}
         parts["other"] = self.wall_seconds - sum(parts.values())
         out = {name: round(value, 3) for name, value in parts.items()}
+        out["perception_worker"] = round(timing.perception_worker, 3)  # perception's own time, beside the loop
         out["controller_share"] = round((timing.perception + timing.control) / max(self.wall_seconds, 1e-9), 4)
         return out
 
@@ -243,11 +244,13 @@ def prepare(scenario: Scenario, settings: Settings | None = None, mode: str = "s
             overrides["sim.gap.preset"] = gap
         settings = load_settings(overrides=overrides)
     taught = load_task(task_file or scenario.task_file)
-    backend = SimBackend(settings)
-    nominal = NominalModel(backend.profile)
+    profile = load_profile(settings.robot)
+    nominal = NominalModel(profile)
     head_eye = load_head_eye(nominal, settings.perception.calibration)
+    # the controller first: its perception process starts while the simulation is built
     controller = compose(nominal, settings.controller, lambda ik: scenario.build_task(nominal, settings.controller,
                                                                                       taught, ik), head_eye, mode)
+    backend = SimBackend(settings, profile)
     run = Run(scenario, settings, backend, SimTruth(backend), controller, taught)
     for name in settings.scene.objects:
         run.start_heights[name] = float(run.truth.T_kitchen_object(name)[2, 3])
@@ -284,6 +287,7 @@ def execute(run: Run, on_tick: Any = None, limit_check: bool = True, time_limit_
         phase = trace.phase[-1] if trace.phase else "?"
         run.failure = f"timed out after {timeout:.0f} s (phase {phase})"
     run.wall_seconds = wallclock.perf_counter() - start
+    controller.close()
     hint = controller.stereo_health.hint() if run.failure is not None else None
     if hint is not None:
         run.failure = f"{run.failure}; {hint}"

@@ -16,6 +16,7 @@ import numpy as np
 
 from dualservo.gaze.ik import FixationIK
 from dualservo.gaze.settings import GazeSettings
+from dualservo.model import KinematicState
 from dualservo.robot.profile import SIDES, Side
 
 
@@ -28,11 +29,17 @@ class AreaOfInterest:
     label: str
 
 
-def fits_one_view(ik: FixationIK, q: np.ndarray, points: np.ndarray, margin_px: float) -> tuple[bool, np.ndarray]:
-    """Whether fixating the points' centre keeps every point ``margin_px`` inside both images."""
+def fits_one_view(ik: FixationIK, q: np.ndarray, points: np.ndarray, margin_px: float,
+                  state: KinematicState | None = None) -> tuple[bool, np.ndarray]:
+    """Whether fixating the points' centre keeps every point ``margin_px`` inside both images (``state``: a
+    kinematic state to reuse for the fixation)."""
     centre = points.mean(axis=0)
     fixation = ik.solve(q, centre)
-    stereo = ik.head_eye.stereo(ik.nominal.state(fixation.q))
+    if state is None:
+        state = ik.nominal.state(fixation.q)
+    else:
+        state.update(fixation.q)
+    stereo = ik.head_eye.stereo(state)
     inside = all(np.all(stereo.camera(side).in_view(points, margin_px)) for side in SIDES)
     return bool(inside and fixation.residual_px < 2.0), centre
 
@@ -48,6 +55,7 @@ class AttentionPlanner:
         self._current: Side = "left"
         self._arrived_at: float | None = None
         self._verdict: tuple[np.ndarray, bool, np.ndarray] | None = None  # (points, together, centre)
+        self._state = ik.nominal.state()  # the fixation's kinematics (a new state costs more than the check)
 
     def _fits(self, q: np.ndarray, points: np.ndarray) -> tuple[bool, np.ndarray]:
         """fits_one_view, solved again only when the points have moved (it costs a fixation IK)."""
@@ -55,7 +63,7 @@ class AttentionPlanner:
         if cached is not None and cached[0].shape == points.shape and \
                 float(np.square(cached[0] - points).sum(axis=1).max()) < self.REPLAN_DISTANCE**2:
             return cached[1], points.sum(axis=0) / len(points)  # the mean, without np.mean's overhead
-        together, centre = fits_one_view(self.ik, q, points, self.settings.fit_margin_px)
+        together, centre = fits_one_view(self.ik, q, points, self.settings.fit_margin_px, self._state)
         self._verdict = (points.copy(), together, centre)
         return together, centre
 

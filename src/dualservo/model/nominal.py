@@ -69,6 +69,7 @@ class KinematicState:
         self._model = nominal.model
         self._data = nominal.model.createData()
         self._jacobians: dict[int, np.ndarray] = {}
+        self._poses: dict[int, np.ndarray] = {}  # frame id: its pose, once asked for
         self.update(q)
 
     @property
@@ -84,6 +85,7 @@ class KinematicState:
         self._q = q
         self._placements_fresh = False
         self._jacobians.clear()
+        self._poses.clear()
 
     def _placements(self) -> pin.StdVec_SE3:
         if not self._placements_fresh:
@@ -93,7 +95,11 @@ class KinematicState:
 
     def T_world(self, frame: str) -> np.ndarray:
         """(4, 4) pose of ``frame`` in the world W (a fresh array)."""
-        return self._placements()[self.nominal.frame_id(frame)].homogeneous  # Pinocchio returns a copy
+        frame_id = self.nominal.frame_id(frame)
+        T = self._poses.get(frame_id)
+        if T is None:  # a tick asks for the same few frames many times
+            T = self._poses[frame_id] = self._placements()[frame_id].homogeneous
+        return T.copy()
 
     def T(self, base: str, frame: str) -> np.ndarray:
         """(4, 4) pose of ``frame`` in ``base``: T_base_frame."""

@@ -52,6 +52,7 @@ class Perception:
         self.nominal = nominal
         self.profile = nominal.profile
         self.settings = settings
+        self.catalog = catalog
         self.head_eye = head_eye if head_eye is not None else HeadEyeModel(nominal)
         radius = {self.profile.arms[s].marker_radius for s in SIDES}
         self.markers = MarkerDetector(settings, max(radius))

@@ -71,8 +71,18 @@ class PerceptionSettings:
     focus: bool = True
     focus_fresh_s: float = 0.5  # [s]
     focus_margin_m: float = 0.03  # [m] around an object's predicted model points, beyond its track's uncertainty
+    # control ticks from a frame's delivery to the use of its percept: perception's own latency, as on a robot whose
+    # vision runs beside its control loop (perception/pipeline.py); 0: used in the delivering tick (evaluations
+    # before 2026-12-14). The worker perceives in a process of its own meanwhile ("process") or at once in the
+    # delivering tick ("inline"): the same run, at a different speed.
+    delay_ticks: int = 4
+    worker: str = "process"
 
     def __post_init__(self) -> None:
+        if self.worker not in ("process", "inline"):
+            raise ValueError(f"worker must be 'process' or 'inline', got {self.worker!r}")
+        if not isinstance(self.delay_ticks, int) or self.delay_ticks < 0:
+            raise ValueError(f"delay_ticks must be a whole number of ticks, at least 0, got {self.delay_ticks!r}")
         if self.min_blob_area_px < 1:
             raise ValueError("min_blob_area_px must be at least 1")
         positive = ("epipolar_tolerance_px", "max_reprojection_px", "marker_size_tolerance", "max_range_m",

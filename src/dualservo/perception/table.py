@@ -54,15 +54,19 @@ class TableEdgeDetector:
         largest = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
         if stats[largest, cv2.CC_STAT_AREA] < 2000:
             return None
-        region = labels == largest
-        height, width = region.shape
+        height, width = labels.shape
         columns = np.arange(4, width - 4, 4)
-        points = []
-        for u in columns:
-            rows = np.flatnonzero(region[:, u])
-            if rows.size and rows[-1] < height - 3:
-                points.append((float(u), float(rows[-1]) + 0.5))
-        return np.array(points) if len(points) >= self.min_points else None
+        # the lowest pixel of the region in every fourth column, inside the region's bounding box
+        x, y, w, h = (int(stats[largest, k]) for k in (cv2.CC_STAT_LEFT, cv2.CC_STAT_TOP, cv2.CC_STAT_WIDTH,
+                                                       cv2.CC_STAT_HEIGHT))
+        columns = columns[(columns >= x) & (columns < x + w)]
+        region = labels[y : y + h, columns] == largest  # (h, columns)
+        seen = region.any(axis=0)
+        lowest = y + h - 1 - np.argmax(region[::-1], axis=0)
+        keep = seen & (lowest < height - 3)
+        if np.count_nonzero(keep) < self.min_points:
+            return None
+        return np.column_stack((columns[keep], lowest[keep] + 0.5)).astype(float)
 
     def detect(self, segmentations: Mapping[Side, Segmentation | None], stereo: StereoPair,
                height: float) -> TableEstimate | None:

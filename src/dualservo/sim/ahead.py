@@ -15,10 +15,7 @@ positions.
 
 from __future__ import annotations
 
-import os
 import pickle
-import subprocess
-import sys
 from dataclasses import dataclass
 from multiprocessing.connection import Connection
 from multiprocessing.shared_memory import SharedMemory
@@ -27,6 +24,7 @@ from typing import Any
 import numpy as np
 
 from dualservo.errors import DualservoError
+from dualservo.processes import Helper, connections, receive, send
 
 SLOTS = 8  # frames in flight (captured, not yet copied out); at 30 Hz, 0.27 s of frames
 
@@ -50,7 +48,7 @@ def _serve(requests: Connection, replies: Connection) -> None:
     from dualservo.sim.rendering import Renderer
 
     choose_gl_backend()
-    setup: _Setup = requests.recv()
+    setup: _Setup = receive(requests)
     model = pickle.loads(setup.model)
     data = mujoco.MjData(model)
     renderer = Renderer(model, setup.width, setup.height)
@@ -59,10 +57,10 @@ def _serve(requests: Connection, replies: Connection) -> None:
 
     resource_tracker.unregister(memory._name, "shared_memory")  # type: ignore[attr-defined]  # the owner unlinks it
     images = np.ndarray((SLOTS, 2, setup.height, setup.width, 3), np.uint8, memory.buf)
-    replies.send("ready")
+    send(replies, "ready")
     while True:
         try:
-            request = requests.recv()
+            request = receive(requests)
         except (EOFError, OSError):  # the looking process went away without closing
             break
         if request is None:
@@ -80,7 +78,7 @@ def _serve(requests: Connection, replies: Connection) -> None:
                 image = cv2.add(cv2.subtract(image, minus[dy : dy + setup.height, dx : dx + setup.width]),
                                 plus[dy : dy + setup.height, dx : dx + setup.width])
             images[slot, k] = image
-        replies.send(sequence)
+        send(replies, sequence)
     renderer.close()
     del images
     memory.close()
@@ -94,24 +92,10 @@ class AheadRenderer:
         self._memory = SharedMemory(create=True, size=SLOTS * 2 * height * width * 3)
         self._images = np.ndarray((SLOTS, 2, height, width, 3), np.uint8, self._memory.buf)
         setup = _Setup(pickle.dumps(model), cameras, width, height, noise, self._memory.name)
-        # A fresh interpreter (not a fork: its own GL context, no copied threads; not multiprocessing's spawn,
-        # which would import the caller's main script again), spoken to through two pipes it inherits.
-        their_requests, my_requests = os.pipe()
-        my_replies, their_replies = os.pipe()
-        self._process = subprocess.Popen([sys.executable, "-m", "dualservo.sim.ahead", str(their_requests),
-                                          str(their_replies)], pass_fds=(their_requests, their_replies))
-        os.close(their_requests)
-        os.close(their_replies)
-        self._requests = Connection(my_requests, readable=False)
-        self._replies = Connection(my_replies, writable=False)
-        self._requests.send(setup)
+        self._helper = Helper("dualservo.sim.ahead", setup, "the eye-drawing process (sim.frames = 'ahead')")
         self._drawn = -1  # newest sequence the drawing process has finished
         self._sent = -1
-        try:
-            ready = self._replies.poll(60.0) and self._replies.recv() == "ready"
-        except (EOFError, OSError):  # it died before it could draw (its error went to stderr)
-            ready = False
-        if not ready:
+        if not self._helper.ready():
             self.close()
             raise DualservoError("the eye-drawing process could not draw (sim.frames = 'ahead'); "
                                  "try sim.frames = 'on_demand'")
@@ -119,7 +103,7 @@ class AheadRenderer:
     def submit(self, sequence: int, qpos: np.ndarray, offsets: list[tuple[int, int]]) -> None:
         """Draw the scene at joint positions ``qpos`` as frame ``sequence`` (sequences increase by one)."""
         self._collect(block=False)
-        self._requests.send((sequence, qpos, offsets))
+        send(self._helper.requests, (sequence, qpos, offsets))
         self._sent = sequence
 
     def images(self, sequence: int) -> tuple[np.ndarray, np.ndarray] | None:
@@ -132,27 +116,16 @@ class AheadRenderer:
         return out
 
     def _collect(self, block: bool) -> None:
-        while block or self._replies.poll():
-            if self._process.poll() is not None and not self._replies.poll():
-                raise DualservoError("the eye-drawing process stopped (sim.frames = 'ahead')")
-            if block and not self._replies.poll(1.0):
-                continue
-            self._drawn = self._replies.recv()
+        while block or self._helper.replies.poll():
+            self._drawn = self._helper.receive()
             block = False
 
     def close(self) -> None:
-        if self._process.poll() is None:
-            try:
-                self._requests.send(None)
-                self._process.wait(5.0)
-            except (BrokenPipeError, OSError, subprocess.TimeoutExpired):
-                self._process.kill()
-        self._requests.close()
-        self._replies.close()
+        self._helper.close()
         del self._images
         self._memory.close()
         self._memory.unlink()
 
 
 if __name__ == "__main__":  # the drawing process: python -m dualservo.sim.ahead REQUESTS_FD REPLIES_FD
-    _serve(Connection(int(sys.argv[1]), writable=False), Connection(int(sys.argv[2]), readable=False))
+    _serve(*connections())

@@ -1,0 +1,113 @@
+"""Perception beside the control loop: a frame's percept is used a fixed number of ticks after the frame came.
+
+On a robot, vision runs beside the control loop (ARMAR-III's on computers of
+its own) and its result arrives some time after the frame; the loop goes on
+meanwhile with the estimates it has. :class:`PerceptionPipeline` gives each
+delivered frame's percept back ``delay_ticks`` control ticks later, never
+sooner and never later, so a run is the same whether the work is done in a
+process of its own while physics and control go on (``worker = "process"``,
+on a second core; ``perception/worker.py``) or at once in the delivering tick
+(``"inline"``). With ``delay_ticks = 0`` the percept is used in the tick that
+delivered its frame, and the work is always inline.
+
+One frame is in flight at a time: a frame that comes while one is still in
+flight first takes that one's percept (earlier than its due tick, with either
+worker).
+"""
+
+from __future__ import annotations
+
+import time
+import weakref
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Generic, TypeVar
+
+import numpy as np
+
+from dualservo.model import KinematicState
+from dualservo.perception.head_eye import HeadEyeModel
+from dualservo.perception.perceiver import Percept, Perception
+from dualservo.perception.regions import Focus
+from dualservo.perception.worker import PerceptionProcess
+from dualservo.robot.types import StereoFrame
+
+PERCEPTION_WORKERS = ("process", "inline")
+
+C = TypeVar("C")  # what the caller keeps with a frame until its percept comes back
+
+
+@dataclass(slots=True)
+class _InFlight(Generic[C]):
+    due: int  # the tick at which its percept is used
+    percept: Percept | None  # None: the process has it
+    context: C
+
+
+class PerceptionPipeline(Generic[C]):
+    def __init__(self, perception: Perception, delay_ticks: int, worker: str) -> None:
+        if worker not in PERCEPTION_WORKERS:
+            raise ValueError(f"perception worker must be one of {', '.join(PERCEPTION_WORKERS)}, got {worker!r}")
+        if delay_ticks < 0:
+            raise ValueError(f"perception delay must be at least 0 ticks, got {delay_ticks}")
+        self.perception = perception
+        self.delay_ticks = delay_ticks
+        self._process: PerceptionProcess | None = None
+        if worker == "process" and delay_ticks > 0:
+            head_eye: HeadEyeModel = perception.head_eye
+            self._process = PerceptionProcess(perception.profile, perception.settings, perception.catalog,
+                                              head_eye.calibration)
+            weakref.finalize(self, self._process.close)
+        self._in_flight: _InFlight[C] | None = None
+        self.loop_seconds = 0.0  # [s] of the loop's time: perceiving inline, or sending to and waiting for the process
+        self.worked = 0.0  # [s] perception's own time, wherever it ran
+
+    @property
+    def in_process(self) -> bool:
+        """Frames are perceived in a process of their own."""
+        return self._process is not None
+
+    @property
+    def busy(self) -> bool:
+        """A frame is in flight."""
+        return self._in_flight is not None
+
+    def submit(self, tick: int, frame: StereoFrame, wanted: list[str], priors: Mapping[str, np.ndarray],
+               capture: KinematicState | None, table_height: float | None, focus: Focus | None,
+               context: C) -> None:
+        """Perceive a frame delivered at ``tick`` (:meth:`Perception.perceive`'s arguments); take the percept in
+        flight first with :meth:`take`."""
+        if self._in_flight is not None:
+            raise RuntimeError("a frame is still in flight: take its percept first")
+        start = time.perf_counter()
+        percept = None
+        if self._process is not None and self._process.ready():
+            self._process.submit(frame, wanted, priors, table_height, focus)
+        else:  # inline, or while the process is still starting: the percept is the same
+            percept = self.perception.perceive(frame, wanted, priors, capture, table_height, focus)
+        self.loop_seconds += time.perf_counter() - start
+        self._in_flight = _InFlight(tick + self.delay_ticks, percept, context)
+
+    def due(self, tick: int) -> bool:
+        return self._in_flight is not None and tick >= self._in_flight.due
+
+    def take(self) -> tuple[Percept, C]:
+        """The percept in flight and its context, waiting for the process if it is not done."""
+        flight = self._in_flight
+        if flight is None:
+            raise RuntimeError("no frame in flight")
+        self._in_flight = None
+        percept = flight.percept
+        if percept is None:
+            assert self._process is not None
+            start = time.perf_counter()
+            percept = self._process.result()
+            self.loop_seconds += time.perf_counter() - start
+        self.worked += percept.seconds
+        return percept, flight.context
+
+    def close(self) -> None:
+        """Stop the process (a frame in flight is dropped)."""
+        self._in_flight = None
+        if self._process is not None:
+            self._process.close()
