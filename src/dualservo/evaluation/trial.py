@@ -26,7 +26,8 @@ def trial_settings(spec: TrialSpec, calibration: Path | None = None) -> Settings
     from dualservo.experiments.scenarios import SCENARIOS
 
     scenario = SCENARIOS[spec.scenario]
-    overrides: dict[str, Any] = {"seed": spec.seed, "sim.gap.preset": spec.gap}
+    # perceived in the trial's own process: an evaluation runs one trial per core (the percepts are the same)
+    overrides: dict[str, Any] = {"seed": spec.seed, "sim.gap.preset": spec.gap, "perception.worker": "inline"}
     if calibration is not None:
         overrides["perception.calibration"] = str(calibration)
     return load_settings(spec.settings_file, overrides, defaults=scenario.scene())
@@ -55,7 +56,8 @@ def teach_robot(scenario_name: str, seed: int, gap: str, folder: Path, settings_
     from dualservo.experiments.teaching import teach_scenario
 
     scenario = SCENARIOS[scenario_name]
-    overrides: dict[str, Any] = {**scenario.teaching_scene(), "seed": seed, "sim.gap.preset": gap}
+    overrides: dict[str, Any] = {**scenario.teaching_scene(), "seed": seed, "sim.gap.preset": gap,
+                                 "perception.worker": "inline"}  # one trial per core (see trial_settings)
     if calibration is not None:
         overrides["perception.calibration"] = str(calibration)
     own = config.load_toml(Path(settings_file)) if settings_file is not None else {}
