@@ -1,9 +1,10 @@
 """The controller: from sensor readings to commands, one tick at a time.
 
     reading ─▶ kinematic state (now; capture of a new frame)
-           ─▶ perception (new frame, gaze slow) ─▶ estimation ─▶ task ─▶ arms: force behaviour + PBVS (eq. 5)
-                                                                   ├──▶ gaze: fixation IK, velocity law
-                                                                   └──▶ platform servo (III-C)
+           ─▶ perception (new frame, gaze slow; its percept used a few ticks later, perception/pipeline.py)
+           ─▶ estimation ─▶ task ─▶ arms: force behaviour + PBVS (eq. 5)
+                                    ├──▶ gaze: fixation IK, velocity law
+                                    └──▶ platform servo (III-C)
 
 The controller only wires: each policy lives in its package. It holds the
 robot's profile and its own nominal model and never sees simulator state; it
@@ -51,7 +52,7 @@ class TickRecord:
     position_error: dict[Side, float] = field(default_factory=dict)  # [m] servo error per hand
     error_vector: dict[Side, np.ndarray] = field(default_factory=dict)  # (3,) target - estimate [m]
     fixed: frozenset[Side] = frozenset()  # hands that got a visual fix this tick
-    percept: Percept | None = None  # the frame perceived this tick, if any
+    percept: Percept | None = None  # the percept used this tick, if any (its frame came up to delay_ticks before)
     estimate: Estimate | None = None  # the fused hands and objects the task saw
     gated: bool = False  # a new frame was dropped by the gaze gate
     forces: dict[Side, np.ndarray] = field(default_factory=dict)
@@ -66,7 +67,7 @@ class ControllerTiming:
 
     perception: float = 0.0  # of the loop's time: perceiving inline, or waiting for the perception worker
     control: float = 0.0  # everything else but waiting for the images: estimation, the task, the servo laws, the gaze
-    perception_worker: float = 0.0  # perception's own time, wherever it ran (beside the loop in a worker thread)
+    perception_worker: float = 0.0  # perception's own time, wherever it ran (in its process: beside the loop)
 
 
 class Controller:
@@ -149,20 +150,22 @@ class Controller:
         ``perception.delay_ticks`` ticks later (:class:`PerceptionPipeline`), or when the next frame comes.
         """
         frame = reading.stereo
-        fresh = frame is not None and frame.sequence != self._last_sequence
-        gated = False
-        if frame is not None and fresh:
+        if frame is None or frame.sequence == self._last_sequence:
+            frame, gated = None, False
+        else:
             self._last_sequence = frame.sequence
             gated = not self.gaze.allows(frame.capture_time)
+            if gated:
+                frame = None
         taken: tuple[Percept | None, frozenset[Side]] = (None, frozenset())
-        if frame is not None and fresh and not gated:
+        if frame is not None:
             waiting = wallclock.perf_counter()
             for side in SIDES:  # drawn now, in the loop, by a simulator that draws frames when first looked at
                 frame.image(side)
             self._image_seconds += wallclock.perf_counter() - waiting
-        if self.pipeline.due(self._ticks) or (fresh and not gated and self.pipeline.busy):
+        if self.pipeline.due(self._ticks) or (frame is not None and self.pipeline.busy):
             taken = self._use(*self.pipeline.take())
-        if frame is not None and fresh and not gated:
+        if frame is not None:
             self._submit(frame)
             if self.pipeline.due(self._ticks):  # no delay: used in the tick that delivered it
                 taken = self._use(*self.pipeline.take())
