@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -110,12 +112,14 @@ def test_a_frame_drawn_on_demand_is_the_frame_drawn_at_capture(profile: RobotPro
 
 def test_frames_drawn_ahead_in_a_second_process_are_the_frames_drawn_at_capture(profile: RobotProfile) -> None:
     """Oracle: the serial path. Half the frames are looked at as they arrive (drawn by the second process), the
-    rest only at the end, long after their slot in shared memory was drawn over (drawn again here)."""
+    rest only at the end, long after their slot in shared memory was drawn over (drawn again here); frames
+    captured while the commands said none are wanted are not sent to be drawn (drawn here when looked at)."""
     every = SimBackend(settings(seed=6, **{"sim.frames": "every"}), profile)
     ahead = SimBackend(settings(seed=6, **{"sim.frames": "ahead"}), profile)
-    command = _moving_head(profile)
+    moving = _moving_head(profile)
     pairs: dict[int, list] = {}
-    for _ in range(60):
+    for k in range(60):
+        command = dataclasses.replace(moving, frames_wanted=k % 20 < 12)
         for sim in (every, ahead):
             sim.send(command)
             sim.step()
@@ -131,6 +135,8 @@ def test_frames_drawn_ahead_in_a_second_process_are_the_frames_drawn_at_capture(
     for eager, drawn in pairs.values():
         for side in SIDES:
             np.testing.assert_array_equal(drawn.image(side), eager.image(side))
+    sent = ahead._ahead._submitted  # type: ignore[union-attr]
+    assert 0 < sent < ahead.stats.frames_captured  # some frames were drawn ahead, some were not wanted
     process = ahead._ahead._helper.process  # type: ignore[union-attr]
     ahead.close()
     assert process.poll() is not None  # the drawing process is gone

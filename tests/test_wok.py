@@ -165,7 +165,7 @@ def test_where_frames_are_drawn_and_perceived_changes_nothing_in_a_run() -> None
     """Oracle: the serial path that draws every frame at capture and perceives it in the loop. The first 14 s of
     a run (search, drive, the grasp begun) must give the same command at every tick when frames are drawn on
     demand (far fewer of them), when they are drawn ahead in a second process, and when they are perceived in
-    a process of their own (the default)."""
+    a process of their own (the default); drawn ahead, only the frames the commands said are wanted."""
     from dualservo.settings import load_settings
 
     paths = {"every": {"sim.frames": "every", "perception.worker": "inline"},
@@ -194,4 +194,6 @@ def test_where_frames_are_drawn_and_perceived_changes_nothing_in_a_run() -> None
     np.testing.assert_array_equal(np.array(commands["every"]), np.array(commands["ahead"]))
     assert stats["on_demand"].frames_captured == stats["every"].frames_drawn
     assert stats["on_demand"].frames_drawn < 0.8 * stats["every"].frames_drawn
+    # ahead, only the frames the controller said it would look at are drawn: about those it looks at
+    assert stats["on_demand"].frames_drawn <= stats["ahead"].frames_drawn <= 1.1 * stats["on_demand"].frames_drawn
     assert runs["on_demand"].controller.pipeline.in_process and not runs["every"].controller.pipeline.in_process

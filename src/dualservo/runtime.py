@@ -96,6 +96,7 @@ class Controller:
             self.perception, settings.perception.delay_ticks, settings.perception.worker)
         self.timing = ControllerTiming()
         self._ticks = 0
+        self._last_time: float | None = None  # of the last tick's readings [s]
         self._image_seconds = 0.0  # of this tick: drawing the images of a frame before perceiving it
 
     def close(self) -> None:
@@ -134,9 +135,11 @@ class Controller:
             twist, distance = platform.twist, platform.distance
             if output.force_mode == "safety" and self.arms.pushed(forces):
                 twist = _STILL  # a hand meets something: the platform stops until it is clear again
-        command = Command(arms=self.arms.command(steps), head=head, hip=self._hip_still, platform_twist=twist,
-                          hands=output.hands)
         self.gaze.record(now, head, float(twist[2]))
+        period = now - self._last_time if self._last_time is not None and now > self._last_time else 0.0
+        self._last_time = now
+        command = Command(arms=self.arms.command(steps), head=head, hip=self._hip_still, platform_twist=twist,
+                          hands=output.hands, frames_wanted=self.gaze.wants_frames(now + period))
         errors = {side: target[:3, 3] - hands[side][:3, 3] for side, target in output.arm_targets.items()
                   if target is not None and not output.guided}
         return TickRecord(now, output.phase, output, command, {s: math.sqrt(e @ e) for s, e in errors.items()},

@@ -42,6 +42,11 @@ class GazeDirector:
         """A frame captured at ``capture_time`` may update the estimates: the gaze was slow then."""
         return self.gate.allows(capture_time)
 
+    def wants_frames(self, until: float) -> bool:
+        """Frames captured by ``until`` under the commands recorded so far will pass the update gate (the gate only
+        gets more permissive as older fast commands fall out of its window)."""
+        return self.gate.would_allow(until)
+
     def arrived(self, q: np.ndarray, now: float) -> bool:
         """The gaze is at the fixation last asked for and has been slow for the settle time."""
         if self._fixation_q is None:

@@ -48,6 +48,11 @@ class UpdateGate:
                 break
         return peak
 
+    def would_allow(self, capture_time: float) -> bool:
+        """Whether a frame captured at ``capture_time`` would pass, as far as the commands recorded so far tell
+        (no count)."""
+        return self.max_speed(capture_time - self.settle_s, capture_time) <= self.speed_limit
+
     def allows(self, capture_time: float) -> bool:
         """Whether a frame captured at ``capture_time`` may update estimates; counts the decision."""
         ok = self.max_speed(capture_time - self.settle_s, capture_time) <= self.speed_limit

@@ -171,6 +171,9 @@ class Command:
     hip: np.ndarray  # (n_hip,) [rad/s]
     platform_twist: np.ndarray  # (3,) vx, vy [m/s], wz [rad/s]
     hands: Mapping[Side, float]  # closure in [0, 1]
+    # a hint: the controller will look at stereo frames captured in the coming period (its gaze is slow), so a
+    # simulator may draw them ahead; frames are delivered either way, and a robot may ignore it
+    frames_wanted: bool = True
 
     def __post_init__(self) -> None:
         if self.arms.keys() != _SIDE_SET or self.hands.keys() != _SIDE_SET:
@@ -191,6 +194,7 @@ class Command:
                 raise CommandError(f"hands.{side}: closure must lie in [0, 1], got {closure}")
             hands[side] = closure
         object.__setattr__(self, "hands", hands)
+        object.__setattr__(self, "frames_wanted", bool(self.frames_wanted))
 
     @classmethod
     def zero(cls, profile: RobotProfile, hands: Mapping[Side, float] | None = None) -> Command:

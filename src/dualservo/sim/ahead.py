@@ -1,16 +1,18 @@
 """Eye images drawn ahead, in a second process, while physics and control go on (``sim.frames = "ahead"``).
 
-At each capture the backend sends the scene's joint positions to the drawing
-process, which sets them in its own copy of the model, computes the
-kinematics and draws both eyes, with the image noise, into a ring of shared
-memory slots; the frame's images are copied out when first looked at. The
+At each capture that the controller said it will look at (its command's
+``frames_wanted``: its gaze is slow), the backend sends the scene's joint
+positions to the drawing process, which sets them in its own copy of the
+model, computes the kinematics and draws both eyes, with the image noise, into
+a ring of shared memory slots; the frame's images are copied out when first
+looked at. Frames not sent are drawn in the looking process if looked at. The
 positions sent are those the physics step began from: the ones whose
 kinematics MuJoCo leaves in ``MjData`` after ``mj_step``, which the serial
 path draws; the pixels are the same.
 
 A frame looked at so late that its slot was drawn over (more than
-``slots`` captures later) is drawn again in the looking process, from the same
-positions.
+``slots`` frames sent later) is drawn again in the looking process, from the
+same positions.
 """
 
 from __future__ import annotations
@@ -65,11 +67,10 @@ def _serve(requests: Connection, replies: Connection) -> None:
             break
         if request is None:
             break
-        sequence, qpos, offsets = request
+        sequence, slot, qpos, offsets = request
         data.qpos[:] = qpos
         mujoco.mj_kinematics(model, data)
         mujoco.mj_camlight(model, data)
-        slot = sequence % SLOTS
         for k, camera in enumerate(setup.cameras):
             image = renderer.render(data, camera)
             if setup.noise is not None:
@@ -94,26 +95,36 @@ class AheadRenderer:
         setup = _Setup(pickle.dumps(model), cameras, width, height, noise, self._memory.name)
         self._helper = Helper("dualservo.sim.ahead", setup, "the eye-drawing process (sim.frames = 'ahead')")
         self._drawn = -1  # newest sequence the drawing process has finished
-        self._sent = -1
+        self._submitted = 0  # frames sent to be drawn
+        self._slot_of: dict[int, int] = {}  # sequence: its slot, for frames sent and not yet copied out
+        self._owner = [-1] * SLOTS  # the sequence drawn (or to be drawn) in each slot
         if not self._helper.ready():
             self.close()
             raise DualservoError("the eye-drawing process could not draw (sim.frames = 'ahead'); "
                                  "try sim.frames = 'on_demand'")
 
     def submit(self, sequence: int, qpos: np.ndarray, offsets: list[tuple[int, int]]) -> None:
-        """Draw the scene at joint positions ``qpos`` as frame ``sequence`` (sequences increase by one)."""
+        """Draw the scene at joint positions ``qpos`` as frame ``sequence`` (sequences increase; some may be
+        left out, to be drawn by the looking process if it looks at them)."""
         self._collect(block=False)
-        send(self._helper.requests, (sequence, qpos, offsets))
-        self._sent = sequence
+        slot = self._submitted % SLOTS
+        self._submitted += 1
+        self._slot_of.pop(self._owner[slot], None)  # drawn over: that frame, if looked at, is drawn again
+        self._slot_of[sequence] = slot
+        self._owner[slot] = sequence
+        send(self._helper.requests, (sequence, slot, qpos, offsets))
 
     def images(self, sequence: int) -> tuple[np.ndarray, np.ndarray] | None:
-        """Copies of frame ``sequence``'s images once drawn; None if its slot has since been drawn over."""
+        """Copies of frame ``sequence``'s images once drawn; None if it was not sent or its slot has since been
+        drawn over."""
+        slot = self._slot_of.get(sequence)
+        if slot is None or self._owner[slot] != sequence:
+            self._slot_of.pop(sequence, None)
+            return None
         while self._drawn < sequence:
             self._collect(block=True)
-        out = None
-        if self._sent - sequence < SLOTS:  # not drawn over yet: no later frame in its slot was sent
-            out = (self._images[sequence % SLOTS, 0].copy(), self._images[sequence % SLOTS, 1].copy())
-        return out
+        del self._slot_of[sequence]
+        return self._images[slot, 0].copy(), self._images[slot, 1].copy()
 
     def _collect(self, block: bool) -> None:
         while block or self._helper.replies.poll():

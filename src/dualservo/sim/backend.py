@@ -150,6 +150,7 @@ class SimBackend:
         self._twist = twist
         for side in SIDES:
             self._closure[side] = command.hands[side]
+        self._frames_wanted = command.frames_wanted
 
     def step(self) -> None:
         start, drawing = wallclock.perf_counter(), self.stats.render_seconds
@@ -174,6 +175,7 @@ class SimBackend:
         self._qd = np.zeros(profile.nq)
         self._twist = np.zeros(3)
         self._closure: dict[Side, float] = {side: 0.0 for side in SIDES}
+        self._frames_wanted = True
         self._odometry = np.zeros(3)
         self._platform_ref = self.world.robot_start.copy()
         self.data.qpos[self._qpos[self._servo]] = self._motor[self._servo] - self._offsets[self._servo]
@@ -316,8 +318,9 @@ class SimBackend:
             frame = StereoFrame(*self._draw(self.data, offsets), now, q, self._sequence)
         elif self.settings.sim.frames == "ahead":
             qpos = self._scene_qpos.copy()
-            self._drawing_process().submit(self._sequence, qpos, offsets)
-            self.stats.frames_drawn += 1
+            if self._frames_wanted:  # the controller will look: draw it now, beside the loop
+                self._drawing_process().submit(self._sequence, qpos, offsets)
+                self.stats.frames_drawn += 1
             frame = StereoFrame.deferred(partial(self._images_drawn, self._sequence, qpos, offsets), now, q,
                                          self._sequence)
         else:
