@@ -2,20 +2,24 @@
 
 Run: ``.venv/bin/python benchmarks/bench_experiment.py`` (or ``make bench``). Prints figures; asserts nothing.
 
-Each path runs the same seed end to end: ``sim.frames = "every"`` draws every captured stereo pair at capture (the
-serial path), ``"on_demand"`` only the pairs someone looks at (the controller's perception, after its gaze gate),
-``"ahead"`` every pair at capture in a second process while physics and control go on. All give the same commands
-at every tick (``tests/test_wok.py``). A last run turns off the controller's own savings, which change results
-slightly (the controller as it was before 2026-12-14): the numeric fixation IK, a new platform plan at every sighting
-of the counter's edge, segmenting the whole of every image, and one allocation radius for every hand. The
-simulator alone is the backend stepping a held command at the same rates, drawing every pair. The breakdown is the
-run's ``wall_breakdown_s``.
+Each path runs the same seed end to end: ``sim.frames = "every"`` draws every captured stereo pair at capture,
+``"on_demand"`` only the pairs someone looks at (the controller's perception, after its gaze gate), ``"ahead"`` at
+capture in a second process, while physics and control go on, the pairs the controller said it would look at.
+Perception runs in a process of its own, except in the serial path and in a last on-demand run that perceives in
+the loop. All give the same commands at every tick (``tests/test_wok.py``). The serial path (the first run) draws
+every pair at capture, perceives in the loop and turns off the controller's own savings, which change results
+slightly (the controller as it was before 2026-12-14): the numeric fixation IK, a new platform plan at every
+sighting of the counter's edge, segmenting the whole of every image, one allocation radius for every hand, and
+each percept used in the tick its frame came. The simulator alone is the backend stepping a held command at the
+same rates, drawing every pair. The breakdown is the run's ``wall_breakdown_s``.
 """
 
 from __future__ import annotations
 
 import argparse
 import time
+
+import numpy as np
 
 import dualservo.sim  # noqa: F401  (picks the OpenGL platform before mujoco loads)
 from dualservo.experiments.runner import execute, prepare
@@ -44,8 +48,9 @@ BEFORE = {"gaze.ik_jacobian": "numeric", "tasks.approach.replan_edge_distance": 
           "estimation.first_fix_radius": 0.0, "perception.delay_ticks": 0}
 
 
-def experiment(seed: int, frames: str, before: bool = False) -> dict:
-    overrides = {"seed": seed, "sim.frames": frames, **(BEFORE if before else {})}
+def experiment(seed: int, frames: str, before: bool = False, inline: bool = False) -> dict:
+    overrides = {"seed": seed, "sim.frames": frames, **(BEFORE if before else {}),
+                 **({"perception.worker": "inline"} if inline else {})}
     run = prepare(WOK, load_settings(overrides=overrides, defaults=WOK.scene()))
     metrics = execute(run)
     stats = run.backend.stats
@@ -54,31 +59,47 @@ def experiment(seed: int, frames: str, before: bool = False) -> dict:
     return metrics
 
 
-def main(seed: int, seconds: float) -> None:
+PATHS = {  # name: (frames, the controller as before, perceived in the loop)
+    "every, controller as before (the serial path)": ("every", True, False),
+    "every": ("every", False, False),
+    "on_demand": ("on_demand", False, False),
+    "ahead": ("ahead", False, False),
+    "on_demand, perceived in the loop": ("on_demand", False, True),
+}
+
+
+def main(seed: int, seconds: float, rounds: int) -> None:
     alone = simulator_alone(seconds)
     print(f"simulator alone (physics 500 Hz, every stereo pair drawn at 30 Hz, image noise): real-time factor "
           f"{alone:.2f}x")
-    results = {"every, controller as before (the serial path)": experiment(seed, "every", before=True)}
-    results.update({frames: experiment(seed, frames) for frames in ("every", "on_demand", "ahead")})
-    for frames, m in results.items():
-        b = m["wall_breakdown_s"]
+    runs: dict[str, list[dict]] = {name: [] for name in PATHS}
+    for _ in range(rounds):  # interleaved, so that the machine's drift falls on every path alike
+        for name, (frames, before, inline) in PATHS.items():
+            runs[name].append(experiment(seed, frames, before, inline))
+    print(f"each path {rounds} times, interleaved; medians, then every run's wall time and controller's share")
+    walls = {name: float(np.median([m["wall_time_s"] for m in ms])) for name, ms in runs.items()}
+    for name, ms in runs.items():
+        m = ms[0]
         drawn, captured = m["frames"]
-        print(f"whole wok experiment, frames {frames}: {m['sim_time_s']:.1f} s simulated "
-              f"in {m['wall_time_s']:.1f} s, "
-              f"real-time factor {m['realtime_factor']:.2f}x ({m['realtime_factor'] / alone:.2f} of the simulator "
-              f"alone); success {m['success']}; {drawn} of {captured} pairs drawn")
-        print(f"  wall time: physics {b['physics']:.1f} s, rendering {b['rendering']:.1f} s, perception "
-              f"{b['perception']:.1f} s, control {b['control']:.1f} s, other {b['other']:.1f} s; the controller's "
-              f"share {b['controller_share']:.1%} (goal <= 15 %)")
-    serial = next(iter(results.values()))["wall_time_s"]
-    for frames in ("every", "on_demand", "ahead"):
-        print(f"frames {frames} against the serial path: {serial / results[frames]['wall_time_s']:.2f}x faster "
-              f"(goal 2x)")
+        parts = {k: np.median([r["wall_breakdown_s"][k] for r in ms]) for k in m["wall_breakdown_s"]}
+        print(f"whole wok experiment, frames {name}: {m['sim_time_s']:.1f} s simulated in {walls[name]:.1f} s, "
+              f"real-time factor {m['sim_time_s'] / walls[name]:.2f}x "
+              f"({m['sim_time_s'] / walls[name] / alone:.2f} of the simulator alone); "
+              f"success {all(r['success'] for r in ms)}; {drawn} of {captured} pairs drawn")
+        print(f"  wall time: physics {parts['physics']:.1f} s, rendering {parts['rendering']:.1f} s, perception "
+              f"{parts['perception']:.1f} s, control {parts['control']:.1f} s, other {parts['other']:.1f} s; "
+              f"the controller's share {parts['controller_share']:.1%} (goal <= 15 %)")
+        print("  runs: " + ", ".join(f"{r['wall_time_s']:.1f} s ({r['wall_breakdown_s']['controller_share']:.1%})"
+                                     for r in ms))
+    serial = walls["every, controller as before (the serial path)"]
+    for name in list(PATHS)[1:]:
+        print(f"frames {name} against the serial path: {serial / walls[name]:.2f}x faster (goal 2x)")
 
 
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--seconds", type=float, default=5.0, help="simulated seconds of the simulator alone")
+    parser.add_argument("--rounds", type=int, default=3, help="runs of each path, interleaved")
     args = parser.parse_args()
-    main(args.seed, args.seconds)
+    main(args.seed, args.seconds, args.rounds)
