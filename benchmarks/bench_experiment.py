@@ -5,13 +5,13 @@ Run: ``.venv/bin/python benchmarks/bench_experiment.py`` (or ``make bench``). Pr
 Each path runs the same seed end to end: ``sim.frames = "every"`` draws every captured stereo pair at capture,
 ``"on_demand"`` only the pairs someone looks at (the controller's perception, after its gaze gate), ``"ahead"`` at
 capture in a second process, while physics and control go on, the pairs the controller said it would look at.
-Perception runs in a process of its own, except in the serial path and in a last on-demand run that perceives in
-the loop. All give the same commands at every tick (``tests/test_wok.py``). The serial path (the first run) draws
-every pair at capture, perceives in the loop and turns off the controller's own savings, which change results
-slightly (the controller as it was before 2026-12-14): the numeric fixation IK, a new platform plan at every
-sighting of the counter's edge, segmenting the whole of every image, one allocation radius for every hand, and
-each percept used in the tick its frame came. The simulator alone is the backend stepping a held command at the
-same rates, drawing every pair. The breakdown is the run's ``wall_breakdown_s``.
+Perception runs in a process of its own, except in the serial path and in the last two runs (on demand and
+ahead), which perceive in the loop. All give the same commands at every tick (``tests/test_wok.py``). The serial
+path (the first run) draws every pair at capture, perceives in the loop and turns off the controller's own
+savings, which change results slightly (the controller as it was before 2026-12-14): the numeric fixation IK, a
+new platform plan at every sighting of the counter's edge, segmenting the whole of every image, one allocation
+radius for every hand, and each percept used in the tick its frame came. The simulator alone is the backend
+stepping a held command at the same rates, drawing every pair. The breakdown is the run's ``wall_breakdown_s``.
 """
 
 from __future__ import annotations
@@ -65,6 +65,7 @@ PATHS = {  # name: (frames, the controller as before, perceived in the loop)
     "on_demand": ("on_demand", False, False),
     "ahead": ("ahead", False, False),
     "on_demand, perceived in the loop": ("on_demand", False, True),
+    "ahead, perceived in the loop": ("ahead", False, True),
 }
 
 
