@@ -38,18 +38,17 @@ def test_a_percept_from_the_perception_process_is_the_percept_perceived_in_the_l
     for bit, but the time it took."""
     config = settings().perception
     here = Perception(nominal, config, settings().objects)
-    pipeline: PerceptionPipeline[int] = PerceptionPipeline(Perception(nominal, config, settings().objects), 1,
-                                                           "process")
+    pipeline = PerceptionPipeline(Perception(nominal, config, settings().objects), 1, "process")
     assert pipeline.in_process
     seen = 0
     for k, frame in enumerate(_scenes(profile, nominal, 8)):
         while not pipeline._process.ready():  # type: ignore[union-attr]  # in the loop while it starts
             pass
-        pipeline.submit(k, frame, ["wok", "cup", "carton"], {}, None, None, None, k)
+        pipeline.submit(k, frame, ["wok", "cup", "carton"], {}, None, None, None)
         assert pipeline.busy and not pipeline.due(k) and pipeline.due(k + 1)
-        percept, context = pipeline.take()
+        percept, capture = pipeline.take()
         expected = here.perceive(frame, ["wok", "cup", "carton"])
-        assert context == k and percept.sequence == frame.sequence
+        assert capture is None and percept.sequence == frame.sequence
         _assert_same(dataclasses.replace(percept, seconds=expected.seconds, image_seconds=expected.image_seconds),
                      expected)
         seen += len(percept.markers) + len(percept.objects)
@@ -99,7 +98,7 @@ def test_a_percept_is_used_the_set_number_of_ticks_later_or_when_the_next_frame_
     """Oracle: the rule itself, tick by tick. Frames come at ticks 0, 3, 10: the first is taken at ``delay``
     (or at 3 when the second comes first), the last ``delay`` ticks after 10."""
     perception = _Counting()
-    pipeline: PerceptionPipeline[str] = PerceptionPipeline(perception, delay, "inline")  # type: ignore[arg-type]
+    pipeline = PerceptionPipeline(perception, delay, "inline")  # type: ignore[arg-type]
     arrivals = {0: 0, 3: 1, 10: 2}
     taken: dict[int, int] = {}
     for tick in range(20):
@@ -107,7 +106,7 @@ def test_a_percept_is_used_the_set_number_of_ticks_later_or_when_the_next_frame_
         if pipeline.due(tick) or (fresh and pipeline.busy):
             taken[pipeline.take()[0].sequence] = tick
         if fresh:
-            pipeline.submit(tick, _frame(arrivals[tick]), [], {}, None, None, None, "context")
+            pipeline.submit(tick, _frame(arrivals[tick]), [], {}, None, None, None)
             if pipeline.due(tick):
                 taken[pipeline.take()[0].sequence] = tick
     assert perception.calls == [0, 1, 2]
@@ -115,14 +114,13 @@ def test_a_percept_is_used_the_set_number_of_ticks_later_or_when_the_next_frame_
 
 
 def test_the_perception_process_gone_is_a_clear_error(profile: RobotProfile, nominal: NominalModel) -> None:
-    pipeline: PerceptionPipeline[None] = PerceptionPipeline(
-        Perception(nominal, settings().perception, settings().objects), 2, "process")
+    pipeline = PerceptionPipeline(Perception(nominal, settings().perception, settings().objects), 2, "process")
     process = pipeline._process
     assert process is not None
     while not process.ready():
         pass
     frame = _scenes(profile, nominal, 1)[0]
-    pipeline.submit(0, frame, [], {}, None, None, None, None)
+    pipeline.submit(0, frame, [], {}, None, None, None)
     process._helper.process.kill()
     with pytest.raises(DualservoError, match="the perception process .* stopped"):
         pipeline.take()

@@ -92,8 +92,8 @@ class Controller:
         self._last_sequence = -1
         self._wants_table = False  # the task asked for the counter's edge: find it in the next frame
         self.stereo_health = StereoHealth(settings.perception)  # do the eyes agree? (a hint when things go wrong)
-        self.pipeline: PerceptionPipeline[KinematicState | None] = PerceptionPipeline(
-            self.perception, settings.perception.delay_ticks, settings.perception.worker)
+        self.pipeline = PerceptionPipeline(self.perception, settings.perception.delay_ticks,
+                                           settings.perception.worker)
         self.timing = ControllerTiming()
         self._ticks = 0
         self._last_time: float | None = None  # of the last tick's readings [s]
@@ -185,7 +185,7 @@ class Controller:
             capture = self.capture
         wanted = self.estimator.wanted()
         focus = self._focus(wanted, estimates) if capture is not None else None
-        self.pipeline.submit(self._ticks, frame, wanted, priors, capture, table_height, focus, capture)
+        self.pipeline.submit(self._ticks, frame, wanted, priors, capture, table_height, focus)
 
     def _use(self, percept: Percept, capture: KinematicState | None) -> tuple[Percept, frozenset[Side]]:
         """A percept's effects: the eyes' health, the counter's edge, and the visual update of the estimates."""

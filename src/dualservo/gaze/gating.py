@@ -55,7 +55,7 @@ class UpdateGate:
 
     def allows(self, capture_time: float) -> bool:
         """Whether a frame captured at ``capture_time`` may update estimates; counts the decision."""
-        ok = self.max_speed(capture_time - self.settle_s, capture_time) <= self.speed_limit
+        ok = self.would_allow(capture_time)
         if ok:
             self.passed += 1
         else:

@@ -21,30 +21,25 @@ import time
 import weakref
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Generic, TypeVar
 
 import numpy as np
 
 from dualservo.model import KinematicState
-from dualservo.perception.head_eye import HeadEyeModel
 from dualservo.perception.perceiver import Percept, Perception
 from dualservo.perception.regions import Focus
+from dualservo.perception.settings import PERCEPTION_WORKERS
 from dualservo.perception.worker import PerceptionProcess
 from dualservo.robot.types import StereoFrame
 
-PERCEPTION_WORKERS = ("process", "inline")
-
-C = TypeVar("C")  # what the caller keeps with a frame until its percept comes back
-
 
 @dataclass(slots=True)
-class _InFlight(Generic[C]):
+class _InFlight:
     due: int  # the tick at which its percept is used
     percept: Percept | None  # None: the process has it
-    context: C
+    capture: KinematicState | None  # the kinematic state of the frame's capture readings
 
 
-class PerceptionPipeline(Generic[C]):
+class PerceptionPipeline:
     def __init__(self, perception: Perception, delay_ticks: int, worker: str) -> None:
         if worker not in PERCEPTION_WORKERS:
             raise ValueError(f"perception worker must be one of {', '.join(PERCEPTION_WORKERS)}, got {worker!r}")
@@ -54,11 +49,10 @@ class PerceptionPipeline(Generic[C]):
         self.delay_ticks = delay_ticks
         self._process: PerceptionProcess | None = None
         if worker == "process" and delay_ticks > 0:
-            head_eye: HeadEyeModel = perception.head_eye
             self._process = PerceptionProcess(perception.profile, perception.settings, perception.catalog,
-                                              head_eye.calibration)
+                                              perception.head_eye.calibration)
             weakref.finalize(self, self._process.close)
-        self._in_flight: _InFlight[C] | None = None
+        self._in_flight: _InFlight | None = None
         self.loop_seconds = 0.0  # [s] of the loop's time: perceiving inline, or sending to and waiting for the process
         self.worked = 0.0  # [s] perception's own time, wherever it ran
 
@@ -73,10 +67,9 @@ class PerceptionPipeline(Generic[C]):
         return self._in_flight is not None
 
     def submit(self, tick: int, frame: StereoFrame, wanted: list[str], priors: Mapping[str, np.ndarray],
-               capture: KinematicState | None, table_height: float | None, focus: Focus | None,
-               context: C) -> None:
-        """Perceive a frame delivered at ``tick`` (:meth:`Perception.perceive`'s arguments); take the percept in
-        flight first with :meth:`take`."""
+               capture: KinematicState | None, table_height: float | None, focus: Focus | None) -> None:
+        """Perceive a frame delivered at ``tick`` (:meth:`Perception.perceive`'s arguments; ``capture`` must not
+        change until the percept is taken); take the percept in flight first with :meth:`take`."""
         if self._in_flight is not None:
             raise RuntimeError("a frame is still in flight: take its percept first")
         start = time.perf_counter()
@@ -86,13 +79,13 @@ class PerceptionPipeline(Generic[C]):
         else:  # inline, or while the process is still starting: the percept is the same
             percept = self.perception.perceive(frame, wanted, priors, capture, table_height, focus)
         self.loop_seconds += time.perf_counter() - start
-        self._in_flight = _InFlight(tick + self.delay_ticks, percept, context)
+        self._in_flight = _InFlight(tick + self.delay_ticks, percept, capture)
 
     def due(self, tick: int) -> bool:
         return self._in_flight is not None and tick >= self._in_flight.due
 
-    def take(self) -> tuple[Percept, C]:
-        """The percept in flight and its context, waiting for the process if it is not done."""
+    def take(self) -> tuple[Percept, KinematicState | None]:
+        """The percept in flight and the capture state it was sent with, waiting for the process if need be."""
         flight = self._in_flight
         if flight is None:
             raise RuntimeError("no frame in flight")
@@ -104,7 +97,7 @@ class PerceptionPipeline(Generic[C]):
             percept = self._process.result()
             self.loop_seconds += time.perf_counter() - start
         self.worked += percept.seconds
-        return percept, flight.context
+        return percept, flight.capture
 
     def close(self) -> None:
         """Stop the process (a frame in flight is dropped)."""

@@ -43,6 +43,9 @@ def _orange() -> ColourClass:
     return ColourClass(hue=((9, 24),), min_saturation=150)
 
 
+PERCEPTION_WORKERS = ("process", "inline")  # where frames are perceived (perception/pipeline.py)
+
+
 @dataclass(frozen=True, slots=True)
 class PerceptionSettings:
     """What the tracked parts look like, and how strict the checks are."""
@@ -79,7 +82,7 @@ class PerceptionSettings:
     worker: str = "process"
 
     def __post_init__(self) -> None:
-        if self.worker not in ("process", "inline"):
+        if self.worker not in PERCEPTION_WORKERS:
             raise ValueError(f"worker must be 'process' or 'inline', got {self.worker!r}")
         if not isinstance(self.delay_ticks, int) or self.delay_ticks < 0:
             raise ValueError(f"delay_ticks must be a whole number of ticks, at least 0, got {self.delay_ticks!r}")
