@@ -33,7 +33,7 @@ def main(seconds: float = 5.0, frames: int = 200) -> None:
           f"{data.ncon} contacts at the end)")
 
     camera = backend.profile.cameras["left"]
-    renderer = Renderer(model, camera.width, camera.height)
+    renderer = Renderer(model, camera.width, camera.height, eyes=True)
     renderer.render(data, camera.device)  # warm up
     times = []
     for _ in range(frames):

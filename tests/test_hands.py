@@ -34,6 +34,15 @@ def _touching(backend: SimBackend, geom: str) -> set[str]:
     return bodies
 
 
+def _touching_object(backend: SimBackend, name: str) -> set[str]:
+    """Names of the bodies touching any collision geom of the object ``name``."""
+    model = backend.model
+    body = model.body(name).id
+    geoms = [g for g in range(model.ngeom) if model.geom_bodyid[g] == body and model.geom_contype[g]]
+    assert geoms
+    return set().union(*(_touching(backend, model.geom(g).name) for g in geoms))
+
+
 def _reach(backend: SimBackend, nominal: NominalModel, T_world_tcp: np.ndarray) -> None:
     """Put the right arm where nominal IK says the TCP reaches ``T_world_tcp`` (gap off: exactly)."""
     profile = backend.profile
@@ -105,5 +114,7 @@ def test_a_cup_grasped_and_lifted_moves_with_the_hand(profile: RobotProfile, nom
     print(f"\ncup lifted {lifted * 1e3:.0f} mm, slipped {slip * 1e3:.1f} mm in the hand")
     assert lifted > 0.05
     assert slip < 0.005
-    assert "world" not in _touching(backend, "cup_body")  # off the counter, held only by the hand
+    touching = _touching_object(backend, "cup")
+    assert "world" not in touching  # off the counter, held only by the hand
+    assert touching & {"finger_a_r", "finger_a2_r", "finger_b_r", "finger_b2_r"} and touching & {"thumb_r", "thumb_2_r"}
     backend.close()

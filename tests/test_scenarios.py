@@ -44,7 +44,7 @@ def test_a_seed_gives_the_same_run_twice(name: str) -> None:
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", sorted(SCENARIOS))
+@pytest.mark.parametrize("name", ["wok"])  # the pour's own end-to-end test is in test_pour.py
 def test_a_run_reports_the_promised_metrics_and_replays_its_trial_exactly(name: str, tmp_path: Path) -> None:
     """`dualservo run NAME --seed S` with video is the evaluation's trial S without video, metric for metric."""
     scenario = SCENARIOS[name]

@@ -191,19 +191,21 @@ def _convert_scalar(tp: Any, value: Any, where: str) -> Any:
 def dumps(obj: Any, header: str = "") -> str:
     """TOML text of a settings dataclass, readable back by :func:`build` (fields of ``init=False`` left out).
 
-    Scalars and lists first, then one ``[table]`` per nested dataclass; a dataclass
+    Scalars and lists first, then one ``[table]`` per nested dataclass or mapping; a dataclass
     inside a table becomes an inline table.
     """
     lines = [f"# {line}" for line in header.splitlines()]
     tables = []
     for name, value in _fields(obj):
-        if dataclasses.is_dataclass(value):
-            tables.append((name, value))
+        if dataclasses.is_dataclass(value) or isinstance(value, dict):
+            if value:  # an empty mapping is left out (it reads back as its default)
+                tables.append((name, value))
         else:
             lines.append(f"{name} = {_toml(value)}")
     for name, table in tables:
         lines += ["", f"[{name}]"]
-        lines += [f"{key} = {_toml(value)}" for key, value in _fields(table)]
+        items = table.items() if isinstance(table, dict) else _fields(table)
+        lines += [f"{key} = {_toml(value)}" for key, value in items]
     return "\n".join(lines) + "\n"
 
 

@@ -127,7 +127,7 @@ class Controller:
         self.arms.tare(self.now, output.tare, reading.wrenches)
         hands = {side: estimate.hands[side].T_world_tcp for side in SIDES}
         steps = self.arms.step(self.now, output.arm_targets, hands, forces, output.force_mode, output.feedforward,
-                               output.guided)
+                               output.guided, output.held)
         head = self.gaze.command(q, output.gaze)
         twist, distance = _STILL, None
         if output.platform_target is not None:
@@ -140,7 +140,8 @@ class Controller:
         self._last_time = now
         command = Command(arms=self.arms.command(steps), head=head, hip=self._hip_still, platform_twist=twist,
                           hands=output.hands, frames_wanted=self.gaze.wants_frames(now + period))
-        errors = {side: target[:3, 3] - hands[side][:3, 3] for side, target in output.arm_targets.items()
+        servoed = {side: hands[side] @ output.held[side] if side in output.held else hands[side] for side in SIDES}
+        errors = {side: target[:3, 3] - servoed[side][:3, 3] for side, target in output.arm_targets.items()
                   if target is not None and not output.guided}
         return TickRecord(now, output.phase, output, command, {s: math.sqrt(e @ e) for s, e in errors.items()},
                           errors, fixed, percept, estimate, gated, forces, distance,

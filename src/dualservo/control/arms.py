@@ -13,6 +13,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
+from dualservo.control.features import FramePoseFeature, HeldObjectFeature
 from dualservo.control.force import ExternalForce, internal_offsets, safety_response
 from dualservo.control.pbvs import ArmServo, ServoStep
 from dualservo.control.settings import ControlSettings
@@ -30,6 +31,7 @@ class ArmsControl:
         self.servos = {side: ArmServo(nominal, side, settings.arm) for side in SIDES}
         self.forces = {side: ExternalForce(settings.force) for side in SIDES}
         self._hold: dict[Side, np.ndarray | None] = {side: None for side in SIDES}
+        self._carried: dict[Side, HeldObjectFeature] = {}
 
     def _R_sensor(self, state: KinematicState, side: Side) -> np.ndarray:
         return state.T_world(self.profile.arms[side].ft_frame)[:3, :3]
@@ -50,8 +52,13 @@ class ArmsControl:
 
     def step(self, state: KinematicState, targets: Mapping[Side, np.ndarray | None],
              estimates: Mapping[Side, np.ndarray], forces: Mapping[Side, np.ndarray], force_mode: str,
-             feedforward: Mapping[Side, np.ndarray], guided: bool = False) -> dict[Side, ServoStep | None]:
-        """Each arm's servo step towards its target (``estimates``: the fused TCP poses); None if guided."""
+             feedforward: Mapping[Side, np.ndarray], guided: bool = False,
+             held: Mapping[Side, np.ndarray] | None = None) -> dict[Side, ServoStep | None]:
+        """Each arm's servo step towards its target (``estimates``: the fused TCP poses); None if guided.
+
+        A hand in ``held`` carries an object at T_tcp_object: its target is the object's desired pose (eq. 7)
+        and its servo moves the object's frame, estimated from the hand's (eq. 6).
+        """
         if force_mode not in FORCE_MODES:
             raise ValueError(f"unknown force mode {force_mode!r}; choose from {', '.join(FORCE_MODES)}")
         if guided:  # a person moves the arms; they stay where they are left
@@ -83,8 +90,21 @@ class ArmsControl:
                 if side in offsets:
                     target = np.array(target)
                     target[:3, 3] += offsets[side]
-            steps[side] = self.servos[side].step(state, target, estimate, velocities[side], weights[side])
+            feature = None
+            if held and side in held and self._hold[side] is None:
+                feature = self._carrying(side, held[side])
+                estimate = estimate @ feature.T_frame_object
+            steps[side] = self.servos[side].step(state, target, estimate, velocities[side], weights[side], feature)
         return steps
+
+    def _carrying(self, side: Side, T_tcp_object: np.ndarray) -> HeldObjectFeature:
+        """The servo feature of the object a hand holds at ``T_tcp_object``."""
+        feature = self._carried.get(side)
+        if feature is None or not np.array_equal(feature.T_frame_object, T_tcp_object):
+            hand = self.servos[side].feature
+            assert isinstance(hand, FramePoseFeature)
+            feature = self._carried[side] = HeldObjectFeature(hand, T_tcp_object)
+        return feature
 
     def command(self, steps: Mapping[Side, ServoStep | None]) -> dict[Side, np.ndarray]:
         """Joint velocities of both arms from their steps (zero for a guided arm)."""

@@ -115,14 +115,16 @@ class ArmServo:
         return ServoProblem(J, dx, low, high, self.velocity_limit.max_velocity, damping2), error
 
     def step(self, state: KinematicState, T_world_target: np.ndarray, T_world_estimate: np.ndarray,
-             feedforward: np.ndarray | None = None, task_weight: float = 1.0) -> ServoStep:
+             feedforward: np.ndarray | None = None, task_weight: float = 1.0,
+             feature: Feature | None = None) -> ServoStep:
         """Joint velocities that move the servoed frame, estimated at ``T_world_estimate``, to ``T_world_target``.
 
         ``feedforward`` (3,) is a velocity [m/s] added to the law's: the target's own motion, so a
         moving target is tracked without lag, or a force response. ``task_weight`` scales the pull
-        towards the target (force safety lowers it while the hand gives way).
+        towards the target (force safety lowers it while the hand gives way). ``feature`` replaces the
+        servo's own for this step (for example an object carried by the hand).
         """
-        error, J = self.feature.error(state, T_world_target, T_world_estimate)
+        error, J = (feature if feature is not None else self.feature).error(state, T_world_target, T_world_estimate)
         damping2 = self.damping.update(J)
         self._scalars[kernel.TASK_WEIGHT] = task_weight
         n = self.columns.size

@@ -23,6 +23,7 @@ from dualservo.robot.profile import SIDES, Side, load_profile
 from dualservo.runtime import Controller, TickRecord, compose
 from dualservo.settings import Settings, load_settings
 from dualservo.sim import SimBackend, SimTruth
+from dualservo.sim.truth import JuiceCount
 from dualservo.tasks.poses import TaughtTask, load_task
 
 
@@ -44,6 +45,7 @@ class Trace:
     true_force: dict[Side, list[float]] = field(default_factory=lambda: {s: [] for s in SIDES})  # [N] contacts, K
     tick_seconds: list[float] = field(default_factory=list)
     perception_seconds: list[float] = field(default_factory=list)
+    juice: list[JuiceCount] = field(default_factory=list)  # where the juice is, per tick (scenes with juice)
 
 
 @dataclass(frozen=True, slots=True)
@@ -85,6 +87,8 @@ class Run:
 
     def true_target(self, side: Side, record: TickRecord) -> np.ndarray | None:
         """Where the hand's current target truly is: the taught relative pose on the true object."""
+        if side in record.output.held:  # carrying its object: the target is the object's desired pose
+            return None
         target = record.output.arm_targets.get(side)
         stage = record.output.stages.get(side)
         if target is None or stage is None:
@@ -178,6 +182,58 @@ class Run:
             "lift_height_mm": round(float(heights.max()) * 1e3, 1),
             "lift_height_held_mm": round(lifted * 1e3, 1),
             "max_tilt_deg": round(float(hold_tilts.max()), 2) if hold else None,
+        }
+
+    def held_by(self, obj: str, side: Side) -> tuple[bool, bool]:
+        """(fingers touch it, thumb touches it) for one hand and any collision geom of an object."""
+        model = self.backend.model
+        body = model.body(obj).id
+        fingers = thumb = False
+        for geom in range(model.ngeom):
+            if int(model.geom_bodyid[geom]) == body and model.geom_contype[geom]:
+                f, t = self.handle_grip(model.geom(geom).name, side)
+                fingers, thumb = fingers or f, thumb or t
+        return fingers, thumb
+
+    def judge_pour(self) -> dict[str, Any]:
+        from dualservo.experiments.pour import MAX_CUP_TILT_DEG, MIN_IN_CUP, MIN_POURED
+
+        objects = {side: self.taught.hand(side).object for side in SIDES}
+        grips = {side: self.held_by(objects[side], side) for side in SIDES}
+        count = self.trace.juice[-1] if self.trace.juice else self.truth.juice()
+        total = self.truth.juice_particles
+        cup = next(name for name in objects.values() if name == "cup")
+        tilts = np.degrees(np.array(self.trace.object_tilt.get(cup, [0.0])))
+        unmet = []
+        for side, (fingers, thumb) in grips.items():
+            off = " and ".join(part for part, touch in (("fingers", fingers), ("thumb", thumb)) if not touch)
+            if off:
+                unmet.append(f"{side} hand not holding the {objects[side]} ({off} off it)")
+        poured = count.poured if count is not None else 0
+        in_cup = count.in_cup if count is not None else 0
+        fraction = in_cup / poured if poured else 0.0
+        if total and poured < MIN_POURED * total:
+            unmet.append(f"only {poured} of {total} particles left the carton ({MIN_POURED:.0%} needed)")
+        if poured and fraction < MIN_IN_CUP:
+            unmet.append(f"only {fraction:.0%} of the juice poured went into the cup ({MIN_IN_CUP:.0%} needed)")
+        if tilts.max() > MAX_CUP_TILT_DEG:
+            unmet.append(f"the cup tilted {tilts.max():.0f} deg ({MAX_CUP_TILT_DEG:.0f} deg allowed)")
+        task = self.controller.task
+        pour = getattr(task, "steps", [None])[-1]
+        success = bool(self.done and not unmet)
+        return {
+            "success": success,
+            "unmet": unmet if self.done else None,
+            "objects_held": {side: {"object": objects[side], "fingers": grips[side][0], "thumb": grips[side][1]}
+                             for side in SIDES},
+            "particles": total,
+            "poured_fraction": round(fraction, 4),
+            "poured": poured,
+            "in_cup": in_cup,
+            "spilled": count.spilled if count is not None else 0,
+            "in_carton": count.in_carton if count is not None else total,
+            "cup_max_tilt_deg": round(float(tilts.max()), 2),
+            "max_slip_mm": round(getattr(pour, "max_slip", 0.0) * 1e3, 1),
         }
 
     def peak_contact_forces(self) -> dict[Side, float]:
@@ -343,6 +399,9 @@ def _trace(run: Run, record: TickRecord) -> None:
         T = truth.T_kitchen_object(name)
         trace.object_height.setdefault(name, []).append(float(T[2, 3] - start))
         trace.object_tilt.setdefault(name, []).append(float(np.arccos(np.clip(T[2, 2], -1.0, 1.0))))
+    juice = truth.juice()
+    if juice is not None:
+        trace.juice.append(juice)
     trace.tick_seconds.append(record.seconds)
     trace.perception_seconds.append(record.percept.seconds if record.percept is not None else 0.0)
 

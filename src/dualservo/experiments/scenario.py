@@ -38,6 +38,10 @@ class Scenario(ABC):
                         ) -> tuple[dict[Side, str], dict[Side, tuple[np.ndarray, np.ndarray]]]:
         """(object per hand, (T_object_pre, T_object_grasp) per hand) where the teaching person puts the hands."""
 
+    def taught_poses(self, settings: ControllerSettings) -> dict[str, np.ndarray]:
+        """The manipulation's own poses that teaching stores beside the grasps (by name; none by default)."""
+        return {}
+
     @abstractmethod
     def build_task(self, nominal: NominalModel, settings: ControllerSettings, taught: TaughtTask,
                    ik: FixationIK) -> Task:

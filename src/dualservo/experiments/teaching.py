@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -15,7 +16,7 @@ from dualservo.robot.profile import SIDES, Side
 from dualservo.settings import Settings
 from dualservo.sim import SimBackend
 from dualservo.sim.guide import TeachingGuide
-from dualservo.tasks.poses import TASKS_DIR, TaughtTask
+from dualservo.tasks.poses import TASKS_DIR, RelativePose, TaughtTask
 from dualservo.teaching import TeachingSession, teach
 
 
@@ -33,6 +34,9 @@ def teach_scenario(scenario: Scenario, settings: Settings, out: Path | None) -> 
         note = f"dualservo teach {scenario.name}; robot seed {settings.seed}, gap {settings.sim.gap.preset}"
         taught = teach(session, place, design, GazeSearch(settings.gaze.search), scenario.name, backend.profile.name,
                        note)
+        poses = scenario.taught_poses(settings.controller)
+        if poses:  # the manipulation's poses, as designed (the guide does not demonstrate them)
+            taught = dataclasses.replace(taught, poses={name: RelativePose.from_matrix(T) for name, T in poses.items()})
         lines = ["taught pose against where the guide put the hand (position mm, rotation deg):"]
         for side in SIDES:
             for stage, k in (("pre", 0), ("grasp", 1)):

@@ -58,31 +58,48 @@ class WokModel:
 
 @dataclass(frozen=True, slots=True)
 class CupModel:
-    """An upright cylindrical cup."""
+    """An upright cylindrical cup, open at the top."""
 
-    radius: float = 0.04  # [m]
+    radius: float = 0.04  # [m] outside
     height: float = 0.10  # [m]
+    wall: float = 0.004  # [m] wall and bottom thickness
     mass: float = 0.15  # [kg]
     rgb: tuple[float, float, float] = (0.10, 0.30, 0.90)
 
     def __post_init__(self) -> None:
-        if min(self.radius, self.height, self.mass) <= 0:
+        if min(self.radius, self.height, self.mass, self.wall) <= 0:
             raise ValueError("cup dimensions and mass must be positive")
+        if 2 * self.wall >= self.radius:
+            raise ValueError("the cup's wall must be thinner than half its radius")
         _check_rgb(self.rgb, "rgb")
+
+    @property
+    def inner_radius(self) -> float:
+        return self.radius - self.wall
 
 
 @dataclass(frozen=True, slots=True)
 class CartonModel:
-    """A juice carton: a box with a square base and a gable top, printed in one colour."""
+    """A juice carton: a box with a square base and a gable top, printed in one colour.
+
+    Inside, it is a hollow box closed by a lid at the foot of the gable; the lid
+    leaves a gap of ``opening`` along all four walls, so that the carton pours from
+    whichever edge or corner is lowest (its shape tells its sides apart only modulo
+    a quarter turn).
+    """
 
     width: float = 0.07  # [m]
     height: float = 0.20  # [m]
-    mass: float = 0.35  # [kg]
+    wall: float = 0.003  # [m]
+    opening: float = 0.02  # [m] the gap round the lid
+    mass: float = 0.35  # [kg] empty
     rgb: tuple[float, float, float] = (1.00, 0.50, 0.05)
 
     def __post_init__(self) -> None:
-        if min(self.width, self.height, self.mass) <= 0 or self.height <= self.width:
+        if min(self.width, self.height, self.mass, self.wall) <= 0 or self.height <= self.width:
             raise ValueError("carton dimensions and mass must be positive, and it must be taller than wide")
+        if not 0 < self.opening < self.width / 2 - self.wall:
+            raise ValueError("opening must be positive and leave a lid")
         _check_rgb(self.rgb, "rgb")
 
     @property

@@ -53,7 +53,7 @@ def _serve(requests: Connection, replies: Connection) -> None:
     setup: _Setup = receive(requests)
     model = pickle.loads(setup.model)
     data = mujoco.MjData(model)
-    renderer = Renderer(model, setup.width, setup.height)
+    renderer = Renderer(model, setup.width, setup.height, eyes=True)
     memory = SharedMemory(name=setup.memory)
     from multiprocessing import resource_tracker
 

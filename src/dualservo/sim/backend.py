@@ -361,7 +361,7 @@ class SimBackend:
         start = wallclock.perf_counter()
         if self._renderer is None:
             camera = self._profile.cameras["left"]
-            self._renderer = Renderer(self.model, camera.width, camera.height)
+            self._renderer = Renderer(self.model, camera.width, camera.height, eyes=True)
         left, right = (self._noise.apply(self._renderer.render(data, self._profile.cameras[side].device), offset)
                        for side, offset in zip(SIDES, offsets, strict=True))
         for image in (left, right):

@@ -15,6 +15,7 @@ from scipy.spatial.transform import Rotation
 
 from dualservo.geometry import transform
 from dualservo.objects import CalibrationBoard, CartonModel, CupModel, WokModel
+from dualservo.sim.rendering import EYE_HIDDEN_GROUP
 
 WORLD_CONTYPE = 1
 WORLD_CONAFFINITY = 3  # world geoms touch the world and the robot
@@ -89,28 +90,91 @@ def add_wok(spec: mujoco.MjSpec, body: mujoco.MjsBody, wok: WokModel, name: str 
                   friction=[1.0, 0.01, 0.0001], condim=4)
 
 
+CUP_SEGMENTS = 20  # the cup's wall, as boxes round its axis
+
+
 def add_cup(spec: mujoco.MjSpec, body: mujoco.MjsBody, cup: CupModel, name: str = "cup") -> None:
-    """A solid cylinder with a dark disc on top that reads as the opening."""
-    _add_geom(body, f"{name}_body", type=mujoco.mjtGeom.mjGEOM_CYLINDER,
-              size=[cup.radius, cup.height / 2, 0], pos=[0, 0, cup.height / 2],
-              rgba=_rgba(cup.rgb), mass=cup.mass, condim=4)
+    """A cylinder for the eyes, with a dark disc on top that reads as the opening; for physics, an open cup
+    (a bottom and a ring of boxes) that holds what is poured into it."""
+    body.add_geom(name=f"{name}_body", type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+                  size=[cup.radius, cup.height / 2, 0], pos=[0, 0, cup.height / 2],
+                  rgba=_rgba(cup.rgb), mass=cup.mass, contype=0, conaffinity=0)
     body.add_geom(name=f"{name}_opening", type=mujoco.mjtGeom.mjGEOM_CYLINDER,
                   size=[cup.radius * 0.85, 0.001, 0], pos=[0, 0, cup.height + 0.0005],
                   rgba=[0.05, 0.05, 0.08, 1], contype=0, conaffinity=0, mass=0)
+    solid = {"rgba": [0, 0, 0, 0], "mass": 0.0, "condim": 4, "group": 3}
+    _add_geom(body, f"{name}_bottom", type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[cup.radius, cup.wall / 2, 0],
+              pos=[0, 0, cup.wall / 2], **solid)
+    middle = cup.radius - cup.wall / 2
+    half_chord = cup.radius * np.tan(np.pi / CUP_SEGMENTS)  # the boxes' outer faces close the ring
+    for k in range(CUP_SEGMENTS):
+        angle = 2 * np.pi * k / CUP_SEGMENTS
+        _add_geom(body, f"{name}_wall{k}", type=mujoco.mjtGeom.mjGEOM_BOX,
+                  size=[cup.wall / 2, half_chord, cup.height / 2],
+                  pos=[middle * np.cos(angle), middle * np.sin(angle), cup.height / 2],
+                  quat=_quat(Rotation.from_euler("z", angle)), **solid)
 
 
 def add_carton(spec: mujoco.MjSpec, body: mujoco.MjsBody, carton: CartonModel, name: str = "carton") -> None:
-    """A square box with a gable top whose ridge runs along x, all in the carton's colour."""
+    """A square box with a gable top whose ridge runs along x, all in the carton's colour, for the eyes; for
+    physics, a hollow box whose lid leaves a gap along every wall (the gable itself does not collide)."""
     half = carton.width / 2
     body_height = carton.body_height
-    _add_geom(body, f"{name}_body", type=mujoco.mjtGeom.mjGEOM_BOX,
-              size=[half, half, body_height / 2], pos=[0, 0, body_height / 2],
-              rgba=_rgba(carton.rgb), mass=carton.mass, condim=4)
+    body.add_geom(name=f"{name}_body", type=mujoco.mjtGeom.mjGEOM_BOX,
+                  size=[half, half, body_height / 2], pos=[0, 0, body_height / 2],
+                  rgba=_rgba(carton.rgb), mass=carton.mass, contype=0, conaffinity=0)
     # The roof: a square prism turned 45 degrees about x on the body's top edge; its lower half is inside.
     side = half / np.sqrt(2)
     body.add_geom(name=f"{name}_top", type=mujoco.mjtGeom.mjGEOM_BOX, size=[half, side, side],
                   pos=[0, 0, body_height], quat=_quat(Rotation.from_euler("x", 45, degrees=True)),
                   rgba=_rgba(carton.rgb), contype=0, conaffinity=0, mass=0)
+    t = carton.wall
+    solid = {"rgba": [0, 0, 0, 0], "mass": 0.0, "condim": 4, "group": 3}
+    boxes = {"bottom": ([0, 0, t / 2], [half, half, t / 2]),
+             "wall_px": ([half - t / 2, 0, body_height / 2], [t / 2, half, body_height / 2]),
+             "wall_nx": ([-half + t / 2, 0, body_height / 2], [t / 2, half, body_height / 2]),
+             "wall_py": ([0, half - t / 2, body_height / 2], [half - t, t / 2, body_height / 2]),
+             "wall_ny": ([0, -half + t / 2, body_height / 2], [half - t, t / 2, body_height / 2])}
+    # The lid: a plate that leaves a gap of ``opening`` along every wall (the carton pours from its lowest corner).
+    lid = half - t - carton.opening
+    boxes["lid"] = ([0, 0, body_height - t / 2], [lid, lid, t / 2])
+    for part, (pos, size) in boxes.items():
+        _add_geom(body, f"{name}_{part}", type=mujoco.mjtGeom.mjGEOM_BOX, pos=pos, size=size, **solid)
+
+
+JUICE_GROUP = EYE_HIDDEN_GROUP  # drawn for people, not by the eye cameras: 120 spheres doubled an image's cost
+JUICE_CONTYPE = 4  # juice touches the world and the objects, not the robot and not itself (sim/settings.py)
+JUICE_CONAFFINITY = 1
+
+
+def juice_grid(carton: CartonModel, count: int, radius: float) -> np.ndarray:
+    """(count, 3) particle centres filling the carton from its bottom, layer by layer, in O [m]."""
+    inner = carton.width / 2 - carton.wall
+    if radius >= inner:
+        raise ValueError("juice particles larger than the carton")
+    pitch = 2.05 * radius
+    per_row = int(2 * (inner - radius) / pitch) + 1
+    offsets = (np.arange(per_row) - (per_row - 1) / 2) * pitch
+    layer = np.array([(x, y) for x in offsets for y in offsets])
+    layers = -(-count // len(layer))
+    top = carton.wall + radius + (layers - 1) * pitch
+    if top + radius > carton.body_height - carton.wall:
+        raise ValueError(f"{count} juice particles of {radius * 1e3:.1f} mm do not fit in the carton")
+    points = [np.c_[layer, np.full(len(layer), carton.wall + radius + 0.0005 + k * pitch)] for k in range(layers)]
+    return np.vstack(points)[:count]
+
+
+def add_juice(spec: mujoco.MjSpec, carton: CartonModel, T_kitchen_carton: np.ndarray, count: int, radius: float,
+              density: float, rgb: tuple[float, float, float]) -> None:
+    """``count`` free spheres of juice, frictionless, filling the carton at ``T_kitchen_carton``."""
+    mass = density * 4.0 / 3.0 * np.pi * radius**3
+    for k, point in enumerate(juice_grid(carton, count, radius)):
+        position = T_kitchen_carton[:3, :3] @ point + T_kitchen_carton[:3, 3]
+        body = spec.worldbody.add_body(name=f"juice{k}", pos=position.tolist())
+        body.add_freejoint(name=f"juice{k}_free")
+        body.add_geom(name=f"juice{k}", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[radius, 0, 0], mass=mass,
+                      rgba=_rgba(rgb), contype=JUICE_CONTYPE, conaffinity=JUICE_CONAFFINITY, condim=1,
+                      priority=1, solref=[0.004, 1.0], group=JUICE_GROUP)
 
 
 def board_image(board: CalibrationBoard, pixels_per_square: int = 24) -> np.ndarray:

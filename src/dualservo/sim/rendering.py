@@ -15,12 +15,18 @@ import numpy as np
 from dualservo.errors import DualservoError
 from dualservo.sim.gl import has_display
 
+EYE_HIDDEN_GROUP = 2  # geoms the eye cameras do not draw (the juice: people see it in the overview)
+
 
 class Renderer:
-    """Renders named MuJoCo cameras at one image size."""
+    """Renders named MuJoCo cameras at one image size; ``eyes``: as the robot's cameras (``EYE_HIDDEN_GROUP``
+    left out)."""
 
-    def __init__(self, model: mujoco.MjModel, width: int, height: int) -> None:
+    def __init__(self, model: mujoco.MjModel, width: int, height: int, eyes: bool = False) -> None:
         _ensure_offscreen_platform()
+        self._option = mujoco.MjvOption()
+        if eyes:
+            self._option.geomgroup[EYE_HIDDEN_GROUP] = 0
         # The offscreen buffer the size of the image, not the model's largest (fewer pixels cleared and read back;
         # the image is the same): the context takes its size from the model when it is made.
         global_ = model.vis.global_
@@ -41,7 +47,7 @@ class Renderer:
 
     def render(self, data: mujoco.MjData, camera: str) -> np.ndarray:
         """(H, W, 3) uint8 RGB image of ``camera``."""
-        self._renderer.update_scene(data, camera=camera)
+        self._renderer.update_scene(data, camera=camera, scene_option=self._option)
         return self._renderer.render()
 
     def close(self) -> None:

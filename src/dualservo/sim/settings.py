@@ -48,6 +48,10 @@ class SimSettings:
     # pair is drawn at capture in a second process, while physics and control go on (for a single run on a machine
     # with a core to spare)
     frames: str = "on_demand"
+    # MuJoCo's constraint solver: "newton" (few, exact iterations; the default) or "cg" (cheap iterations, for
+    # scenes with many contacts such as the pour's juice)
+    solver: str = "newton"
+    solver_iterations: int = 100
     gap: GapSettings = field(default_factory=GapSettings)
 
     def __post_init__(self) -> None:
@@ -60,6 +64,33 @@ class SimSettings:
             raise InvalidFieldError("settle_s", "must not be negative")
         if self.frames not in ("on_demand", "every", "ahead"):
             raise InvalidFieldError("frames", f"must be 'on_demand', 'every' or 'ahead', not {self.frames!r}")
+        if self.solver not in SOLVERS:
+            raise InvalidFieldError("solver", f"must be one of {', '.join(SOLVERS)}, not {self.solver!r}")
+        if self.solver_iterations < 1:
+            raise InvalidFieldError("solver_iterations", "must be at least 1")
+
+
+SOLVERS = ("newton", "cg", "pgs")
+
+
+@dataclass(frozen=True, slots=True)
+class JuiceSettings:
+    """A liquid of frictionless spheres that fills the carton (the pour experiment); the simulator counts where
+    they are at every tick. They touch the containers, the counter and the floor, not the robot and not each
+    other: with each other, 120 of them made a physics step 3.7 times dearer (6.3 ms against 1.7 ms)."""
+
+    particles: int = 80
+    radius: float = 0.005  # [m]
+    density: float = 1000.0  # [kg/m^3]
+    rgb: tuple[float, float, float] = (0.92, 0.90, 0.25)  # a hue no colour class of perception takes
+
+    def __post_init__(self) -> None:
+        if self.particles < 1:
+            raise InvalidFieldError("particles", "must be at least 1")
+        if not 0.0 < self.radius < 0.02:
+            raise InvalidFieldError("radius", "must lie in (0, 0.02) m")
+        if not self.density > 0:
+            raise InvalidFieldError("density", "must be positive")
 
 
 @dataclass(frozen=True, slots=True)
@@ -127,12 +158,15 @@ class SceneSettings:
     # Small magenta spheres at fixed kitchen points [m] (camera tests).
     probes: tuple[tuple[float, float, float], ...] = ()
     board: BoardPlacement | None = None  # a calibration board, for `dualservo calibrate head`
+    juice: JuiceSettings | None = None  # juice in the carton (the pour)
 
     def __post_init__(self) -> None:
         known = ObjectCatalog.names()
         for name in self.objects:
             if name not in known:
                 raise InvalidFieldError(f"objects.{name}", f"unknown object; valid choices: {', '.join(known)}")
+        if self.juice is not None and "carton" not in self.objects:
+            raise InvalidFieldError("juice", "needs a carton in the scene to fill")
         c = self.counter
         x_range, y_range = (c.front_x, c.front_x + c.depth), (-c.width / 2, c.width / 2)
         for name, place in self.objects.items():

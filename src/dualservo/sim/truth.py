@@ -11,7 +11,7 @@ camera frames.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, NamedTuple
 
 import mujoco
 import numpy as np
@@ -31,12 +31,29 @@ def _pose(position: np.ndarray, rotation: np.ndarray) -> np.ndarray:
     return transform(np.asarray(rotation).reshape(3, 3), position)
 
 
+class JuiceCount(NamedTuple):
+    """Where the juice's particles are: in the carton, in the cup, spilled (outside both and below the cup's
+    rim: it will not get in) and on their way (outside both, above the rim)."""
+
+    in_carton: int
+    in_cup: int
+    spilled: int
+    in_flight: int
+
+    @property
+    def poured(self) -> int:
+        """Particles that have left the carton."""
+        return self.in_cup + self.spilled + self.in_flight
+
+
 class SimTruth:
     """Read-only true state of a :class:`SimBackend`."""
 
     def __init__(self, backend: SimBackend) -> None:
         self._backend = backend
         model, profile = backend.model, backend.profile
+        juice = [model.body(f"juice{k}").id for k in range(model.nbody) if _has_body(model, f"juice{k}")]
+        self._juice = np.array(juice, dtype=int)
         self._robot_bodies = _subtree(model, model.body(profile.base_frame).id)
         self._hand_bodies = {side: _subtree(model, int(model.site_bodyid[model.site(profile.arms[side].tcp_frame).id]))
                              for side in SIDES}
@@ -95,6 +112,30 @@ class SimTruth:
             total += force if b2 in hand else -force
         return float(np.linalg.norm(total))
 
+    @property
+    def juice_particles(self) -> int:
+        return int(self._juice.size)
+
+    def juice(self) -> JuiceCount | None:
+        """Where the juice is now (None: the scene has none)."""
+        if self._juice.size == 0:
+            return None
+        objects = self._backend.settings.objects
+        points = self._data.xpos[self._juice]
+        T_carton, T_cup = self.T_kitchen_object("carton"), self.T_kitchen_object("cup")
+        local = (points - T_carton[:3, 3]) @ T_carton[:3, :3]
+        half = objects.carton.width / 2
+        in_carton = (np.abs(local[:, 0]) < half) & (np.abs(local[:, 1]) < half) & (local[:, 2] > 0) & (
+            local[:, 2] < objects.carton.body_height)
+        local = (points - T_cup[:3, 3]) @ T_cup[:3, :3]
+        inside = (np.hypot(local[:, 0], local[:, 1]) < objects.cup.inner_radius) & (local[:, 2] > 0)
+        in_cup = inside & (local[:, 2] < objects.cup.height) & ~in_carton
+        outside = ~in_carton & ~in_cup
+        rim = T_cup[2, 3] + objects.cup.height * T_cup[2, 2]
+        spilled = outside & (points[:, 2] < rim)
+        return JuiceCount(int(in_carton.sum()), int(in_cup.sum()), int(spilled.sum()),
+                          int((outside & ~spilled).sum()))
+
     def contacts(self, geom_a: str, geom_b: str) -> int:
         """Number of active contacts between two named geoms."""
         a = self._backend.model.geom(geom_a).id
@@ -105,6 +146,10 @@ class SimTruth:
             if pair == {a, b}:
                 count += 1
         return count
+
+
+def _has_body(model: mujoco.MjModel, name: str) -> bool:
+    return mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, name) >= 0
 
 
 def _subtree(model: mujoco.MjModel, root: int) -> frozenset[int]:

@@ -16,7 +16,15 @@ import numpy as np
 
 from dualservo.errors import SettingsError
 from dualservo.robot.profile import RobotProfile
-from dualservo.sim.objects import WORLD_CONAFFINITY, WORLD_CONTYPE, add_board, add_carton, add_cup, add_wok
+from dualservo.sim.objects import (
+    WORLD_CONAFFINITY,
+    WORLD_CONTYPE,
+    add_board,
+    add_carton,
+    add_cup,
+    add_juice,
+    add_wok,
+)
 
 OVERVIEW_CAMERA = "overview"
 OFFSCREEN_SIZE = (1280, 960)  # largest offscreen image [px]
@@ -49,6 +57,17 @@ def build_world(settings: Settings, profile: RobotProfile, rng: np.random.Genera
     jitter[2] = np.radians(jitter[2])
     start += rng.uniform(-1.0, 1.0, 3) * jitter
     object_poses = _add_objects(spec, settings, rng)
+    juice = settings.scene.juice
+    if juice is not None:
+        position, yaw = object_poses["carton"]
+        T_kitchen_carton = np.eye(4)
+        T_kitchen_carton[:2, :2] = [[np.cos(yaw), -np.sin(yaw)], [np.sin(yaw), np.cos(yaw)]]
+        T_kitchen_carton[:3, 3] = position
+        try:
+            add_juice(spec, settings.objects.carton, T_kitchen_carton, juice.particles, juice.radius, juice.density,
+                      juice.rgb)
+        except ValueError as e:
+            raise SettingsError(f"scene.juice: {e}") from None
     if settings.scene.probes:
         # Self-lit, so that shading does not pull a probe's image centroid off its centre.
         spec.add_material(name="probe", emission=1.0, specular=0.0, shininess=0.0, rgba=[1, 0, 1, 1])
@@ -72,6 +91,9 @@ def _configure(spec: mujoco.MjSpec, settings: Settings) -> None:
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
     spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
     spec.option.impratio = 10.0
+    spec.option.solver = {"newton": mujoco.mjtSolver.mjSOL_NEWTON, "cg": mujoco.mjtSolver.mjSOL_CG,
+                          "pgs": mujoco.mjtSolver.mjSOL_PGS}[settings.sim.solver]
+    spec.option.iterations = settings.sim.solver_iterations
     spec.visual.quality.shadowsize = 0  # shadows and multisampling cost far more than they show
     spec.visual.quality.offsamples = 0
     # Fine enough that a cylinder keeps its true silhouette (perception models the real shape).

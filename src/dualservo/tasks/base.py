@@ -44,6 +44,9 @@ class TaskOutput:
     wants_table: bool = False  # perceive the counter's edge
     stages: dict[Side, str] = field(default_factory=dict)  # which taught pose each hand is heading for
     feedforward: dict[Side, np.ndarray] = field(default_factory=dict)  # (3,) target velocity [m/s] of moving targets
+    # Hands that carry an object (decoupled manipulation, IV-E): T_tcp_object, the object held in the hand (eq. 6).
+    # Their arm targets are then the object's desired pose (eq. 7), and the servo moves the object's frame.
+    held: dict[Side, np.ndarray] = field(default_factory=dict)
     guided: bool = False  # a person guides the arms (zero-force teaching, IV-C): command them no motion
     done: bool = False
     failure: str | None = None  # why the task gave up

@@ -62,6 +62,9 @@ class TaughtTask:
     approach: tuple[float, float] = (0.53, 0.0)  # [m] grasp targets' centre in the platform frame after approach
     approach_yaw_deg: float = 0.0  # the (first) object's yaw in the platform frame when taught
     taught: str = ""  # how and on what it was taught
+    # Taught poses of the manipulation after the grasp, by name (the pour: the cup in the platform frame, the
+    # carton in the cup's frame); each task says which it needs
+    poses: dict[str, RelativePose] = field(default_factory=dict)
     objects: tuple[str, ...] = field(init=False, repr=False, compare=False)  # the hands' objects, each once
 
     def __post_init__(self) -> None:
@@ -69,6 +72,13 @@ class TaughtTask:
 
     def hand(self, side: Side) -> HandPoses:
         return self.left if side == "left" else self.right
+
+    def pose(self, name: str) -> np.ndarray:
+        """(4, 4) a taught manipulation pose, by name."""
+        if name not in self.poses:
+            raise SettingsError(f"task {self.task!r}: no taught pose {name!r} (it has: "
+                                f"{', '.join(self.poses) or 'none'}); teach the task again")
+        return self.poses[name].matrix
 
     def targets(self, side: Side, T_world_object: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Eq. (3): (T_world_pre, T_world_grasp) of one hand for the object's pose."""

@@ -118,7 +118,34 @@ class ApproachSettings:
 
 
 @dataclass(frozen=True, slots=True)
+class PourSettings:
+    """Decoupled manipulation of two held objects: the pour (IV-E, eq. 6-7; experiment V-B)."""
+
+    raise_height: float = 0.05  # [m] both objects first lifted straight up by this much ...
+    raise_s: float = 1.5  # [s] ... in this long
+    bring_s: float = 3.0  # [s] to the taught poses beside the cup
+    tilt_s: float = 3.0  # [s] tilting the carton to the pouring pose
+    pour_s: float = 3.0  # [s] held there
+    untilt_s: float = 2.0  # [s] back upright
+    hold_s: float = 1.0  # [s] held afterwards
+    settle_tolerance: float = 0.01  # [m] an object within this of its motion's end may go on to the next phase
+    settle_timeout_s: float = 3.0  # [s] longer than this after a motion's end without settling: go on anyway
+    cup_tolerance: float = 0.02  # [m] the cup farther than this from where it should be: tilt back, stop pouring
+    slip_tolerance: float = 0.012  # [m] vision sees a held object this far from where its hand holds it: slipped
+    slip_frames: int = 3  # ... in this many frames in a row
+
+    def __post_init__(self) -> None:
+        for name in ("raise_s", "bring_s", "tilt_s", "pour_s", "untilt_s", "hold_s", "settle_tolerance",
+                     "settle_timeout_s", "cup_tolerance", "slip_tolerance"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name} must be positive")
+        if self.raise_height < 0 or self.slip_frames < 1:
+            raise ValueError("raise_height must not be negative and slip_frames must be at least 1")
+
+
+@dataclass(frozen=True, slots=True)
 class TaskSettings:
     grasp: GraspSettings = field(default_factory=GraspSettings)
     lift: LiftSettings = field(default_factory=LiftSettings)
+    pour: PourSettings = field(default_factory=PourSettings)
     approach: ApproachSettings = field(default_factory=ApproachSettings)

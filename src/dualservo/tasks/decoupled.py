@@ -1,0 +1,234 @@
+"""Decoupled dual-arm manipulation of two held objects: the pour (paper IV-E, eq. 6-7, experiment V-B).
+
+Each hand holds its own object. The object's pose comes from its hand's
+estimated pose and the relation measured when the fingers closed (eq. 6):
+
+    T_world_object = T_world_tcp @ T_tcp_object
+
+and each hand's target follows from its object's desired pose (eq. 7):
+
+    T_world_tcp' = T_world_object' @ inv(T_tcp_object)
+
+Here the servo moves the object's frame itself (``control/features.py``,
+``HeldObjectFeature``): the arm targets are object poses, and the task says
+which hands carry what (``TaskOutput.held``).
+
+The motion, from taught poses (``TaughtTask.poses``):
+
+1. raise: both objects straight up off the counter;
+2. bring: the cup (the receiving object) to its taught place before the robot
+   (``cup_pour``, in the platform frame), the carton to its taught pose beside
+   it (``carton_beside``, in the cup's frame);
+3. tilt: the carton to its pouring pose (``carton_pour``, in the cup's frame),
+   turning about the middle of its lid, so that the spout goes over the cup;
+4. pour: held there;
+5. untilt: back to ``carton_beside``; then held, and done.
+
+Each motion follows a minimum-jerk profile from where the last one ended; a
+phase ends when its motion has and both objects are within ``settle_tolerance``
+of its end (or ``settle_timeout_s`` after it). The carton's targets are relative
+to the cup *as estimated* (through its hand), so the spout follows the cup.
+
+Beyond the paper: if the cup is not where it should be (farther than
+``cup_tolerance`` from its target) the carton tilts back and the task stops
+with the reason; and when vision sees a held object away from where its hand
+holds it (``slip_tolerance``, ``slip_frames`` frames in a row), it has slipped:
+the carton tilts back and the task stops.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial.transform import Rotation, Slerp
+
+from dualservo.estimation import Estimate
+from dualservo.geometry import distance
+from dualservo.robot.profile import SIDES, Side
+from dualservo.tasks.base import TaskOutput, TickContext, point_area
+from dualservo.tasks.coupled import minimum_jerk
+from dualservo.tasks.poses import TaughtTask
+from dualservo.tasks.settings import PourSettings
+
+POUR_POSES = ("cup_pour", "carton_beside", "carton_pour")  # what `teach pour` stores beside the grasps
+
+
+@dataclass(frozen=True, slots=True)
+class Motion:
+    """One object's minimum-jerk motion between two poses, turning about ``pivot`` (in the object's frame)."""
+
+    start: np.ndarray  # (4, 4)
+    end: np.ndarray  # (4, 4)
+    duration: float  # [s]
+    pivot: np.ndarray  # (3,)
+
+    def at(self, elapsed: float) -> np.ndarray:
+        s = minimum_jerk(elapsed / self.duration)
+        rotations = Rotation.from_matrix(np.stack([self.start[:3, :3], self.end[:3, :3]]))
+        R = Slerp([0.0, 1.0], rotations)(s).as_matrix()
+        p0 = self.start[:3, :3] @ self.pivot + self.start[:3, 3]
+        p1 = self.end[:3, :3] @ self.pivot + self.end[:3, 3]
+        T = np.eye(4)
+        T[:3, :3] = R
+        T[:3, 3] = (1 - s) * p0 + s * p1 - R @ self.pivot
+        return T
+
+
+class DecoupledPour:
+    """Phases: raise, bring, tilt, pour, untilt, hold, done (``stopping`` when the pour is broken off)."""
+
+    def __init__(self, taught: TaughtTask, settings: PourSettings, platform_pose: Callable[[np.ndarray], np.ndarray],
+                 pivot: np.ndarray, cup: str = "cup", carton: str = "carton") -> None:
+        sides = {taught.hand(side).object: side for side in SIDES}
+        if set(sides) != {cup, carton}:
+            raise ValueError(f"the pour needs one hand on the {cup} and the other on the {carton}")
+        self.cup_side, self.carton_side = sides[cup], sides[carton]
+        self.cup, self.carton = cup, carton
+        self.settings = settings
+        self.platform_pose = platform_pose  # T_world_platform from the encoders (odometry)
+        self.pivot = np.asarray(pivot, dtype=float)  # the carton turns about this point of its frame
+        self.T_platform_cup = taught.pose("cup_pour")
+        self.T_cup_beside = taught.pose("carton_beside")
+        self.T_cup_pour = taught.pose("carton_pour")
+        self.phase = "raise"
+        self.held: dict[Side, np.ndarray] = {}  # T_tcp_object per hand
+        self.started = 0.0
+        self.phase_started = 0.0
+        self.motions: dict[Side, Motion] = {}
+        self.failure: str | None = None
+        self.slipped = 0  # fresh frames in a row that saw a held object away from its hand
+        self.max_slip = 0.0  # [m] the largest such distance seen (for people)
+        self.cup_error = 0.0  # [m] the cup's distance from its target now
+        self.events: list[tuple[float, str]] = []
+        self._q = np.zeros(0)  # the tick's encoder readings (for the platform's pose)
+        self._tare = False  # zero the wrist sensors in this tick
+
+    # --- poses -----------------------------------------------------------------------------
+
+    def _held_poses(self, estimate: Estimate) -> dict[Side, np.ndarray]:
+        """Eq. (6): each object's pose from its hand's."""
+        return {side: estimate.hands[side].T_world_tcp @ self.held[side] for side in SIDES}
+
+    def _relative(self, T_cup_carton: np.ndarray, T_world_cup: np.ndarray) -> np.ndarray:
+        return T_world_cup @ T_cup_carton
+
+    def _begin(self, phase: str, time: float, ends: dict[Side, np.ndarray], duration: float) -> None:
+        """Start ``phase``: each object from where its last motion ended (or is now) to ``ends``."""
+        starts = {side: (self.motions[side].end if side in self.motions else ends[side]) for side in SIDES}
+        self.motions = {side: Motion(starts[side], ends[side], duration,
+                                     self.pivot if side == self.carton_side else np.zeros(3)) for side in SIDES}
+        self.phase = phase
+        self.phase_started = time
+        self.events.append((time, phase))
+
+    # --- the task --------------------------------------------------------------------------
+
+    def step(self, context: TickContext) -> TaskOutput:
+        t, estimate, s = context.time, context.estimate, self.settings
+        self._q = context.q
+        if not self.held:
+            return self._start(context)
+        objects = self._held_poses(estimate)
+        elapsed = t - self.phase_started
+        motion_s = next(iter(self.motions.values())).duration
+        targets = {side: self.motions[side].at(elapsed) for side in SIDES}
+        if self.phase in ("tilt", "pour", "untilt", "stopping"):
+            # the carton's pose relative to the cup, put on the cup as estimated: the spout follows the cup
+            T_world_cup_goal = self.motions[self.cup_side].end
+            relative = np.linalg.solve(T_world_cup_goal, targets[self.carton_side])
+            targets[self.carton_side] = objects[self.cup_side] @ relative
+        self.cup_error = distance(objects[self.cup_side][:3, 3], targets[self.cup_side][:3, 3])
+        slipped = self._watch_slip(estimate, objects)
+        if self.phase in ("tilt", "pour") and self.failure is None:
+            if self.cup_error > s.cup_tolerance:
+                self._stop(t, f"the {self.cup} is {self.cup_error * 1e3:.0f} mm from where it should be: "
+                              f"pouring stopped")
+            elif slipped is not None:
+                self._stop(t, slipped)
+        settled = elapsed >= motion_s and all(
+            distance(objects[side][:3, 3], self.motions[side].end[:3, 3]) < s.settle_tolerance for side in SIDES)
+        over = elapsed >= motion_s + s.settle_timeout_s
+        if settled or over:
+            self._next(t, objects)
+        output = self._output(targets)
+        if self.phase == "done" and self.failure is not None:
+            return TaskOutput(output.phase, arm_targets=output.arm_targets, gaze=output.gaze, hands=output.hands,
+                              force_mode=output.force_mode, held=output.held, failure=self.failure)
+        return output
+
+    def _start(self, context: TickContext) -> TaskOutput:
+        """The fingers have closed: measure what each hand holds (eq. 6), from the objects' last visual fix."""
+        estimate, t = context.estimate, context.time
+        objects = {self.cup_side: self.cup, self.carton_side: self.carton}
+        for side in SIDES:
+            T_hand = np.array(estimate.hands[side].T_world_tcp)
+            self.held[side] = np.linalg.solve(T_hand, np.array(estimate.objects[objects[side]].T_world_object))
+        self.started = t
+        poses = self._held_poses(estimate)
+        up = np.eye(4)
+        up[2, 3] = self.settings.raise_height
+        self._begin("raise", t, {side: up @ poses[side] for side in SIDES}, self.settings.raise_s)
+        return self._output({side: self.motions[side].at(0.0) for side in SIDES})
+
+    def _next(self, time: float, objects: dict[Side, np.ndarray]) -> None:
+        s = self.settings
+        cup_goal = self.motions[self.cup_side].end
+        if self.phase == "raise":
+            self._tare = True  # the objects hang in the hands now: their weight is the sensors' new zero
+            T_world_cup = self.platform_pose(self._q) @ self.T_platform_cup
+            self._begin("bring", time, {self.cup_side: T_world_cup,
+                                        self.carton_side: T_world_cup @ self.T_cup_beside}, s.bring_s)
+        elif self.phase == "bring":
+            self._begin("tilt", time, {self.cup_side: cup_goal, self.carton_side: cup_goal @ self.T_cup_pour},
+                        s.tilt_s)
+        elif self.phase == "tilt":
+            self._begin("pour", time, {side: self.motions[side].end for side in SIDES}, s.pour_s)
+        elif self.phase == "pour":
+            self._begin("untilt", time, {self.cup_side: cup_goal, self.carton_side: cup_goal @ self.T_cup_beside},
+                        s.untilt_s)
+        elif self.phase in ("untilt", "stopping"):
+            self._begin("hold", time, {side: self.motions[side].end for side in SIDES}, s.hold_s)
+        elif self.phase == "hold":
+            self.phase = "done"
+
+    def _stop(self, time: float, why: str) -> None:
+        """Break the pour off: the carton back upright beside the cup, then stop with ``why``."""
+        self.failure = why
+        cup_goal = self.motions[self.cup_side].end
+        elapsed = time - self.phase_started
+        now = {side: self.motions[side].at(elapsed) for side in SIDES}
+        self.motions = {side: Motion(now[side], now[side], 1e-3, self.motions[side].pivot) for side in SIDES}
+        self._begin("stopping", time, {self.cup_side: cup_goal, self.carton_side: cup_goal @ self.T_cup_beside},
+                    self.settings.untilt_s)
+
+    def _watch_slip(self, estimate: Estimate, objects: dict[Side, np.ndarray]) -> str | None:
+        """A held object seen by vision (a fresh fix) away from where its hand holds it, frames in a row."""
+        worst, name = 0.0, ""
+        fresh = False
+        for side, obj in ((self.cup_side, self.cup), (self.carton_side, self.carton)):
+            seen = estimate.objects.get(obj)
+            if seen is None or seen.age > 0.05 or seen.last_seen <= self.started:
+                continue
+            fresh = True
+            gap = distance(seen.position, objects[side][:3, 3])
+            if gap > worst:
+                worst, name = gap, obj
+        if not fresh:
+            return None
+        self.max_slip = max(self.max_slip, worst)
+        self.slipped = self.slipped + 1 if worst > self.settings.slip_tolerance else 0
+        if self.slipped >= self.settings.slip_frames:
+            return (f"the {name} slipped in its hand: seen {worst * 1e3:.0f} mm from where the hand holds it, "
+                    f"{self.slipped} frames in a row")
+        return None
+
+    def _output(self, targets: dict[Side, np.ndarray]) -> TaskOutput:
+        """While raising, the wrist sensors feel the objects' weight come off the counter: force safety starts
+        once they hang in the hands, and the sensors are zeroed then."""
+        centre = (targets[self.cup_side][:3, 3] + targets[self.carton_side][:3, 3]) / 2
+        tare, self._tare = (frozenset(SIDES) if self._tare else frozenset()), False
+        return TaskOutput(self.phase, arm_targets=dict(targets), gaze=point_area(centre, "objects"),
+                          hands={side: 1.0 for side in SIDES}, force_mode="off" if self.phase == "raise" else "safety",
+                          held=dict(self.held), tare=tare, done=self.phase == "done" and self.failure is None)
