@@ -202,8 +202,7 @@ class Run:
         grips = {side: self.held_by(objects[side], side) for side in SIDES}
         count = self.trace.juice[-1] if self.trace.juice else self.truth.juice()
         total = self.truth.juice_particles
-        cup = next(name for name in objects.values() if name == "cup")
-        tilts = np.degrees(np.array(self.trace.object_tilt.get(cup, [0.0])))
+        tilts = np.degrees(np.array(self.trace.object_tilt.get("cup", [0.0])))
         unmet = []
         for side, (fingers, thumb) in grips.items():
             off = " and ".join(part for part, touch in (("fingers", fingers), ("thumb", thumb)) if not touch)

@@ -111,9 +111,6 @@ class DecoupledPour:
         """Eq. (6): each object's pose from its hand's."""
         return {side: estimate.hands[side].T_world_tcp @ self.held[side] for side in SIDES}
 
-    def _relative(self, T_cup_carton: np.ndarray, T_world_cup: np.ndarray) -> np.ndarray:
-        return T_world_cup @ T_cup_carton
-
     def _begin(self, phase: str, time: float, ends: dict[Side, np.ndarray], duration: float) -> None:
         """Start ``phase``: each object from where its last motion ended (or is now) to ``ends``."""
         starts = {side: (self.motions[side].end if side in self.motions else ends[side]) for side in SIDES}
