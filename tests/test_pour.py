@@ -9,7 +9,7 @@ from scipy.spatial.transform import Rotation
 from dualservo.config import build, dumps, load_toml
 from dualservo.control import ArmsControl, ArmServo, FramePoseFeature, HeldObjectFeature
 from dualservo.errors import SettingsError
-from dualservo.experiments.pour import ABOVE, pour_poses
+from dualservo.experiments.pour import ABOVE, AXIS_DEG, BACK, READY_DEG, pour_poses
 from dualservo.model import NominalModel
 from dualservo.objects import CartonModel
 from dualservo.robot import Command, RobotProfile
@@ -17,7 +17,7 @@ from dualservo.settings import load_settings
 from dualservo.sim import SimBackend, SimTruth
 from dualservo.sim.objects import juice_grid
 from dualservo.sim.operator import SimOperator
-from dualservo.tasks.decoupled import Motion
+from dualservo.tasks.decoupled import Motion, shared_point
 from dualservo.tasks.poses import TaughtTask, load_task
 
 
@@ -55,7 +55,7 @@ def test_a_carton_turned_over_a_cup_pours_into_it_and_every_particle_is_counted_
     cup = truth.T_kitchen_object("cup")
     carton = backend.settings.objects.carton
     # The operator carries the carton (placed anew every tick, so its juice comes along through contacts): up
-    # and over the cup, then turned upside down about the middle of its lid, 3 cm over the cup's rim.
+    # and over the cup, then turned upside down about the middle of its lid in 1.5 s, 1.5 cm over the cup's rim.
     start = truth.T_kitchen_object("carton")
     lid = np.array([0.0, 0.0, carton.body_height])
     rim = cup[:3, 3] + [0.0, 0.0, backend.settings.objects.cup.height]
@@ -63,10 +63,10 @@ def test_a_carton_turned_over_a_cup_pours_into_it_and_every_particle_is_counted_
     over[:3, 3] = rim + [0.0, 0.0, 0.05]  # upright, its base 5 cm over the rim
     turned = np.eye(4)
     turned[:3, :3] = Rotation.from_euler("x", 180, degrees=True).as_matrix()
-    turned[:3, 3] = rim + [0.0, 0.0, 0.03 + carton.body_height]  # upside down, its lid 3 cm over the rim
-    path = [Motion(start, over, 60, np.zeros(3)), Motion(over, turned, 60, lid), Motion(turned, turned, 1, lid)]
+    turned[:3, 3] = rim + [0.0, 0.0, 0.015 + carton.body_height]  # upside down, its lid 1.5 cm over the rim
+    path = [Motion(start, over, 60, np.zeros(3)), Motion(over, turned, 150, lid), Motion(turned, turned, 1, lid)]
     counts = []
-    for motion, ticks in zip(path, (60, 60, 80), strict=True):
+    for motion, ticks in zip(path, (60, 150, 80), strict=True):
         for k in range(ticks):
             operator.place_object("carton", motion.at(k + 1))
             backend.send(Command.zero(backend.profile))
@@ -75,7 +75,7 @@ def test_a_carton_turned_over_a_cup_pours_into_it_and_every_particle_is_counted_
             assert count is not None
             counts.append(count)
             assert count.in_carton + count.in_cup + count.spilled + count.in_flight == 40
-    print(f"\ncarried: {counts[59]}; turned: {counts[119]}; 0.8 s later: {counts[-1]}")
+    print(f"\ncarried: {counts[59]}; turned: {counts[209]}; 0.8 s later: {counts[-1]}")
     assert counts[59].in_carton == 40  # carried upright, nothing lost
     assert counts[-1].in_cup >= 30  # the lid's gaps are over the cup's opening
     assert counts[-1].in_carton <= 5
@@ -91,24 +91,59 @@ def test_juice_needs_a_carton_and_must_fit_in_it() -> None:
         juice_grid(CartonModel(), 10, 0.04)
 
 
-def test_the_pouring_pose_puts_the_carton_s_lowest_lid_corner_over_the_cup() -> None:
-    """Independent oracle: the carton's corners, turned by the pose, against the cup's axis and rim."""
+def test_the_pouring_pose_puts_the_carton_s_lowest_lid_corner_over_the_cup_and_turns_about_it() -> None:
+    """Independent oracle: the carton's corners, turned by the poses, against the cup's axis and rim."""
     cup_height, width, body = 0.10, 0.07, 0.165
     poses = pour_poses(cup_height, width, body)
-    T_cup, T_pour = poses["cup_pour"], poses["cup_pour"] @ poses["carton_pour"]
+    T_cup = poses["cup_pour"]
     corners = np.array([[sx * width / 2, sy * width / 2, z] for sx in (-1, 1) for sy in (-1, 1)
                         for z in (0.0, body)])
-    world = corners @ T_pour[:3, :3].T + T_pour[:3, 3]
-    low = world[np.argmin(world[:, 2])]
     rim = T_cup[:3, 3] + [0.0, 0.0, cup_height]
-    assert np.linalg.norm(low[:2] - rim[:2]) < 1e-9
+    T_pour, T_ready = T_cup @ poses["carton_pour"], T_cup @ poses["carton_ready"]
+    world = corners @ T_pour[:3, :3].T + T_pour[:3, 3]
+    k = np.argmin(world[:, 2])
+    low = world[k]
+    # the spout: BACK from the cup's axis, against the way the carton tips (the juice shoots that way)
+    axis = np.array([np.cos(np.radians(AXIS_DEG)), np.sin(np.radians(AXIS_DEG)), 0.0])
+    tips = T_pour[:3, 2] - T_pour[:3, 2] @ axis * axis  # the carton's top, projected off the tilt axis
+    assert np.linalg.norm(low[:2] - rim[:2]) == pytest.approx(BACK, abs=1e-9)
+    assert np.dot(low[:2] - rim[:2], tips[:2]) < 0
     assert low[2] == pytest.approx(rim[2] + ABOVE, abs=1e-9)
     tilt = np.degrees(np.arccos(T_pour[2, 2]))
     assert 95 < tilt < 130  # the carton's bottom above its lid: it pours
+    # ready: the same corner in the same place, tipped less than level (nothing runs out yet)
+    ready = corners[k] @ T_ready[:3, :3].T + T_ready[:3, 3]
+    assert np.allclose(ready, low, atol=1e-9)
+    assert np.degrees(np.arccos(T_ready[2, 2])) == pytest.approx(READY_DEG, abs=1e-6) and READY_DEG < 90
+    # the task's turn from ready to pour keeps that point where it is
+    spout = shared_point(poses["carton_ready"], poses["carton_pour"])
+    turn = Motion(T_ready, T_pour, 3.0, spout)
+    for t in (0.5, 1.5, 2.5):
+        T = turn.at(t)
+        assert np.allclose(T[:3, :3] @ corners[k] + T[:3, 3], low, atol=1e-9)
     beside = T_cup @ poses["carton_beside"]
-    assert np.allclose(beside[:3, :3], T_cup[:3, :3] @ poses["carton_beside"][:3, :3])
     assert beside[2, 2] == pytest.approx(1.0)  # upright before it tilts
     assert beside[2, 3] > rim[2]  # and wholly above the cup
+
+
+def test_the_shared_point_of_two_poses_is_the_one_they_put_in_the_same_place() -> None:
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        A = np.eye(4)
+        A[:3, :3] = Rotation.from_rotvec(rng.normal(size=3)).as_matrix()
+        A[:3, 3] = rng.normal(size=3)
+        point = rng.normal(size=3)
+        turn = np.eye(4)  # B = a turn about the world point A @ point
+        turn[:3, :3] = Rotation.from_rotvec(rng.normal(size=3)).as_matrix()
+        centre = A[:3, :3] @ point + A[:3, 3]
+        turn[:3, 3] = centre - turn[:3, :3] @ centre
+        B = turn @ A
+        found = shared_point(A, B)
+        assert np.allclose(A[:3, :3] @ found + A[:3, 3], B[:3, :3] @ found + B[:3, 3], atol=1e-9)
+        # on the turn's axis through the point (any such point stays put)
+        axis = A[:3, :3].T @ Rotation.from_matrix(turn[:3, :3]).as_rotvec()
+        off = found - point
+        assert np.linalg.norm(off - off @ axis / (axis @ axis) * axis) < 1e-9
 
 
 def test_a_motion_ends_where_it_should_and_its_pivot_goes_straight() -> None:
@@ -162,7 +197,7 @@ def test_the_shipped_pour_holds_its_manipulation_poses_and_they_survive_toml(tmp
 
     taught = load_task("pour")
     assert {taught.hand("left").object, taught.hand("right").object} == {"cup", "carton"}
-    for name in ("cup_pour", "carton_beside", "carton_pour"):
+    for name in ("cup_pour", "carton_beside", "carton_ready", "carton_pour"):
         T = taught.pose(name)
         assert T.shape == (4, 4) and np.allclose(T[:3, :3] @ T[:3, :3].T, np.eye(3), atol=1e-9)
     path = Path(str(tmp_path)) / "pour.toml"
@@ -172,3 +207,64 @@ def test_the_shipped_pour_holds_its_manipulation_poses_and_they_survive_toml(tmp
         assert np.allclose(again.pose(name), taught.pose(name), atol=1e-12)
     with pytest.raises(SettingsError, match="no taught pose 'nowhere'"):
         taught.pose("nowhere")
+
+
+@pytest.mark.slow
+def test_the_pour_end_to_end_grasps_both_objects_pours_into_the_cup_and_reports_it(tmp_path: object) -> None:
+    """`dualservo run pour --seed 11`: both grasps, the whole decoupled motion, juice counted into the cup; the
+    outputs the issue promises (metrics, the pour figure, the video). (That `run` is the evaluation's trial, metric
+    for metric, test_scenarios checks on the wok.)"""
+    import json
+    from pathlib import Path
+
+    from dualservo.evaluation.spec import TrialSpec
+    from dualservo.evaluation.trial import trial_settings
+    from dualservo.experiments.report import run_and_report
+    from dualservo.experiments.scenarios import SCENARIOS
+
+    out = Path(str(tmp_path))
+    spec = TrialSpec("pour", seed=11)
+    metrics, written = run_and_report(SCENARIOS["pour"], trial_settings(spec), out, video=True)
+    assert {"run.mp4", "metrics.json", "fig8_tcp_distances.png", "pour.png"} <= {p.name for p in written}
+    assert metrics["success"], (metrics.get("failure"), metrics.get("unmet"))
+    # the simulator's own count, read again here: every particle somewhere, most of them in the cup
+    assert metrics["in_cup"] + metrics["spilled"] + metrics["in_carton"] <= metrics["particles"] == 80
+    assert metrics["poured"] >= 40 and metrics["poured_fraction"] == pytest.approx(
+        metrics["in_cup"] / metrics["poured"], abs=1e-4)
+    assert metrics["poured_fraction"] >= 0.9 and metrics["cup_max_tilt_deg"] < 20
+    assert all(held["fingers"] and held["thumb"] for held in metrics["objects_held"].values())
+    for phase in ("raise", "bring", "tip", "tilt", "pour", "untilt", "back", "hold"):
+        assert metrics["phase_durations_s"].get(phase, 0) > 0, phase
+    assert metrics["velocity_clips"] == 0 and metrics["position_clips"] == 0
+    assert json.loads((out / "metrics.json").read_text()) == json.loads(json.dumps(metrics))
+
+
+def test_a_motion_s_twist_turns_about_its_pivot_and_the_servo_takes_it_as_feedforward(
+        profile: RobotProfile, nominal: NominalModel) -> None:
+    """Oracle: a turn about a fixed pivot has angular velocity along the turn's axis at the rate of its profile,
+    and the pivot does not move; a servo at its target with a twist as feedforward asks exactly that twist."""
+    start = np.eye(4)
+    angle, axis = 0.9, np.array([0.6, 0.8, 0.0])
+    pivot = np.array([0.03, -0.02, 0.165])
+    end = np.eye(4)
+    end[:3, :3] = Rotation.from_rotvec(angle * axis).as_matrix()
+    end[:3, 3] = pivot - end[:3, :3] @ pivot  # the pivot stays where it was
+    motion = Motion(start, end, 2.0, pivot)
+    for t in (0.4, 1.0, 1.7):
+        twist = motion.twist(t)
+        s = t / 2.0
+        rate = angle * (30 * s**2 - 60 * s**3 + 30 * s**4) / 2.0  # d/dt of the minimum-jerk profile
+        assert np.allclose(twist[3:], rate * axis, atol=1e-6)
+        T = motion.at(t)
+        pivot_velocity = twist[:3] + np.cross(twist[3:], T[:3, :3] @ pivot)
+        assert np.allclose(pivot_velocity, 0.0, atol=1e-6)
+    assert np.allclose(motion.twist(0.0), 0.0) and np.allclose(motion.twist(2.5), 0.0)
+    settings = load_settings().controller.control
+    servo = ArmServo(nominal, "right", settings.arm)
+    state = nominal.state(profile.posture("ready"))
+    T_tcp = state.T_world(profile.arms["right"].tcp_frame)
+    feedforward = np.array([0.01, -0.02, 0.015, 0.1, -0.05, 0.2])
+    step = servo.step(state, T_tcp, T_tcp, feedforward=feedforward)
+    assert np.allclose(step.dx, feedforward, atol=1e-12)
+    J = state.jacobian(profile.arms["right"].tcp_frame, servo.columns)
+    assert np.allclose(J @ step.qd, feedforward, atol=2e-3)  # the joints move the hand with the target (damped)

@@ -72,7 +72,12 @@ class ArmsControl:
                 response = safety_response(forces[side], self.settings.force)
                 if response.active:  # pushed: give way along the force
                     velocity = velocities[side]
-                    velocities[side] = response.velocity if velocity is None else velocity + response.velocity
+                    if velocity is None:
+                        velocities[side] = response.velocity
+                    else:  # the push's velocity adds to the target's (a velocity or a twist)
+                        combined = velocity.copy()
+                        combined[:3] += response.velocity
+                        velocities[side] = combined
                     weights[side] = response.task_weight
         elif force_mode == "internal":
             left, right, _ = internal_offsets(forces["left"], forces["right"], estimates["left"][:3, 3],

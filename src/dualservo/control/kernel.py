@@ -162,7 +162,7 @@ def servo_step(J: np.ndarray, e: np.ndarray, scalars: np.ndarray, feedforward: n
     _saturate_into(e, 3, scalars[GAIN], scalars[MAX_ANGULAR_SPEED], dx)
     for i in range(6):
         dx[i] *= scalars[TASK_WEIGHT]
-    for i in range(3):
+    for i in range(feedforward.size):  # (3,): a velocity; (6,): a twist (velocity, angular velocity)
         dx[i] += feedforward[i]
     low, high, max_velocity = np.empty(n), np.empty(n), limits[2]
     for k in range(n):

@@ -97,10 +97,11 @@ class ArmServo:
                           self.settings.damping ** 2, np.empty(n), np.empty(6), np.empty(n, dtype=np.bool_))
 
     def task_velocity(self, error: np.ndarray, feedforward: np.ndarray | None, task_weight: float) -> np.ndarray:
-        """(6,) dx: the scheduled gain on ``error``, scaled by ``task_weight``, plus ``feedforward`` (3,) [m/s]."""
+        """(6,) dx: the scheduled gain on ``error``, scaled by ``task_weight``, plus ``feedforward``: (3,) [m/s]
+        or a twist (6,) [m/s, rad/s]."""
         dx = np.concatenate((self.gains[0](error[:3]), self.gains[1](error[3:]))) * task_weight
         if feedforward is not None:
-            dx[:3] += feedforward
+            dx[: feedforward.size] += feedforward
         return dx
 
     def problem(self, state: KinematicState, T_world_target: np.ndarray, T_world_estimate: np.ndarray,
@@ -119,8 +120,9 @@ class ArmServo:
              feature: Feature | None = None) -> ServoStep:
         """Joint velocities that move the servoed frame, estimated at ``T_world_estimate``, to ``T_world_target``.
 
-        ``feedforward`` (3,) is a velocity [m/s] added to the law's: the target's own motion, so a
-        moving target is tracked without lag, or a force response. ``task_weight`` scales the pull
+        ``feedforward`` is added to the law's task velocity: (3,) a velocity [m/s], (6,) a twist (velocity of
+        the servoed frame's origin [m/s], angular velocity [rad/s], world axes): the target's own motion, so a
+        moving (or turning) target is tracked without lag, or a force response. ``task_weight`` scales the pull
         towards the target (force safety lowers it while the hand gives way). ``feature`` replaces the
         servo's own for this step (for example an object carried by the hand).
         """

@@ -18,12 +18,13 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from dualservo.evaluation.store import write_atomic  # noqa: E402
-from dualservo.evaluation.summary import by_mode, grasp_error_values  # noqa: E402
+from dualservo.evaluation.summary import POUR_FIELDS, by_mode, grasp_error_values  # noqa: E402
 from dualservo.runtime import VISION_MODES  # noqa: E402
 
 SIDES = ("left", "right")
 MODE_COLOURS = {"servo": "tab:blue", "kinematic-hands": "tab:orange", "objects-once": "tab:red"}
-PHASES = ("search", "drive", "init", "approach", "grasp", "retreat", "relook", "reposition", "close", "lift", "hold")
+PHASES = ("search", "drive", "init", "approach", "grasp", "retreat", "relook", "reposition", "close", "lift", "raise",
+          "bring", "tip", "tilt", "pour", "untilt", "back", "hold")
 
 
 def write_report(folder: Path, results: Sequence[dict[str, Any]], summary: dict[str, Any], header: dict[str, Any],
@@ -79,10 +80,26 @@ def _markdown(summary: dict[str, Any], header: dict[str, Any], plots: list[str])
             cells = [" / ".join(_fmt(g[f][k]) for k in ("median", "p90", "max")) for f in
                      ("taught_mm", "taught_deg", "design_mm", "design_deg", "fk_mm", "fk_deg")]
             lines.append(f"| {mode} | {side} | {g['taught_mm']['n']} | " + " | ".join(cells) + " |")
+    if any("pour" in m for m in summary["modes"].values()):
+        lines += ["", "## The pour", "",
+                  "Per trial, from the simulator's count of the juice's particles at the end: *poured fraction* = in "
+                  "the cup / out of the carton; the cup's largest tilt at any time; the largest distance at which "
+                  "vision saw a held object from where its hand holds it (slip). Median / p90 / max over the "
+                  "trials with juice.", "",
+                  "| mode | n | poured fraction | in the cup | spilled | left in the carton | cup tilt [°] | "
+                  "slip [mm] |", "|---|---|---|---|---|---|---|---|"]
+        for mode, m in summary["modes"].items():
+            if "pour" not in m:
+                continue
+            pour = m["pour"]
+            cells = [" / ".join(_fmt(pour[f][k], 2 if f == "poured_fraction" else 1) for k in ("median", "p90", "max"))
+                     for f in POUR_FIELDS]
+            lines.append(f"| {mode} | {pour['poured_fraction']['n']} | " + " | ".join(cells) + " |")
+    present = [p for p in PHASES if any(p in m["phase_s"] for m in summary["modes"].values())]
     lines += ["", "## Phase durations", "", "Median robot time per phase [s] over all trials that entered it.", "",
-              "| mode | " + " | ".join(PHASES) + " |", "|---|" + "---|" * len(PHASES)]
+              "| mode | " + " | ".join(present) + " |", "|---|" + "---|" * len(present)]
     for mode, m in summary["modes"].items():
-        lines.append(f"| {mode} | " + " | ".join(_fmt(m["phase_s"].get(p, {}).get("median")) for p in PHASES) + " |")
+        lines.append(f"| {mode} | " + " | ".join(_fmt(m["phase_s"].get(p, {}).get("median")) for p in present) + " |")
     lines += ["", "## Failures", "", "Each with the command that replays it exactly; add `--record FILE.rrd` to look "
               "inside with the rerun viewer.", ""]
     any_failure = False

@@ -17,6 +17,7 @@ from dualservo.evaluation.spec import TrialSpec
 from dualservo.runtime import VISION_MODES
 
 ERROR_FIELDS = ("taught_mm", "taught_deg", "design_mm", "design_deg", "fk_mm", "fk_deg")
+POUR_FIELDS = ("poured_fraction", "in_cup", "spilled", "in_carton", "cup_max_tilt_deg", "max_slip_mm")  # the pour's
 
 
 def wilson_interval(successes: int, trials: int, confidence: float = 0.95) -> tuple[float, float]:
@@ -79,6 +80,10 @@ def summarize(results: Sequence[dict[str, Any]]) -> dict[str, Any]:
             "phase_s": {phase: _stats(values) for phase, values in sorted(phases.items())},
             "failures": failures,
         }
+        poured = [r for r in group if "poured_fraction" in r["metrics"]]
+        if poured:  # the pour: how much went where, over the trials that got as far as pouring
+            modes[mode]["pour"] = {name: _stats([r["metrics"][name] for r in poured
+                                                 if r["metrics"].get(name) is not None]) for name in POUR_FIELDS}
     return {"modes": modes, "paired": _paired(results)}
 
 

@@ -1,5 +1,6 @@
 """The paper's figures for a run: platform servoing distances (Fig. 7), TCP distances with the visual
-update phases marked (Fig. 8), and the x, y, z distances of the left hand (Fig. 9)."""
+update phases marked (Fig. 8), and the x, y, z distances of the left hand (Fig. 9); for the pour, the juice
+over time with the carried objects' distances."""
 
 from __future__ import annotations
 
@@ -114,3 +115,52 @@ def plot_left_hand(run: Run, path: Path) -> Path:
         ax.plot(t, vectors[:, k], label=axis)
     return _finish(fig, ax, t, trace.phase, window, "target - TCP [mm]",
                    "Left hand: x, y, z distances to its target, world axes (cf. paper Fig. 9)", path)
+
+
+_MANIPULATING = ("raise", "bring", "tip", "tilt", "pour", "untilt", "back", "hold")
+
+
+def plot_pour(run: Run, path: Path) -> Path | None:
+    """The pour: where the juice is over time, the carton's and the cup's tilt, and how far each carried object
+    is from its target (estimated through its hand, eq. 6), with the visual updates as bars."""
+    trace = run.trace
+    if not trace.juice or "carton" not in trace.object_tilt:
+        return None
+    t = np.array(trace.time)
+    window = np.array([p in _MANIPULATING for p in trace.phase])
+    if not window.any():
+        return None
+    juice = np.array(trace.juice, dtype=float)  # in carton, in cup, spilled, in flight
+    fig, (top, middle, bottom) = plt.subplots(3, 1, figsize=(8, 7.5), sharex=True,
+                                              gridspec_kw={"height_ratios": [1.2, 0.8, 1.0]})
+    for column, label, colour in ((0, "in the carton", "tab:orange"), (1, "in the cup", "tab:blue"),
+                                  (2, "spilled", "tab:red"), (3, "on its way", "0.5")):
+        top.plot(t, juice[:, column], color=colour, label=label)
+    top.set_ylabel("juice [particles]")
+    top.set_title("The pour: juice, tilts, and the carried objects' distances to their targets")
+    for name, colour in (("carton", "tab:orange"), ("cup", "tab:blue")):
+        if name in trace.object_tilt:
+            middle.plot(t, np.degrees(trace.object_tilt[name]), color=colour, label=f"{name} (true)")
+    middle.set_ylabel("tilt [deg]")
+    top_mm = 1.0
+    for side in SIDES:
+        estimated = np.array(trace.estimated_error[side]) * 1e3
+        estimated[~window] = np.nan
+        bottom.plot(t, estimated, color=COLOURS[side], label=f"{side} hand's object (estimate)")
+        top_mm = max(top_mm, float(np.nanmax(np.r_[estimated, 1.0])))
+    for k, side in enumerate(SIDES):
+        fixed = np.array(trace.fixed[side]) & window
+        bottom.scatter(t[fixed], np.full(fixed.sum(), -top_mm * (0.04 + 0.05 * k)), marker="|", s=60,
+                       color=COLOURS[side], lw=1)
+    bottom.set_ylim(-top_mm * 0.15, top_mm * 1.05)
+    bottom.set_ylabel("distance to target [mm]")
+    bottom.set_xlim(t[window][0] - 0.5, t[window][-1] + 0.5)
+    for ax in (top, middle, bottom):
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7, loc="upper left")
+    _phase_marks(top, t, trace.phase)
+    bottom.set_xlabel("time [s]")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path

@@ -49,11 +49,14 @@ OFF_CENTRE = 0.013  # [m] the object sits this far towards the fingers from the 
 # The hands, relative to their objects: level, rolled so that the fingers close sideways round the object.
 CUP_HAND = {"yaw_deg": -15.0, "roll_deg": 90.0, "back": 0.025, "height": 0.05}  # left hand
 CARTON_HAND = {"yaw_deg": 37.0, "roll_deg": -90.0, "back": 0.015, "height": 0.10}  # right hand
-# The pour: the cup before the chest, raised 5 cm and turned (it is round); the carton beside it, upright, then
-# tilted by TILT_DEG about a level axis at AXIS_DEG (platform frame), its lowest lid corner ABOVE over the cup.
-CUP_POUR = (0.44, 0.0, 0.95, -15.0)  # x, y, z [m], yaw [deg] of the cup's base in the platform frame
-BESIDE = (0.0, -0.10, 0.02)  # [m] the carton's base from the cup's rim centre, upright (platform axes)
-AXIS_DEG, TILT_DEG, ABOVE = 55.0, 112.0, 0.03
+# The pour: the cup before the chest, raised 5 cm and turned (it is round); the carton beside it, upright; then
+# tipped by READY_DEG about a level axis at AXIS_DEG (platform frame) with its spout (the lid corner lowest when
+# pouring) ABOVE the cup's rim, BACK from its axis against the way the juice will shoot out, still short of
+# pouring; then turned about the spout to TILT_DEG.
+CUP_POUR = (0.44, 0.0, 0.95, -45.0)  # x, y, z [m], yaw [deg] of the cup's base in the platform frame; the yaw
+# turns the left hand round the (round) cup, out of the carton's way
+BESIDE = (0.0, -0.10, 0.05)  # [m] the carton's base from the cup's rim centre, upright (platform axes)
+AXIS_DEG, READY_DEG, TILT_DEG, ABOVE, BACK = 55.0, 85.0, 112.0, 0.015, 0.03
 
 MIN_POURED = 0.5  # of the juice
 MIN_IN_CUP = 0.9  # of what was poured
@@ -69,25 +72,31 @@ def hand_pose(yaw_deg: float, roll_deg: float, back: float, height: float) -> np
 
 
 def pour_poses(cup_height: float, carton_width: float, carton_body_height: float) -> dict[str, np.ndarray]:
-    """The manipulation's poses: the cup in the platform frame, the carton beside it and pouring, in the cup's."""
+    """The manipulation's poses: the cup in the platform frame; the carton beside it, ready (spout over the cup,
+    not yet pouring) and pouring, in the cup's frame."""
     x, y, z, yaw = CUP_POUR
     T_platform_cup = planar_pose(x, y, np.radians(yaw), z)
     rim = np.array([x, y, z + cup_height])
     beside = transform(np.eye(3), rim + BESIDE)
     axis = np.array([np.cos(np.radians(AXIS_DEG)), np.sin(np.radians(AXIS_DEG)), 0.0])
-    R = Rotation.from_rotvec(np.radians(TILT_DEG) * axis).as_matrix()
+    R_pour = Rotation.from_rotvec(np.radians(TILT_DEG) * axis).as_matrix()
+    R_ready = Rotation.from_rotvec(np.radians(READY_DEG) * axis).as_matrix()
     half = carton_width / 2
     corners = np.array([[sx * half, sy * half, carton_body_height] for sx in (-1, 1) for sy in (-1, 1)])
-    low = corners[np.argmin((corners @ R.T)[:, 2])]
-    pour = transform(R, rim + [0.0, 0.0, ABOVE] - R @ low)
+    spout = corners[np.argmin((corners @ R_pour.T)[:, 2])]
+    downstream = np.cross(axis, [0.0, 0.0, 1.0])  # the way the carton's top tips, and the juice shoots
+    over = rim + [0.0, 0.0, ABOVE] - BACK * downstream
     inverse = np.linalg.inv(T_platform_cup)
-    return {"cup_pour": T_platform_cup, "carton_beside": inverse @ beside, "carton_pour": inverse @ pour}
+    return {"cup_pour": T_platform_cup, "carton_beside": inverse @ beside,
+            "carton_ready": inverse @ transform(R_ready, over - R_ready @ spout),
+            "carton_pour": inverse @ transform(R_pour, over - R_pour @ spout)}
 
 
 class PourScenario(Scenario):
     name = "pour"
     task_file = "pour"
     timeout_s = 90.0
+    video_camera = "counter"
 
     def scene(self) -> Mapping[str, Any]:
         return {
@@ -127,14 +136,12 @@ class PourScenario(Scenario):
                    ik: FixationIK) -> Task:
         attention = AttentionPlanner(ik, settings.gaze)
         platform = nominal.profile.index(nominal.profile.platform.joints)
-        carton = settings.objects.carton
         find = FindObjects(taught.objects, GazeSearch(settings.gaze.search), settings.tasks.approach.search_dwell_s,
                            settings.tasks.approach.fresh_s)
         steps: list[Step] = [
             find,
             BimanualGrasp(taught, settings.tasks.grasp, attention, profile=nominal.profile),
-            DecoupledPour(taught, settings.tasks.pour, lambda q: planar_pose(*q[platform]),
-                          np.array([0.0, 0.0, carton.body_height])),
+            DecoupledPour(taught, settings.tasks.pour, lambda q: planar_pose(*q[platform])),
         ]
         return TaskSequence(self.name, steps, taught.objects)
 

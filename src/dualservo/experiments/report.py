@@ -6,7 +6,7 @@ import json
 from pathlib import Path
 from typing import Any
 
-from dualservo.experiments.plots import plot_left_hand, plot_platform, plot_tcp_distances
+from dualservo.experiments.plots import plot_left_hand, plot_platform, plot_pour, plot_tcp_distances
 from dualservo.experiments.runner import Run, execute, prepare
 from dualservo.experiments.scenario import Scenario
 from dualservo.runtime import TickRecord
@@ -51,7 +51,7 @@ def run_and_report(scenario: Scenario, settings: Settings, out: Path, mode: str 
     metrics_path.write_text(json.dumps(metrics, indent=2) + "\n")
     written.append(metrics_path)
     for plot, name in ((plot_platform, "fig7_platform.png"), (plot_tcp_distances, "fig8_tcp_distances.png"),
-                       (plot_left_hand, "fig9_left_hand.png")):
+                       (plot_left_hand, "fig9_left_hand.png"), (plot_pour, "pour.png")):
         path = plot(run, out / name)
         if path is not None:
             written.append(path)

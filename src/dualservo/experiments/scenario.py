@@ -24,6 +24,7 @@ class Scenario(ABC):
     name: str
     task_file: str  # shipped taught poses, by name
     timeout_s: float = 90.0
+    video_camera: str = "overview"  # the kitchen's camera for people that the run's video shows (sim/world.py)
 
     @abstractmethod
     def scene(self) -> Mapping[str, Any]:

@@ -1,4 +1,4 @@
-"""An mp4 of a run: the overview camera next to the two eye views, with the phase written in."""
+"""An mp4 of a run: a camera for people (the scenario's) next to the two eye views, with the phase written in."""
 
 from __future__ import annotations
 
@@ -11,14 +11,14 @@ from dualservo.errors import DualservoError
 from dualservo.experiments.runner import Run
 from dualservo.runtime import TickRecord
 from dualservo.sim.rendering import Renderer
-from dualservo.sim.world import OVERVIEW_CAMERA
 
 
 class VideoRecorder:
-    """Renders the overview at ``fps`` and composes it with the newest eye frame."""
+    """Renders the scenario's camera for people at ``fps`` and composes it with the newest eye frame."""
 
     def __init__(self, run: Run, path: Path, fps: float = 10.0, size: tuple[int, int] = (640, 480)) -> None:
         self.run = run
+        self.camera = run.scenario.video_camera
         self.path = path
         self.period = 1.0 / fps
         self.size = size
@@ -36,7 +36,7 @@ class VideoRecorder:
             return
         self._next += self.period
         width, height = self.size
-        overview = self._renderer.render(run.backend.data, OVERVIEW_CAMERA)
+        overview = self._renderer.render(run.backend.data, self.camera)
         frame = run.backend.latest_frame  # not read(): that draws sensor noise and changes the run
         eyes = np.zeros((height, width // 2, 3), np.uint8)
         if frame is not None:

@@ -143,7 +143,7 @@ def add_carton(spec: mujoco.MjSpec, body: mujoco.MjsBody, carton: CartonModel, n
 
 
 JUICE_GROUP = EYE_HIDDEN_GROUP  # drawn for people, not by the eye cameras: 120 spheres doubled an image's cost
-JUICE_CONTYPE = 4  # juice touches the world and the objects, not the robot and not itself (sim/settings.py)
+JUICE_CONTYPE = 4  # juice touches the world and the objects, not the robot; itself if it is a liquid (settings)
 JUICE_CONAFFINITY = 1
 
 
@@ -165,15 +165,22 @@ def juice_grid(carton: CartonModel, count: int, radius: float) -> np.ndarray:
 
 
 def add_juice(spec: mujoco.MjSpec, carton: CartonModel, T_kitchen_carton: np.ndarray, count: int, radius: float,
-              density: float, rgb: tuple[float, float, float]) -> None:
-    """``count`` free spheres of juice, frictionless, filling the carton at ``T_kitchen_carton``."""
+              density: float, rgb: tuple[float, float, float], mutual: bool = True) -> None:
+    """``count`` spheres of juice, frictionless, filling the carton at ``T_kitchen_carton``; ``mutual``: they
+    touch each other (a liquid with a volume and a level), else they pass through each other.
+
+    A frictionless sphere's spin changes nothing, so each particle moves on three slide joints (x, y, z of the
+    kitchen), not a free joint: half the degrees of freedom for the solver."""
     mass = density * 4.0 / 3.0 * np.pi * radius**3
+    conaffinity = JUICE_CONAFFINITY | (JUICE_CONTYPE if mutual else 0)
     for k, point in enumerate(juice_grid(carton, count, radius)):
         position = T_kitchen_carton[:3, :3] @ point + T_kitchen_carton[:3, 3]
         body = spec.worldbody.add_body(name=f"juice{k}", pos=position.tolist())
-        body.add_freejoint(name=f"juice{k}_free")
+        for axis, direction in zip("xyz", np.eye(3), strict=True):
+            body.add_joint(name=f"juice{k}_{axis}", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=direction.tolist(),
+                           limited=mujoco.mjtLimited.mjLIMITED_FALSE)
         body.add_geom(name=f"juice{k}", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[radius, 0, 0], mass=mass,
-                      rgba=_rgba(rgb), contype=JUICE_CONTYPE, conaffinity=JUICE_CONAFFINITY, condim=1,
+                      rgba=_rgba(rgb), contype=JUICE_CONTYPE, conaffinity=conaffinity, condim=1,
                       priority=1, solref=[0.004, 1.0], group=JUICE_GROUP)
 
 

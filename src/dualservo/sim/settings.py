@@ -76,10 +76,11 @@ SOLVERS = ("newton", "cg", "pgs")
 @dataclass(frozen=True, slots=True)
 class JuiceSettings:
     """A liquid of frictionless spheres that fills the carton (the pour experiment); the simulator counts where
-    they are at every tick. They touch the containers, the counter and the floor, not the robot and not each
-    other: with each other, 120 of them made a physics step 3.7 times dearer (6.3 ms against 1.7 ms)."""
+    they are at every tick. They touch the containers, the counter and the floor, not the robot; ``mutual``:
+    each other too. Without that they all sink into one point and leave the carton at once, as one drop."""
 
     particles: int = 80
+    mutual: bool = True
     radius: float = 0.005  # [m]
     density: float = 1000.0  # [kg/m^3]
     rgb: tuple[float, float, float] = (0.92, 0.90, 0.25)  # a hue no colour class of perception takes

@@ -57,6 +57,8 @@ class SimTruth:
         self._robot_bodies = _subtree(model, model.body(profile.base_frame).id)
         self._hand_bodies = {side: _subtree(model, int(model.site_bodyid[model.site(profile.arms[side].tcp_frame).id]))
                              for side in SIDES}
+        self._robot_array = np.array(sorted(self._robot_bodies), dtype=int)
+        self._hand_array = {side: np.array(sorted(bodies), dtype=int) for side, bodies in self._hand_bodies.items()}
 
     @property
     def _data(self) -> mujoco.MjData:
@@ -99,17 +101,18 @@ class SimTruth:
     def hand_contact_force(self, side: Side) -> float:
         """[N] magnitude of the total contact force that things other than the robot exert on one hand."""
         model, data = self._backend.model, self._data
-        hand, robot = self._hand_bodies[side], self._robot_bodies
+        if data.ncon == 0:
+            return 0.0
+        bodies = model.geom_bodyid[data.contact.geom[: data.ncon]]  # (ncon, 2); found in arrays: the pour has
+        in_hand = np.isin(bodies, self._hand_array[side])  # hundreds of contacts, nearly all of them juice
+        in_robot = np.isin(bodies, self._robot_array)
+        touching = (in_hand[:, 0] != in_hand[:, 1]) & ~(in_robot[:, 0] & in_robot[:, 1])
         total = np.zeros(3)
         wrench = np.zeros(6)
-        for k in range(data.ncon):
-            contact = data.contact[k]
-            b1, b2 = int(model.geom_bodyid[contact.geom1]), int(model.geom_bodyid[contact.geom2])
-            if (b1 in hand) == (b2 in hand) or (b1 in robot and b2 in robot):
-                continue
-            mujoco.mj_contactForce(model, data, k, wrench)
-            force = contact.frame.reshape(3, 3).T @ wrench[:3]  # on body 2, from body 1
-            total += force if b2 in hand else -force
+        for k in np.flatnonzero(touching):
+            mujoco.mj_contactForce(model, data, int(k), wrench)
+            force = data.contact.frame[k].reshape(3, 3).T @ wrench[:3]  # on body 2, from body 1
+            total += force if in_hand[k, 1] else -force
         return float(np.linalg.norm(total))
 
     @property

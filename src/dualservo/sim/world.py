@@ -27,6 +27,9 @@ from dualservo.sim.objects import (
 )
 
 OVERVIEW_CAMERA = "overview"
+COUNTER_CAMERA = "counter"  # close on the counter before the robot's chest, from the front right (the pour)
+CAMERAS = {OVERVIEW_CAMERA: ((-0.75, -1.55, 2.05), (0.4, 0.0, 1.12)),  # cameras for people: position, target
+           COUNTER_CAMERA: ((0.95, -0.55, 1.35), (0.47, -0.02, 1.07))}
 OFFSCREEN_SIZE = (1280, 960)  # largest offscreen image [px]
 
 if TYPE_CHECKING:  # the simulator is built from the full settings (dualservo.settings holds its own)
@@ -65,7 +68,7 @@ def build_world(settings: Settings, profile: RobotProfile, rng: np.random.Genera
         T_kitchen_carton[:3, 3] = position
         try:
             add_juice(spec, settings.objects.carton, T_kitchen_carton, juice.particles, juice.radius, juice.density,
-                      juice.rgb)
+                      juice.rgb, juice.mutual)
         except ValueError as e:
             raise SettingsError(f"scene.juice: {e}") from None
     if settings.scene.probes:
@@ -151,10 +154,14 @@ def _add_kitchen(spec: mujoco.MjSpec, settings: Settings) -> None:
     spec.worldbody.add_light(name="ceiling", type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL,
                              pos=[0.3, 0.4, 3.0], dir=[0.25, -0.1, -1.0], diffuse=[0.55, 0.55, 0.55],
                              specular=[0.05, 0.05, 0.05], castshadow=False)
-    camera = spec.worldbody.add_camera(name=OVERVIEW_CAMERA, pos=[-0.75, -1.55, 2.05], fovy=45)
-    target = np.array([0.4, 0.0, 1.12])
-    forward = target - np.array(camera.pos)
-    forward /= np.linalg.norm(forward)
+    for name, (position, target) in CAMERAS.items():
+        _add_camera(spec, name, np.array(position), np.array(target))
+
+
+def _add_camera(spec: mujoco.MjSpec, name: str, position: np.ndarray, target: np.ndarray) -> None:
+    """A camera for people at ``position`` looking at ``target`` (kitchen frame), its image upright."""
+    camera = spec.worldbody.add_camera(name=name, pos=position.tolist(), fovy=45)
+    forward = (target - position) / np.linalg.norm(target - position)
     right = np.cross(forward, [0, 0, 1])
     right /= np.linalg.norm(right)
     up = np.cross(right, forward)

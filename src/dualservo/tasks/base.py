@@ -43,7 +43,8 @@ class TaskOutput:
     tare: frozenset[Side] = frozenset()  # zero these wrist sensors now (nothing but the hand's own load)
     wants_table: bool = False  # perceive the counter's edge
     stages: dict[Side, str] = field(default_factory=dict)  # which taught pose each hand is heading for
-    feedforward: dict[Side, np.ndarray] = field(default_factory=dict)  # (3,) target velocity [m/s] of moving targets
+    feedforward: dict[Side, np.ndarray] = field(default_factory=dict)  # moving targets: (3,) velocity [m/s] or
+    # (6,) twist [m/s, rad/s] of the target frame, world axes
     # Hands that carry an object (decoupled manipulation, IV-E): T_tcp_object, the object held in the hand (eq. 6).
     # Their arm targets are then the object's desired pose (eq. 7), and the servo moves the object's frame.
     held: dict[Side, np.ndarray] = field(default_factory=dict)

@@ -19,21 +19,27 @@ The motion, from taught poses (``TaughtTask.poses``):
 2. bring: the cup (the receiving object) to its taught place before the robot
    (``cup_pour``, in the platform frame), the carton to its taught pose beside
    it (``carton_beside``, in the cup's frame);
-3. tilt: the carton to its pouring pose (``carton_pour``, in the cup's frame),
-   turning about the middle of its lid, so that the spout goes over the cup;
-4. pour: held there;
-5. untilt: back to ``carton_beside``; then held, and done.
+3. tip: the carton to ``carton_ready``, its spout over the cup, tipped but not
+   yet far enough to pour;
+4. tilt: to ``carton_pour``, turning about the point that the two poses share
+   (the spout), so that the juice starts to run where the cup is;
+   (the carton turns about its spout from the tip on: the spout goes straight
+   to the cup, and the rest of the carton swings away from it)
+5. pour: held there;
+6. untilt: back to ``carton_ready`` about the spout (the last drops fall into
+   the cup), then back: upright beside the cup again; then held, and done.
 
 Each motion follows a minimum-jerk profile from where the last one ended; a
 phase ends when its motion has and both objects are within ``settle_tolerance``
-of its end (or ``settle_timeout_s`` after it). The carton's targets are relative
-to the cup *as estimated* (through its hand), so the spout follows the cup.
+of its end (or ``settle_timeout_s`` after it). From the tip on, the carton's
+targets are relative to the cup *as estimated* (through its hand), so the spout
+follows the cup.
 
 Beyond the paper: if the cup is not where it should be (farther than
-``cup_tolerance`` from its target) the carton tilts back and the task stops
-with the reason; and when vision sees a held object away from where its hand
-holds it (``slip_tolerance``, ``slip_frames`` frames in a row), it has slipped:
-the carton tilts back and the task stops.
+``cup_tolerance`` from its target) while the carton is tipped, the carton turns
+back upright and the task stops with the reason; and when vision sees a held
+object away from where its hand holds it (``slip_tolerance``, ``slip_frames``
+frames in a row), it has slipped: the same.
 """
 
 from __future__ import annotations
@@ -51,8 +57,6 @@ from dualservo.tasks.base import TaskOutput, TickContext, point_area
 from dualservo.tasks.coupled import minimum_jerk
 from dualservo.tasks.poses import TaughtTask
 from dualservo.tasks.settings import PourSettings
-
-POUR_POSES = ("cup_pour", "carton_beside", "carton_pour")  # what `teach pour` stores beside the grasps
 
 
 @dataclass(frozen=True, slots=True)
@@ -75,12 +79,36 @@ class Motion:
         T[:3, 3] = (1 - s) * p0 + s * p1 - R @ self.pivot
         return T
 
+    def twist(self, elapsed: float, step: float = 1e-3) -> np.ndarray:
+        """(6,) the moving frame's velocity [m/s] and angular velocity [rad/s] at ``elapsed``, world axes (the
+        servo's feedforward: a turning target is followed without lag)."""
+        if not 0.0 < elapsed < self.duration:
+            return np.zeros(6)
+        before, after = self.at(elapsed - step), self.at(elapsed + step)
+        turn = Rotation.from_matrix(after[:3, :3] @ before[:3, :3].T).as_rotvec()
+        return np.r_[after[:3, 3] - before[:3, 3], turn] / (2 * step)
+
+
+def shared_point(A: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """The point of an object's frame that poses ``A`` and ``B`` put in the same place (on the axis of the turn
+    between them; the one nearest the frame's origin); least squares if they share none."""
+    point, *_ = np.linalg.lstsq(A[:3, :3] - B[:3, :3], B[:3, 3] - A[:3, 3], rcond=None)
+    return np.asarray(point)
+
+
+# phase after the bring: (the carton's end pose, the setting of its duration)
+_CARTON_PHASES = {"tip": ("ready", "tip_s"), "tilt": ("pour", "tilt_s"), "pour": ("pour", "pour_s"),
+                  "untilt": ("ready", "untilt_s"), "back": ("beside", "tip_s"), "hold": ("beside", "hold_s")}
+_NEXT = {"raise": "bring", "bring": "tip", "tip": "tilt", "tilt": "pour", "pour": "untilt", "untilt": "back",
+         "back": "hold", "hold": "done"}
+_TIPPED = ("tip", "tilt", "pour")  # the phases in which the cup and the grips are watched
+
 
 class DecoupledPour:
-    """Phases: raise, bring, tilt, pour, untilt, hold, done (``stopping`` when the pour is broken off)."""
+    """Phases: raise, bring, tip, tilt, pour, untilt, back, hold, done."""
 
     def __init__(self, taught: TaughtTask, settings: PourSettings, platform_pose: Callable[[np.ndarray], np.ndarray],
-                 pivot: np.ndarray, cup: str = "cup", carton: str = "carton") -> None:
+                 cup: str = "cup", carton: str = "carton") -> None:
         sides = {taught.hand(side).object: side for side in SIDES}
         if set(sides) != {cup, carton}:
             raise ValueError(f"the pour needs one hand on the {cup} and the other on the {carton}")
@@ -88,10 +116,9 @@ class DecoupledPour:
         self.cup, self.carton = cup, carton
         self.settings = settings
         self.platform_pose = platform_pose  # T_world_platform from the encoders (odometry)
-        self.pivot = np.asarray(pivot, dtype=float)  # the carton turns about this point of its frame
         self.T_platform_cup = taught.pose("cup_pour")
-        self.T_cup_beside = taught.pose("carton_beside")
-        self.T_cup_pour = taught.pose("carton_pour")
+        self.T_cup_carton = {name: taught.pose(f"carton_{name}") for name in ("beside", "ready", "pour")}
+        self.spout = shared_point(self.T_cup_carton["ready"], self.T_cup_carton["pour"])  # the carton turns about it
         self.phase = "raise"
         self.held: dict[Side, np.ndarray] = {}  # T_tcp_object per hand
         self.started = 0.0
@@ -111,14 +138,26 @@ class DecoupledPour:
         """Eq. (6): each object's pose from its hand's."""
         return {side: estimate.hands[side].T_world_tcp @ self.held[side] for side in SIDES}
 
-    def _begin(self, phase: str, time: float, ends: dict[Side, np.ndarray], duration: float) -> None:
-        """Start ``phase``: each object from where its last motion ended (or is now) to ``ends``."""
-        starts = {side: (self.motions[side].end if side in self.motions else ends[side]) for side in SIDES}
+    def _begin(self, phase: str, time: float, ends: dict[Side, np.ndarray], duration: float,
+               starts: dict[Side, np.ndarray] | None = None, pivot: np.ndarray | None = None) -> None:
+        """Start ``phase``: each object from ``starts`` (where its last motion ended) to ``ends``; the carton
+        turning about ``pivot`` (its frame's origin unless given)."""
+        if starts is None:
+            starts = {side: (self.motions[side].end if side in self.motions else ends[side]) for side in SIDES}
+        carton_pivot = np.zeros(3) if pivot is None else pivot
         self.motions = {side: Motion(starts[side], ends[side], duration,
-                                     self.pivot if side == self.carton_side else np.zeros(3)) for side in SIDES}
+                                     carton_pivot if side == self.carton_side else np.zeros(3)) for side in SIDES}
         self.phase = phase
         self.phase_started = time
         self.events.append((time, phase))
+
+    def _begin_carton(self, phase: str, time: float, starts: dict[Side, np.ndarray] | None = None) -> None:
+        """A phase after the bring: the cup stays where it was brought, the carton goes to its pose there,
+        turning about its spout."""
+        pose, duration = _CARTON_PHASES[phase]
+        cup_goal = self.motions[self.cup_side].end
+        ends = {self.cup_side: cup_goal, self.carton_side: cup_goal @ self.T_cup_carton[pose]}
+        self._begin(phase, time, ends, getattr(self.settings, duration), starts, self.spout)
 
     # --- the task --------------------------------------------------------------------------
 
@@ -128,28 +167,26 @@ class DecoupledPour:
         if not self.held:
             return self._start(context)
         objects = self._held_poses(estimate)
-        elapsed = t - self.phase_started
-        motion_s = next(iter(self.motions.values())).duration
-        targets = {side: self.motions[side].at(elapsed) for side in SIDES}
-        if self.phase in ("tilt", "pour", "untilt", "stopping"):
+        targets = {side: self.motions[side].at(t - self.phase_started) for side in SIDES}
+        if self.phase in _CARTON_PHASES:
             # the carton's pose relative to the cup, put on the cup as estimated: the spout follows the cup
-            T_world_cup_goal = self.motions[self.cup_side].end
-            relative = np.linalg.solve(T_world_cup_goal, targets[self.carton_side])
+            relative = np.linalg.solve(self.motions[self.cup_side].end, targets[self.carton_side])
             targets[self.carton_side] = objects[self.cup_side] @ relative
         self.cup_error = distance(objects[self.cup_side][:3, 3], targets[self.cup_side][:3, 3])
         slipped = self._watch_slip(estimate, objects)
-        if self.phase in ("tilt", "pour") and self.failure is None:
+        if self.phase in _TIPPED and self.failure is None:
             if self.cup_error > s.cup_tolerance:
                 self._stop(t, f"the {self.cup} is {self.cup_error * 1e3:.0f} mm from where it should be: "
                               f"pouring stopped")
             elif slipped is not None:
                 self._stop(t, slipped)
+        elapsed = t - self.phase_started
+        motion_s = next(iter(self.motions.values())).duration
         settled = elapsed >= motion_s and all(
             distance(objects[side][:3, 3], self.motions[side].end[:3, 3]) < s.settle_tolerance for side in SIDES)
-        over = elapsed >= motion_s + s.settle_timeout_s
-        if settled or over:
-            self._next(t, objects)
-        output = self._output(targets)
+        if settled or elapsed >= motion_s + s.settle_timeout_s:
+            self._next(t)
+        output = self._output(targets, {side: self.motions[side].twist(t - self.phase_started) for side in SIDES})
         if self.phase == "done" and self.failure is not None:
             return TaskOutput(output.phase, arm_targets=output.arm_targets, gaze=output.gaze, hands=output.hands,
                               force_mode=output.force_mode, held=output.held, failure=self.failure)
@@ -169,36 +206,26 @@ class DecoupledPour:
         self._begin("raise", t, {side: up @ poses[side] for side in SIDES}, self.settings.raise_s)
         return self._output({side: self.motions[side].at(0.0) for side in SIDES})
 
-    def _next(self, time: float, objects: dict[Side, np.ndarray]) -> None:
-        s = self.settings
-        cup_goal = self.motions[self.cup_side].end
-        if self.phase == "raise":
+    def _next(self, time: float) -> None:
+        following = _NEXT[self.phase]
+        if following == "bring":
             self._tare = True  # the objects hang in the hands now: their weight is the sensors' new zero
             T_world_cup = self.platform_pose(self._q) @ self.T_platform_cup
             self._begin("bring", time, {self.cup_side: T_world_cup,
-                                        self.carton_side: T_world_cup @ self.T_cup_beside}, s.bring_s)
-        elif self.phase == "bring":
-            self._begin("tilt", time, {self.cup_side: cup_goal, self.carton_side: cup_goal @ self.T_cup_pour},
-                        s.tilt_s)
-        elif self.phase == "tilt":
-            self._begin("pour", time, {side: self.motions[side].end for side in SIDES}, s.pour_s)
-        elif self.phase == "pour":
-            self._begin("untilt", time, {self.cup_side: cup_goal, self.carton_side: cup_goal @ self.T_cup_beside},
-                        s.untilt_s)
-        elif self.phase in ("untilt", "stopping"):
-            self._begin("hold", time, {side: self.motions[side].end for side in SIDES}, s.hold_s)
-        elif self.phase == "hold":
+                                        self.carton_side: T_world_cup @ self.T_cup_carton["beside"]},
+                        self.settings.bring_s)
+        elif following == "done":
             self.phase = "done"
+        else:
+            self._begin_carton(following, time)
 
     def _stop(self, time: float, why: str) -> None:
-        """Break the pour off: the carton back upright beside the cup, then stop with ``why``."""
+        """Break the pour off: from where the carton is now, tilted back (if it pours) and upright beside the cup,
+        then stop with ``why``."""
         self.failure = why
-        cup_goal = self.motions[self.cup_side].end
-        elapsed = time - self.phase_started
-        now = {side: self.motions[side].at(elapsed) for side in SIDES}
-        self.motions = {side: Motion(now[side], now[side], 1e-3, self.motions[side].pivot) for side in SIDES}
-        self._begin("stopping", time, {self.cup_side: cup_goal, self.carton_side: cup_goal @ self.T_cup_beside},
-                    self.settings.untilt_s)
+        self.events.append((time, f"stopped: {why}"))
+        now = {side: self.motions[side].at(time - self.phase_started) for side in SIDES}
+        self._begin_carton("back" if self.phase == "tip" else "untilt", time, starts=now)
 
     def _watch_slip(self, estimate: Estimate, objects: dict[Side, np.ndarray]) -> str | None:
         """A held object seen by vision (a fresh fix) away from where its hand holds it, frames in a row."""
@@ -221,11 +248,13 @@ class DecoupledPour:
                     f"{self.slipped} frames in a row")
         return None
 
-    def _output(self, targets: dict[Side, np.ndarray]) -> TaskOutput:
-        """While raising, the wrist sensors feel the objects' weight come off the counter: force safety starts
-        once they hang in the hands, and the sensors are zeroed then."""
+    def _output(self, targets: dict[Side, np.ndarray], twists: dict[Side, np.ndarray] | None = None) -> TaskOutput:
+        """The targets with their motions' twists as feedforward. While raising, the wrist sensors feel the
+        objects' weight come off the counter: force safety starts once they hang in the hands, and the sensors
+        are zeroed then."""
         centre = (targets[self.cup_side][:3, 3] + targets[self.carton_side][:3, 3]) / 2
         tare, self._tare = (frozenset(SIDES) if self._tare else frozenset()), False
         return TaskOutput(self.phase, arm_targets=dict(targets), gaze=point_area(centre, "objects"),
                           hands={side: 1.0 for side in SIDES}, force_mode="off" if self.phase == "raise" else "safety",
-                          held=dict(self.held), tare=tare, done=self.phase == "done" and self.failure is None)
+                          held=dict(self.held), tare=tare, feedforward=dict(twists or {}),
+                          done=self.phase == "done" and self.failure is None)

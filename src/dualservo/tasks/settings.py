@@ -124,9 +124,10 @@ class PourSettings:
     raise_height: float = 0.05  # [m] both objects first lifted straight up by this much ...
     raise_s: float = 1.5  # [s] ... in this long
     bring_s: float = 3.0  # [s] to the taught poses beside the cup
-    tilt_s: float = 3.0  # [s] tilting the carton to the pouring pose
+    tip_s: float = 2.0  # [s] tipping the carton, its spout over the cup (and back upright afterwards)
+    tilt_s: float = 5.0  # [s] tilting the carton about its spout to the pouring pose
     pour_s: float = 3.0  # [s] held there
-    untilt_s: float = 2.0  # [s] back upright
+    untilt_s: float = 2.0  # [s] tilted back about the spout
     hold_s: float = 1.0  # [s] held afterwards
     settle_tolerance: float = 0.01  # [m] an object within this of its motion's end may go on to the next phase
     settle_timeout_s: float = 3.0  # [s] longer than this after a motion's end without settling: go on anyway
@@ -135,7 +136,7 @@ class PourSettings:
     slip_frames: int = 3  # ... in this many frames in a row
 
     def __post_init__(self) -> None:
-        for name in ("raise_s", "bring_s", "tilt_s", "pour_s", "untilt_s", "hold_s", "settle_tolerance",
+        for name in ("raise_s", "bring_s", "tip_s", "tilt_s", "pour_s", "untilt_s", "hold_s", "settle_tolerance",
                      "settle_timeout_s", "cup_tolerance", "slip_tolerance"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be positive")
