@@ -1,6 +1,8 @@
 """Simulator speed: physics steps per second, milliseconds per stereo frame, real-time factor.
 
-Run: ``.venv/bin/python benchmarks/bench_sim.py`` (or ``make bench``). Prints figures; asserts nothing.
+Run: ``.venv/bin/python benchmarks/bench_sim.py [--scene pour]`` (or ``make bench``). Prints figures; asserts
+nothing. ``--scene NAME`` measures an experiment's kitchen (the pour's: cup, carton and its juice) instead of the
+default one.
 """
 
 from __future__ import annotations
@@ -12,14 +14,20 @@ import mujoco
 import numpy as np
 
 import dualservo.sim  # noqa: F401  (picks the OpenGL platform before mujoco loads)
+from dualservo.experiments.scenarios import SCENARIOS
 from dualservo.robot import Command
 from dualservo.settings import load_settings
 from dualservo.sim import SimBackend
 from dualservo.sim.rendering import Renderer
 
 
-def main(seconds: float = 5.0, frames: int = 200) -> None:
-    backend = SimBackend(load_settings(overrides={"sim.frames": "every"}))  # every pair drawn: the simulator's cost
+def main(seconds: float = 5.0, frames: int = 200, scene: str | None = None) -> None:
+    overrides: dict[str, object] = dict(SCENARIOS[scene].scene()) if scene else {}
+    overrides["sim.frames"] = "every"  # every pair drawn: the simulator's cost
+    backend = SimBackend(load_settings(overrides=overrides))
+    if scene:
+        juice = backend.settings.scene.juice
+        print(f"scene: {scene}" + (f", {juice.particles} juice particles" if juice else ""))
     model, data = backend.model, backend.data
     print(f"model: nq={model.nq} nv={model.nv} nbody={model.nbody} ngeom={model.ngeom} "
           f"timestep={model.opt.timestep * 1e3:.1f} ms")
@@ -81,5 +89,6 @@ if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--seconds", type=float, default=5.0, help="simulated seconds per measurement")
     parser.add_argument("--frames", type=int, default=200, help="stereo frames to time")
+    parser.add_argument("--scene", choices=sorted(SCENARIOS), help="an experiment's kitchen (default: the plain one)")
     args = parser.parse_args()
-    main(args.seconds, args.frames)
+    main(args.seconds, args.frames, args.scene)

@@ -268,3 +268,108 @@ def test_a_motion_s_twist_turns_about_its_pivot_and_the_servo_takes_it_as_feedfo
     assert np.allclose(step.dx, feedforward, atol=1e-12)
     J = state.jacobian(profile.arms["right"].tcp_frame, servo.columns)
     assert np.allclose(J @ step.qd, feedforward, atol=2e-3)  # the joints move the hand with the target (damped)
+
+
+def _pour_tick(pour: object, t: float, hands: dict[str, np.ndarray], objects: dict[str, tuple[np.ndarray, float]]
+               ) -> object:
+    """One tick of DecoupledPour on a scripted estimate: hand poses, and object poses with their capture times."""
+    from dualservo.estimation.estimator import Estimate
+    from dualservo.estimation.hand import HandEstimate
+    from dualservo.estimation.objects import ObjectEstimate
+    from dualservo.tasks.base import TickContext
+
+    hand_estimates = {side: HandEstimate(T, T, np.zeros(3), t, 0.0, 0.001, True) for side, T in hands.items()}
+    seen = {name: ObjectEstimate(name, T, np.zeros(3), 0.0, when, t - when, 0.002) for name, (T, when) in
+            objects.items()}
+    return pour.step(TickContext(t, np.zeros(3), Estimate(t, hand_estimates, seen), {}, True))  # type: ignore[attr-defined]
+
+
+def _run_pour(disturb: object, until: float = 30.0) -> tuple[object, list[object]]:
+    """DecoupledPour against a world that follows its targets exactly (hands move the objects as eq. 6 says);
+    ``disturb(t, phase, objects)`` may move what vision sees. Returns the task and its outputs."""
+    from dualservo.tasks.decoupled import DecoupledPour
+    from dualservo.tasks.settings import PourSettings
+
+    taught = load_task("pour")
+    pour = DecoupledPour(taught, PourSettings(), lambda q: np.eye(4))
+    cup, carton = np.eye(4), np.eye(4)
+    cup[:3, 3] = [0.45, 0.10, 0.9]
+    carton[:3, 3] = [0.45, -0.15, 0.9]
+    grips = {side: taught.hand(side).grasp.matrix for side in ("left", "right")}  # T_object_tcp
+    objects = {"cup": cup, "carton": carton}
+    owner = {taught.hand(side).object: side for side in ("left", "right")}
+    outputs = []
+    t = 0.0
+    while t < until:
+        hands = {side: objects[taught.hand(side).object] @ grips[side] for side in ("left", "right")}
+        seen = {name: (disturb(t, getattr(pour, "phase"), name, T), t - 0.06) for name, T in objects.items()}
+        out = _pour_tick(pour, t, hands, seen)
+        outputs.append(out)
+        if getattr(out, "done") or getattr(out, "failure"):
+            break
+        for name in objects:  # the hands carry their objects to the targets at once
+            target = getattr(out, "arm_targets")[owner[name]]
+            objects[name] = np.array(target)
+        t += 0.01
+    return pour, outputs
+
+
+def test_the_pour_runs_through_its_phases_when_the_world_follows() -> None:
+    pour, outputs = _run_pour(lambda t, phase, name, T: T)
+    phases = [getattr(o, "phase") for o in outputs]
+    assert getattr(outputs[-1], "done") and getattr(outputs[-1], "failure") is None
+    for phase in ("raise", "bring", "tip", "tilt", "pour", "untilt", "back", "hold"):
+        assert phase in phases, phase
+    assert getattr(pour, "max_slip") < 1e-9
+
+
+def test_a_carton_seen_away_from_its_hand_while_tipped_has_slipped_and_the_pour_stops() -> None:
+    def slipping(t: float, phase: str, name: str, T: np.ndarray) -> np.ndarray:
+        if name == "carton" and phase == "tilt":
+            T = np.array(T)
+            T[2, 3] -= 0.02  # vision sees it 2 cm lower than the hand holds it
+        return T
+
+    pour, outputs = _run_pour(slipping)
+    failure = getattr(outputs[-1], "failure")
+    assert failure is not None and "carton slipped" in failure and "20 mm" in failure
+    phases = [getattr(o, "phase") for o in outputs]
+    stop = phases.index("tilt") + [p for p in phases[phases.index("tilt"):]].index("untilt")
+    assert "pour" not in phases  # it never held the carton over the cup
+    assert phases[stop:].count("back") > 0  # tilted back, then upright beside the cup, then it stopped
+    # only the third fix in a row stopped it (each new fix counts once; the 60 ms old one is not stale)
+    first_tilt = phases.index("tilt")
+    assert stop - first_tilt == 3
+
+
+def test_a_cup_that_is_not_where_it_should_be_stops_the_pour_before_it_spills() -> None:
+    from dualservo.tasks.settings import PourSettings
+
+    from dualservo.tasks.decoupled import DecoupledPour
+
+    tolerance = PourSettings().cup_tolerance
+
+    taught = load_task("pour")
+    task = DecoupledPour(taught, PourSettings(), lambda q: np.eye(4))
+    cup, carton = np.eye(4), np.eye(4)
+    cup[:3, 3] = [0.45, 0.10, 0.9]
+    carton[:3, 3] = [0.45, -0.15, 0.9]
+    grips = {side: taught.hand(side).grasp.matrix for side in ("left", "right")}
+    objects = {"cup": cup, "carton": carton}
+    t, out = 0.0, None
+    while t < 30.0:
+        hands = {side: objects[taught.hand(side).object] @ grips[side] for side in ("left", "right")}
+        if task.phase == "tilt":
+            hands["left"] = np.array(hands["left"])
+            hands["left"][0, 3] += 1.5 * tolerance  # the cup's hand is knocked aside
+        out = _pour_tick(task, t, hands, {n: (T, t - 0.06) for n, T in objects.items()})
+        if getattr(out, "done") or getattr(out, "failure"):
+            break
+        for side in ("left", "right"):
+            objects[taught.hand(side).object] = np.array(getattr(out, "arm_targets")[side])
+        t += 0.01
+    failure = getattr(out, "failure")
+    assert failure is not None and "cup is 30 mm from where it should be" in failure
+    events = [e for _, e in task.events]
+    stopped = next(k for k, e in enumerate(events) if e.startswith("stopped"))
+    assert events[stopped - 1] == "tilt" and events[stopped + 1:] == ["untilt", "back", "hold"]

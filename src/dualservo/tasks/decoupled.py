@@ -126,6 +126,7 @@ class DecoupledPour:
         self.motions: dict[Side, Motion] = {}
         self.failure: str | None = None
         self.slipped = 0  # fresh frames in a row that saw a held object away from its hand
+        self._checked: dict[str, float] = {}  # per object, the capture time of the last fix compared
         self.max_slip = 0.0  # [m] the largest such distance seen (for people)
         self.cup_error = 0.0  # [m] the cup's distance from its target now
         self.events: list[tuple[float, str]] = []
@@ -228,13 +229,15 @@ class DecoupledPour:
         self._begin_carton("back" if self.phase == "tip" else "untilt", time, starts=now)
 
     def _watch_slip(self, estimate: Estimate, objects: dict[Side, np.ndarray]) -> str | None:
-        """A held object seen by vision (a fresh fix) away from where its hand holds it, frames in a row."""
+        """A held object seen by vision (a new fix, each counted once) away from where its hand holds it, in
+        ``slip_frames`` fixes in a row."""
         worst, name = 0.0, ""
         fresh = False
         for side, obj in ((self.cup_side, self.cup), (self.carton_side, self.carton)):
             seen = estimate.objects.get(obj)
-            if seen is None or seen.age > 0.05 or seen.last_seen <= self.started:
+            if seen is None or seen.last_seen <= max(self.started, self._checked.get(obj, -np.inf)):
                 continue
+            self._checked[obj] = seen.last_seen
             fresh = True
             gap = distance(seen.position, objects[side][:3, 3])
             if gap > worst:
