@@ -155,6 +155,9 @@ def test_a_motion_ends_where_it_should_and_its_pivot_goes_straight() -> None:
     motion = Motion(start, end, 2.0, pivot)
     assert np.allclose(motion.at(0.0), start) and np.allclose(motion.at(2.0), end)
     assert np.allclose(motion.at(5.0), end)
+    for fraction in np.linspace(0.99999, 1.0, 2001):  # where the profile's rounding passes 1 (it once broke a pour)
+        t = 2.0 * float(fraction)
+        assert np.all(np.isfinite(motion.at(t))) and np.all(np.isfinite(motion.twist(t)))
     p0, p1 = start[:3, 3] + pivot, end[:3, :3] @ pivot + end[:3, 3]
     for t in (0.3, 0.7, 1.0, 1.6):
         T = motion.at(t)

@@ -69,7 +69,7 @@ class Motion:
     pivot: np.ndarray  # (3,)
 
     def at(self, elapsed: float) -> np.ndarray:
-        s = minimum_jerk(elapsed / self.duration)
+        s = min(max(minimum_jerk(elapsed / self.duration), 0.0), 1.0)  # rounding can leave it a hair above 1
         rotations = Rotation.from_matrix(np.stack([self.start[:3, :3], self.end[:3, :3]]))
         R = Slerp([0.0, 1.0], rotations)(s).as_matrix()
         p0 = self.start[:3, :3] @ self.pivot + self.start[:3, 3]
