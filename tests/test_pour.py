@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
@@ -13,12 +15,15 @@ from dualservo.experiments.pour import ABOVE, AXIS_DEG, BACK, READY_DEG, pour_po
 from dualservo.model import NominalModel
 from dualservo.objects import CartonModel
 from dualservo.robot import Command, RobotProfile
+from dualservo.robot.profile import SIDES, Side
 from dualservo.settings import load_settings
 from dualservo.sim import SimBackend, SimTruth
 from dualservo.sim.objects import juice_grid
 from dualservo.sim.operator import SimOperator
-from dualservo.tasks.decoupled import Motion, shared_point
+from dualservo.tasks.base import TaskOutput
+from dualservo.tasks.decoupled import DecoupledPour, Motion, shared_point
 from dualservo.tasks.poses import TaughtTask, load_task
+from dualservo.tasks.settings import PourSettings
 
 
 def _juice_scene(**overrides: object) -> SimBackend:
@@ -273,8 +278,8 @@ def test_a_motion_s_twist_turns_about_its_pivot_and_the_servo_takes_it_as_feedfo
     assert np.allclose(J @ step.qd, feedforward, atol=2e-3)  # the joints move the hand with the target (damped)
 
 
-def _pour_tick(pour: object, t: float, hands: dict[str, np.ndarray], objects: dict[str, tuple[np.ndarray, float]]
-               ) -> object:
+def _pour_tick(pour: DecoupledPour, t: float, hands: dict[Side, np.ndarray],
+               objects: dict[str, tuple[np.ndarray, float]]) -> TaskOutput:
     """One tick of DecoupledPour on a scripted estimate: hand poses, and object poses with their capture times."""
     from dualservo.estimation.estimator import Estimate
     from dualservo.estimation.hand import HandEstimate
@@ -284,34 +289,32 @@ def _pour_tick(pour: object, t: float, hands: dict[str, np.ndarray], objects: di
     hand_estimates = {side: HandEstimate(T, T, np.zeros(3), t, 0.0, 0.001, True) for side, T in hands.items()}
     seen = {name: ObjectEstimate(name, T, np.zeros(3), 0.0, when, t - when, 0.002) for name, (T, when) in
             objects.items()}
-    return pour.step(TickContext(t, np.zeros(3), Estimate(t, hand_estimates, seen), {}, True))  # type: ignore[attr-defined]
+    return pour.step(TickContext(t, np.zeros(3), Estimate(t, hand_estimates, seen), {}, True))
 
 
-def _run_pour(disturb: object, until: float = 30.0) -> tuple[object, list[object]]:
+def _run_pour(disturb: Callable[[float, str, str, np.ndarray], np.ndarray], until: float = 30.0,
+              ) -> tuple[DecoupledPour, list[TaskOutput]]:
     """DecoupledPour against a world that follows its targets exactly (hands move the objects as eq. 6 says);
     ``disturb(t, phase, objects)`` may move what vision sees. Returns the task and its outputs."""
-    from dualservo.tasks.decoupled import DecoupledPour
-    from dualservo.tasks.settings import PourSettings
-
     taught = load_task("pour")
     pour = DecoupledPour(taught, PourSettings(), lambda q: np.eye(4))
     cup, carton = np.eye(4), np.eye(4)
     cup[:3, 3] = [0.45, 0.10, 0.9]
     carton[:3, 3] = [0.45, -0.15, 0.9]
-    grips = {side: taught.hand(side).grasp.matrix for side in ("left", "right")}  # T_object_tcp
+    grips: dict[Side, np.ndarray] = {side: taught.hand(side).grasp.matrix for side in SIDES}  # T_object_tcp
     objects = {"cup": cup, "carton": carton}
     owner = {taught.hand(side).object: side for side in ("left", "right")}
     outputs = []
     t = 0.0
     while t < until:
-        hands = {side: objects[taught.hand(side).object] @ grips[side] for side in ("left", "right")}
-        seen = {name: (disturb(t, getattr(pour, "phase"), name, T), t - 0.06) for name, T in objects.items()}
+        hands = {side: objects[taught.hand(side).object] @ grips[side] for side in SIDES}
+        seen = {name: (disturb(t, pour.phase, name, T), t - 0.06) for name, T in objects.items()}
         out = _pour_tick(pour, t, hands, seen)
         outputs.append(out)
-        if getattr(out, "done") or getattr(out, "failure"):
+        if out.done or out.failure:
             break
         for name in objects:  # the hands carry their objects to the targets at once
-            target = getattr(out, "arm_targets")[owner[name]]
+            target = out.arm_targets[owner[name]]
             objects[name] = np.array(target)
         t += 0.01
     return pour, outputs
@@ -319,11 +322,11 @@ def _run_pour(disturb: object, until: float = 30.0) -> tuple[object, list[object
 
 def test_the_pour_runs_through_its_phases_when_the_world_follows() -> None:
     pour, outputs = _run_pour(lambda t, phase, name, T: T)
-    phases = [getattr(o, "phase") for o in outputs]
-    assert getattr(outputs[-1], "done") and getattr(outputs[-1], "failure") is None
+    phases = [o.phase for o in outputs]
+    assert outputs[-1].done and outputs[-1].failure is None
     for phase in ("raise", "bring", "tip", "tilt", "pour", "untilt", "back", "hold"):
         assert phase in phases, phase
-    assert getattr(pour, "max_slip") < 1e-9
+    assert pour.max_slip < 1e-9
 
 
 def test_a_carton_seen_away_from_its_hand_while_tipped_has_slipped_and_the_pour_stops() -> None:
@@ -334,9 +337,9 @@ def test_a_carton_seen_away_from_its_hand_while_tipped_has_slipped_and_the_pour_
         return T
 
     pour, outputs = _run_pour(slipping)
-    failure = getattr(outputs[-1], "failure")
+    failure = outputs[-1].failure
     assert failure is not None and "carton slipped" in failure and "20 mm" in failure
-    phases = [getattr(o, "phase") for o in outputs]
+    phases = [o.phase for o in outputs]
     stop = phases.index("tilt") + [p for p in phases[phases.index("tilt"):]].index("untilt")
     assert "pour" not in phases  # it never held the carton over the cup
     assert phases[stop:].count("back") > 0  # tilted back, then upright beside the cup, then it stopped
@@ -346,10 +349,6 @@ def test_a_carton_seen_away_from_its_hand_while_tipped_has_slipped_and_the_pour_
 
 
 def test_a_cup_that_is_not_where_it_should_be_stops_the_pour_before_it_spills() -> None:
-    from dualservo.tasks.settings import PourSettings
-
-    from dualservo.tasks.decoupled import DecoupledPour
-
     tolerance = PourSettings().cup_tolerance
 
     taught = load_task("pour")
@@ -357,22 +356,35 @@ def test_a_cup_that_is_not_where_it_should_be_stops_the_pour_before_it_spills() 
     cup, carton = np.eye(4), np.eye(4)
     cup[:3, 3] = [0.45, 0.10, 0.9]
     carton[:3, 3] = [0.45, -0.15, 0.9]
-    grips = {side: taught.hand(side).grasp.matrix for side in ("left", "right")}
+    grips: dict[Side, np.ndarray] = {side: taught.hand(side).grasp.matrix for side in SIDES}
     objects = {"cup": cup, "carton": carton}
     t, out = 0.0, None
     while t < 30.0:
-        hands = {side: objects[taught.hand(side).object] @ grips[side] for side in ("left", "right")}
+        hands = {side: objects[taught.hand(side).object] @ grips[side] for side in SIDES}
         if task.phase == "tilt":
             hands["left"] = np.array(hands["left"])
             hands["left"][0, 3] += 1.5 * tolerance  # the cup's hand is knocked aside
         out = _pour_tick(task, t, hands, {n: (T, t - 0.06) for n, T in objects.items()})
-        if getattr(out, "done") or getattr(out, "failure"):
+        if out.done or out.failure:
             break
-        for side in ("left", "right"):
-            objects[taught.hand(side).object] = np.array(getattr(out, "arm_targets")[side])
+        for side in SIDES:
+            objects[taught.hand(side).object] = np.array(out.arm_targets[side])
         t += 0.01
-    failure = getattr(out, "failure")
+    assert out is not None
+    failure = out.failure
     assert failure is not None and "cup is 30 mm from where it should be" in failure
     events = [e for _, e in task.events]
     stopped = next(k for k, e in enumerate(events) if e.startswith("stopped"))
     assert events[stopped - 1] == "tilt" and events[stopped + 1:] == ["untilt", "back", "hold"]
+
+
+def test_the_raise_starts_where_the_objects_are_and_lifts_them_smoothly() -> None:
+    """The first target is the objects' own pose (eq. 6 at the grasp), not the end of the raise."""
+    _, outputs = _run_pour(lambda t, phase, name, T: T, until=0.5)
+    taught = load_task("pour")
+    start = {"cup": [0.45, 0.10, 0.9], "carton": [0.45, -0.15, 0.9]}  # where _run_pour puts them
+    for side in ("left", "right"):
+        assert np.allclose(outputs[0].arm_targets[side][:3, 3], start[taught.hand(side).object],
+                           atol=1e-9)
+        heights = [o.arm_targets[side][2, 3] for o in outputs]
+        assert np.all(np.diff(heights) >= -1e-12) and max(np.diff(heights)) < 0.002  # no jump in 10 ms
