@@ -1,5 +1,5 @@
 # Two commands for a fresh machine (README.md):
-#   make demo   set up, then run the main job (the wok experiment) and write its results to out/
+#   make demo   set up, then run the main job (both experiments: the wok and the pour) and write their results to out/
 #   make test   set up, then lint, type-check and run the tests
 VENV ?= .venv
 PYTHON ?= python3
@@ -18,6 +18,7 @@ demo: $(BIN)/.installed
 	$(BIN)/dualservo scene --out $(OUT)/scene
 	$(BIN)/dualservo perceive --out $(OUT)/perception
 	$(BIN)/dualservo run wok --out $(OUT)/wok
+	$(BIN)/dualservo run pour --out $(OUT)/pour
 
 # The committed evaluation behind the README's results, each robot taught first (about 1 h on 2 cores;
 # --resume goes on after a stop).

@@ -21,7 +21,8 @@ from dualservo.sim import SimBackend, SimTruth
 from dualservo.sim.objects import juice_grid
 from dualservo.sim.operator import SimOperator
 from dualservo.tasks.base import TaskOutput
-from dualservo.tasks.decoupled import DecoupledPour, Motion, shared_point
+from dualservo.tasks.decoupled import DecoupledPour
+from dualservo.tasks.motion import Motion, shared_point
 from dualservo.tasks.poses import TaughtTask, load_task
 from dualservo.tasks.settings import PourSettings
 

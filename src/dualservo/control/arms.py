@@ -71,13 +71,7 @@ class ArmsControl:
             for side in SIDES:
                 response = safety_response(forces[side], self.settings.force)
                 if response.active:  # pushed: give way along the force
-                    velocity = velocities[side]
-                    if velocity is None:
-                        velocities[side] = response.velocity
-                    else:  # the push's velocity adds to the target's (a velocity or a twist)
-                        combined = velocity.copy()
-                        combined[:3] += response.velocity
-                        velocities[side] = combined
+                    velocities[side] = _plus_velocity(velocities[side], response.velocity)
                     weights[side] = response.task_weight
         elif force_mode == "internal":
             left, right, _ = internal_offsets(forces["left"], forces["right"], estimates["left"][:3, 3],
@@ -115,3 +109,12 @@ class ArmsControl:
         """Joint velocities of both arms from their steps (zero for a guided arm)."""
         return {side: freeze(step.qd) if step is not None else np.zeros(len(self.profile.arms[side].joints))
                 for side, step in steps.items()}
+
+
+def _plus_velocity(feedforward: np.ndarray | None, velocity: np.ndarray) -> np.ndarray:
+    """A velocity (3,) added to a feedforward that is a velocity (3,) or a twist (6,), or none."""
+    if feedforward is None:
+        return velocity
+    combined = np.array(feedforward, dtype=float)
+    combined[:3] += velocity
+    return combined

@@ -155,9 +155,9 @@ def plot_pour(run: Run, path: Path) -> Path | None:
     bottom.set_ylim(-top_mm * 0.15, top_mm * 1.05)
     bottom.set_ylabel("distance to target [mm]")
     bottom.set_xlim(t[window][0] - 0.5, t[window][-1] + 0.5)
-    for ax in (top, middle, bottom):
+    for ax, where in ((top, "center left"), (middle, "upper left"), (bottom, "upper right")):
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=7, loc="upper left")
+        ax.legend(fontsize=7, loc=where)
     _phase_marks(top, t, trace.phase)
     bottom.set_xlabel("time [s]")
     fig.tight_layout()
