@@ -84,8 +84,8 @@ def _markdown(summary: dict[str, Any], header: dict[str, Any], plots: list[str])
         lines += ["", "## The pour", "",
                   "Per trial, from the simulator's count of the juice's particles at the end: *poured fraction* = in "
                   "the cup / out of the carton; the cup's largest tilt at any time; the largest distance at which "
-                  "vision saw a held object from where its hand holds it (slip). Median / p90 / max over the "
-                  "trials with juice.", "",
+                  "vision saw a held object from where its hand holds it (slip). Median / p90 / max over all "
+                  "trials (one that never poured counts as 0 poured).", "",
                   "| mode | n | poured fraction | in the cup | spilled | left in the carton | cup tilt [°] | "
                   "slip [mm] |", "|---|---|---|---|---|---|---|---|"]
         for mode, m in summary["modes"].items():
