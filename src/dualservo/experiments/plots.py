@@ -122,7 +122,7 @@ _MANIPULATING = ("raise", "bring", "tip", "tilt", "pour", "untilt", "back", "hol
 
 def plot_pour(run: Run, path: Path) -> Path | None:
     """The pour: where the juice is over time, the carton's and the cup's tilt, and how far each carried object
-    is from its target (estimated through its hand, eq. 6), with the visual updates as bars."""
+    is from its target (estimated through its hand, eq. 6), with the hands' visual fixes as bars."""
     trace = run.trace
     if not trace.juice or "carton" not in trace.object_tilt:
         return None
