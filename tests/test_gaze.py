@@ -149,6 +149,22 @@ def test_search_sweeps_until_the_target_is_found_or_says_it_is_not(profile: Robo
             assert found is None and status.exhausted and status.index == len(search_points(area))
 
 
+def test_the_search_dwells_at_each_point_only_once_the_gaze_is_there() -> None:
+    search = GazeSearch(SearchArea(x=(0.5, 0.8), y=(-0.4, 0.4), z=0.95, columns=2, rows=1))
+    for t in (0.0, 0.5, 1.0):  # the gaze not there yet: no time counts
+        search.dwell(False, t, 0.9)
+    assert search.status().index == 0
+    for t in (1.0, 1.5, 1.85):
+        search.dwell(True, t, 0.9)
+    assert search.status().index == 0
+    search.dwell(True, 2.0, 0.9)  # more than 0.9 s after it arrived
+    assert search.status().index == 1
+    search.dwell(True, 2.5, 0.9)  # the next point's dwell starts anew
+    search.restart()  # and a restart forgets it
+    search.dwell(True, 3.5, 0.9)
+    assert search.status().index == 0
+
+
 def test_the_analytic_image_jacobian_is_the_finite_difference_one(profile: RobotProfile,
                                                                   nominal: NominalModel) -> None:
     """Oracle: central differences of the projection through the head-eye model's cameras (PinholeCamera), at

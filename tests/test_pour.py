@@ -295,9 +295,11 @@ def _pour_tick(pour: DecoupledPour, t: float, hands: dict[Side, np.ndarray],
 
 
 def _run_pour(disturb: Callable[[float, str, str, np.ndarray], np.ndarray], until: float = 30.0,
+              knock: Callable[[str, dict[Side, np.ndarray]], None] | None = None,
               ) -> tuple[DecoupledPour, list[TaskOutput]]:
     """DecoupledPour against a world that follows its targets exactly (hands move the objects as eq. 6 says);
-    ``disturb(t, phase, objects)`` may move what vision sees. Returns the task and its outputs."""
+    ``disturb(t, phase, name, T)`` may move what vision sees of an object, ``knock(phase, hands)`` the hands'
+    estimated poses. Returns the task and its outputs."""
     taught = load_task("pour")
     pour = DecoupledPour(taught, PourSettings(), lambda q: np.eye(4))
     cup, carton = np.eye(4), np.eye(4)
@@ -305,11 +307,13 @@ def _run_pour(disturb: Callable[[float, str, str, np.ndarray], np.ndarray], unti
     carton[:3, 3] = [0.45, -0.15, 0.9]
     grips: dict[Side, np.ndarray] = {side: taught.hand(side).grasp.matrix for side in SIDES}  # T_object_tcp
     objects = {"cup": cup, "carton": carton}
-    owner = {taught.hand(side).object: side for side in ("left", "right")}
+    owner = {taught.hand(side).object: side for side in SIDES}
     outputs = []
     t = 0.0
     while t < until:
         hands = {side: objects[taught.hand(side).object] @ grips[side] for side in SIDES}
+        if knock is not None:
+            knock(pour.phase, hands)
         seen = {name: (disturb(t, pour.phase, name, T), t - 0.06) for name, T in objects.items()}
         out = _pour_tick(pour, t, hands, seen)
         outputs.append(out)
@@ -353,26 +357,13 @@ def test_a_carton_seen_away_from_its_hand_while_tipped_has_slipped_and_the_pour_
 def test_a_cup_that_is_not_where_it_should_be_stops_the_pour_before_it_spills() -> None:
     tolerance = PourSettings().cup_tolerance
 
-    taught = load_task("pour")
-    task = DecoupledPour(taught, PourSettings(), lambda q: np.eye(4))
-    cup, carton = np.eye(4), np.eye(4)
-    cup[:3, 3] = [0.45, 0.10, 0.9]
-    carton[:3, 3] = [0.45, -0.15, 0.9]
-    grips: dict[Side, np.ndarray] = {side: taught.hand(side).grasp.matrix for side in SIDES}
-    objects = {"cup": cup, "carton": carton}
-    t, out = 0.0, None
-    while t < 30.0:
-        hands = {side: objects[taught.hand(side).object] @ grips[side] for side in SIDES}
-        if task.phase == "tilt":
+    def knocked(phase: str, hands: dict[Side, np.ndarray]) -> None:
+        if phase == "tilt":
             hands["left"] = np.array(hands["left"])
             hands["left"][0, 3] += 1.5 * tolerance  # the cup's hand is knocked aside
-        out = _pour_tick(task, t, hands, {n: (T, t - 0.06) for n, T in objects.items()})
-        if out.done or out.failure:
-            break
-        for side in SIDES:
-            objects[taught.hand(side).object] = np.array(out.arm_targets[side])
-        t += 0.01
-    assert out is not None
+
+    task, outputs = _run_pour(lambda t, phase, name, T: T, knock=knocked)
+    out = outputs[-1]
     failure = out.failure
     assert failure is not None and "cup is 30 mm from where it should be" in failure
     events = [e for _, e in task.events]

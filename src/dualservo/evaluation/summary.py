@@ -81,7 +81,7 @@ def summarize(results: Sequence[dict[str, Any]]) -> dict[str, Any]:
             "failures": failures,
         }
         poured = [r for r in group if "poured_fraction" in r["metrics"]]
-        if poured:  # the pour: how much went where, over the trials that got as far as pouring
+        if poured:  # the pour: how much went where, over every pour trial (one that never poured counts 0)
             modes[mode]["pour"] = {name: _stats([r["metrics"][name] for r in poured
                                                  if r["metrics"].get(name) is not None]) for name in POUR_FIELDS}
     return {"modes": modes, "paired": _paired(results)}

@@ -34,6 +34,7 @@ class GazeSearch:
     def __init__(self, area: SearchArea) -> None:
         self.points = search_points(area)
         self.index = 0
+        self._looked_since: float | None = None  # when the gaze arrived at the current point
 
     def status(self) -> SearchStatus:
         exhausted = self.index >= len(self.points)
@@ -43,6 +44,18 @@ class GazeSearch:
     def restart(self) -> None:
         """Sweep again from the first point."""
         self.index = 0
+        self._looked_since = None
+
+    def dwell(self, arrived: bool, time: float, dwell_s: float) -> None:
+        """Go on to the next point once the gaze has looked at this one for ``dwell_s`` (``arrived``: it is
+        there and still)."""
+        if not arrived:
+            return
+        if self._looked_since is None:
+            self._looked_since = time
+        elif time - self._looked_since >= dwell_s:
+            self.next()
+            self._looked_since = None
 
     def next(self) -> SearchStatus:
         self.index += 1

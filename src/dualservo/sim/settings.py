@@ -48,8 +48,8 @@ class SimSettings:
     # pair is drawn at capture in a second process, while physics and control go on (for a single run on a machine
     # with a core to spare)
     frames: str = "on_demand"
-    # MuJoCo's constraint solver: "newton" (few, exact iterations; the default) or "cg" (cheap iterations, for
-    # scenes with many contacts such as the pour's juice)
+    # MuJoCo's constraint solver: "newton" (few, exact iterations; the default, the pour's juice included), "cg"
+    # or "pgs" (cheaper iterations; with CG at 20 iterations the fingers' grip on the cup and carton blew up)
     solver: str = "newton"
     solver_iterations: int = 100
     gap: GapSettings = field(default_factory=GapSettings)

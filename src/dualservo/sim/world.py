@@ -15,6 +15,7 @@ import mujoco
 import numpy as np
 
 from dualservo.errors import SettingsError
+from dualservo.geometry import planar_pose
 from dualservo.robot.profile import RobotProfile
 from dualservo.sim.objects import (
     WORLD_CONAFFINITY,
@@ -63,9 +64,7 @@ def build_world(settings: Settings, profile: RobotProfile, rng: np.random.Genera
     juice = settings.scene.juice
     if juice is not None:
         position, yaw = object_poses["carton"]
-        T_kitchen_carton = np.eye(4)
-        T_kitchen_carton[:2, :2] = [[np.cos(yaw), -np.sin(yaw)], [np.sin(yaw), np.cos(yaw)]]
-        T_kitchen_carton[:3, 3] = position
+        T_kitchen_carton = planar_pose(position[0], position[1], yaw, position[2])
         try:
             add_juice(spec, settings.objects.carton, T_kitchen_carton, juice.particles, juice.radius, juice.density,
                       juice.rgb, juice.mutual)

@@ -50,7 +50,6 @@ class PlatformApproach:
         self.platform = profile.index(profile.platform.joints)
         self.phase = "search"
         self.started: float | None = None
-        self.looked_since: float | None = None
         self.target: np.ndarray | None = None
         self.relocations = 0  # times an object was lost while driving and searched for again
         self.provisional = False  # the goal is the closest candidate of a plan that found none, made from afar
@@ -59,7 +58,6 @@ class PlatformApproach:
         """Drive again, to a goal chosen afresh (the objects were found elsewhere after the platform had arrived)."""
         self.phase = "drive"
         self.started = None
-        self.looked_since = None
         self._planned_at = None
 
     def _known(self, context: TickContext) -> bool:
@@ -137,7 +135,6 @@ class PlatformApproach:
         if self.phase == "drive" and self._lost(context):
             self.phase = "search"
             self.search.restart()
-            self.looked_since = None
             self.relocations += 1
         if self.phase == "search":
             if self._known(context):
@@ -177,10 +174,5 @@ class PlatformApproach:
             again = f" (lost {self.relocations}x while driving)" if self.relocations else ""
             return TaskOutput("search", failure=f"searched the workspace; not found: {', '.join(missing)}{again}")
         assert status.point is not None
-        if context.gaze_arrived:
-            if self.looked_since is None:
-                self.looked_since = context.time
-            elif context.time - self.looked_since >= self.settings.search_dwell_s:
-                self.search.next()
-                self.looked_since = None
+        self.search.dwell(context.gaze_arrived, context.time, self.settings.search_dwell_s)
         return TaskOutput("search", gaze=point_area(status.point, "search"))

@@ -21,7 +21,6 @@ class FindObjects:
         self.dwell_s = dwell_s
         self.fresh_s = fresh_s
         self.phase = "search"
-        self._looked_since: float | None = None
 
     def _missing(self, context: TickContext) -> list[str]:
         seen = context.estimate.objects
@@ -37,10 +36,5 @@ class FindObjects:
         if status.exhausted:
             return TaskOutput("search", failure=f"searched the workspace; not found: {', '.join(missing)}")
         assert status.point is not None
-        if context.gaze_arrived:
-            if self._looked_since is None:
-                self._looked_since = context.time
-            elif context.time - self._looked_since >= self.dwell_s:
-                self.search.next()
-                self._looked_since = None
+        self.search.dwell(context.gaze_arrived, context.time, self.dwell_s)
         return TaskOutput("search", gaze=point_area(status.point, "search"))
