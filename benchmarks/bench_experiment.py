@@ -10,7 +10,8 @@ ahead), which perceive in the loop. All give the same commands at every tick (``
 path (the first run) draws every pair at capture, perceives in the loop and turns off the controller's own
 savings, which change results slightly (the controller as it was before 2026-12-14): the numeric fixation IK, a
 new platform plan at every sighting of the counter's edge, segmenting the whole of every image, one allocation
-radius for every hand, and each percept used in the tick its frame came. The simulator alone is the backend
+radius for every hand, and each percept used in the tick its frame came; and it draws every geom, also those
+outside the eye's view (``sim.cull = False``, the same images). The simulator alone is the backend
 stepping a held command at the same rates, drawing every pair. The breakdown is the run's ``wall_breakdown_s``.
 """
 
@@ -45,7 +46,7 @@ def simulator_alone(seconds: float) -> float:
 
 
 BEFORE = {"gaze.ik_jacobian": "numeric", "tasks.approach.replan_edge_distance": 0.0, "perception.focus": False,
-          "estimation.first_fix_radius": 0.0, "perception.delay_ticks": 0}
+          "estimation.first_fix_radius": 0.0, "perception.delay_ticks": 0, "sim.cull": False}
 
 
 def experiment(seed: int, frames: str, before: bool = False, inline: bool = False) -> dict:

@@ -52,22 +52,29 @@ def main(seconds: float = 5.0, frames: int = 200, scene: str | None = None) -> N
     ms = np.array(times) * 1e3
     print(f"stereo frame {camera.width}x{camera.height} (both eyes): median {np.median(ms):.2f} ms, "
           f"p90 {np.percentile(ms, 90):.2f} ms")
-    # The same image from the model's largest offscreen buffer (what mujoco.Renderer makes), interleaved with the
-    # image-sized one that Renderer makes, so that both see the same machine.
+    # The same image with every geom drawn (sim.cull = False), and from the model's largest offscreen buffer (what
+    # mujoco.Renderer makes, every geom drawn), interleaved with Renderer's, so that all see the same machine.
+    everything = Renderer(model, camera.width, camera.height, eyes=True, cull=False)
     largest = mujoco.Renderer(model, height=camera.height, width=camera.width)
-    sized, full = [], []
+    times = {"culled": [], "all": [], "largest": []}
     for _ in range(frames):
         t0 = time.perf_counter()
         renderer.render(data, camera.device)
         t1 = time.perf_counter()
+        everything.render(data, camera.device)
+        t2 = time.perf_counter()
         largest.update_scene(data, camera=camera.device)
         largest.render()
-        sized.append(t1 - t0)
-        full.append(time.perf_counter() - t1)
-    largest.close()
-    renderer.close()
-    print(f"one eye image, interleaved: offscreen buffer the image's size {np.median(sized) * 1e3:.2f} ms, "
-          f"the model's {model.vis.global_.offwidth}x{model.vis.global_.offheight} {np.median(full) * 1e3:.2f} ms")
+        times["culled"].append(t1 - t0)
+        times["all"].append(t2 - t1)
+        times["largest"].append(time.perf_counter() - t2)
+    median = {name: np.median(t) * 1e3 for name, t in times.items()}
+    print(f"one eye image, interleaved: buffer the image's size, geoms outside the view left out "
+          f"({renderer.left_out} of {renderer.geoms}) {median['culled']:.2f} ms; every geom drawn "
+          f"{median['all']:.2f} ms; every geom, the model's "
+          f"{model.vis.global_.offwidth}x{model.vis.global_.offheight} buffer {median['largest']:.2f} ms")
+    for r in (largest, everything, renderer):
+        r.close()
 
     backend.reset()
     hold = Command.zero(backend.profile)

@@ -8,8 +8,12 @@ import numpy as np
 import pytest
 
 from dualservo.errors import CommandError
+from dualservo.experiments.scenarios import SCENARIOS
 from dualservo.robot import SIDES, Command, RobotProfile
+from dualservo.settings import load_settings
 from dualservo.sim import SimBackend, SimTruth
+from dualservo.sim.rendering import Renderer
+from dualservo.sim.world import CAMERAS
 from tests.conftest import OPEN_FLOOR, settings
 
 
@@ -189,4 +193,33 @@ def test_platform_odometry_drifts_from_truth_by_the_slip(profile: RobotProfile) 
     assert abs(odometry[0] - 0.4) < 1e-9
     expected = 0.4 * (1 + sim.gap.platform_slip[0])
     assert abs(travelled[0] - expected) < 0.01  # servo lag of the heavy platform
+    sim.close()
+
+
+def test_leaving_out_what_a_camera_cannot_see_draws_the_same_pixels(profile: RobotProfile) -> None:
+    """Oracle: the same scene drawn with every geom. The head turns and the platform drives, so the views sweep
+    over the kitchen, the objects and the robot's own arms; every eye image and the people's camera must be the
+    same pixel for pixel, while about half of the geoms are left out of each eye image."""
+    sim = SimBackend(load_settings(overrides={"seed": 7}, defaults=SCENARIOS["wok"].scene()), profile)
+    eye = profile.cameras["left"]
+    culled, full = (Renderer(sim.model, eye.width, eye.height, eyes=True, cull=c) for c in (True, False))
+    people = {c: Renderer(sim.model, 320, 240, cull=c) for c in (True, False)}
+    command, seen, left_out = _moving_head(profile), [], []
+    for step in range(60):
+        sim.send(command)
+        sim.step()
+        if step % 6:
+            continue
+        for camera in (profile.cameras["left"].device, profile.cameras["right"].device):
+            image = culled.render(sim.data, camera)
+            left_out.append(culled.left_out)
+            np.testing.assert_array_equal(image, full.render(sim.data, camera))
+            seen.append(image)
+        for overview in CAMERAS:
+            np.testing.assert_array_equal(people[True].render(sim.data, overview),
+                                          people[False].render(sim.data, overview))
+    assert full.left_out == 0 and min(left_out) > 0.3 * sim.model.ngeom
+    assert not np.array_equal(seen[0], seen[-2])  # the view did change: the comparison can fail
+    for renderer in (culled, full, *people.values()):
+        renderer.close()
     sim.close()

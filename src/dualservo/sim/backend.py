@@ -337,7 +337,7 @@ class SimBackend:
             camera = self._profile.cameras["left"]
             noise = self._noise.fields
             self._ahead = AheadRenderer(self.model, (camera.device, self._profile.cameras["right"].device),
-                                        camera.width, camera.height, noise)
+                                        camera.width, camera.height, noise, self.settings.sim.cull)
         return self._ahead
 
     def _images_drawn(self, sequence: int, qpos: np.ndarray,
@@ -361,7 +361,8 @@ class SimBackend:
         start = wallclock.perf_counter()
         if self._renderer is None:
             camera = self._profile.cameras["left"]
-            self._renderer = Renderer(self.model, camera.width, camera.height, eyes=True)
+            self._renderer = Renderer(self.model, camera.width, camera.height, eyes=True,
+                                      cull=self.settings.sim.cull)
         left, right = (self._noise.apply(self._renderer.render(data, self._profile.cameras[side].device), offset)
                        for side, offset in zip(SIDES, offsets, strict=True))
         for image in (left, right):

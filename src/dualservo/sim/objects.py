@@ -95,7 +95,9 @@ CUP_SEGMENTS = 20  # the cup's wall, as boxes round its axis
 
 def add_cup(spec: mujoco.MjSpec, body: mujoco.MjsBody, cup: CupModel, name: str = "cup") -> None:
     """A cylinder for the eyes, with a dark disc on top that reads as the opening; for physics, an open cup
-    (a bottom and a ring of boxes) that holds what is poured into it."""
+    (a bottom and a ring of boxes standing on it) that holds what is poured into it. Only the bottom touches
+    what the cup stands on: walls down to the counter gave 80 of a wok run's 108 contacts, and the physics
+    step took 7 times as long."""
     body.add_geom(name=f"{name}_body", type=mujoco.mjtGeom.mjGEOM_CYLINDER,
                   size=[cup.radius, cup.height / 2, 0], pos=[0, 0, cup.height / 2],
                   rgba=_rgba(cup.rgb), mass=cup.mass, contype=0, conaffinity=0)
@@ -110,14 +112,15 @@ def add_cup(spec: mujoco.MjSpec, body: mujoco.MjsBody, cup: CupModel, name: str 
     for k in range(CUP_SEGMENTS):
         angle = 2 * np.pi * k / CUP_SEGMENTS
         _add_geom(body, f"{name}_wall{k}", type=mujoco.mjtGeom.mjGEOM_BOX,
-                  size=[cup.wall / 2, half_chord, cup.height / 2],
-                  pos=[middle * np.cos(angle), middle * np.sin(angle), cup.height / 2],
+                  size=[cup.wall / 2, half_chord, (cup.height - cup.wall) / 2],
+                  pos=[middle * np.cos(angle), middle * np.sin(angle), (cup.height + cup.wall) / 2],
                   quat=_quat(Rotation.from_euler("z", angle)), **solid)
 
 
 def add_carton(spec: mujoco.MjSpec, body: mujoco.MjsBody, carton: CartonModel, name: str = "carton") -> None:
     """A square box with a gable top whose ridge runs along x, all in the carton's colour, for the eyes; for
-    physics, a hollow box whose lid leaves a gap along every wall (the gable itself does not collide)."""
+    physics, a hollow box whose lid leaves a gap along every wall (the gable itself does not collide); its walls
+    stand on its bottom, which alone touches what the carton stands on (as the cup's)."""
     half = carton.width / 2
     body_height = carton.body_height
     body.add_geom(name=f"{name}_body", type=mujoco.mjtGeom.mjGEOM_BOX,
@@ -130,11 +133,12 @@ def add_carton(spec: mujoco.MjSpec, body: mujoco.MjsBody, carton: CartonModel, n
                   rgba=_rgba(carton.rgb), contype=0, conaffinity=0, mass=0)
     t = carton.wall
     solid = {"rgba": [0, 0, 0, 0], "mass": 0.0, "condim": 4, "group": 3}
+    z, h = (body_height + t) / 2, (body_height - t) / 2  # the walls' middle and half height, above the bottom
     boxes = {"bottom": ([0, 0, t / 2], [half, half, t / 2]),
-             "wall_px": ([half - t / 2, 0, body_height / 2], [t / 2, half, body_height / 2]),
-             "wall_nx": ([-half + t / 2, 0, body_height / 2], [t / 2, half, body_height / 2]),
-             "wall_py": ([0, half - t / 2, body_height / 2], [half - t, t / 2, body_height / 2]),
-             "wall_ny": ([0, -half + t / 2, body_height / 2], [half - t, t / 2, body_height / 2])}
+             "wall_px": ([half - t / 2, 0, z], [t / 2, half, h]),
+             "wall_nx": ([-half + t / 2, 0, z], [t / 2, half, h]),
+             "wall_py": ([0, half - t / 2, z], [half - t, t / 2, h]),
+             "wall_ny": ([0, -half + t / 2, z], [half - t, t / 2, h])}
     # The lid: a plate that leaves a gap of ``opening`` along every wall (the carton pours from its lowest corner).
     lid = half - t - carton.opening
     boxes["lid"] = ([0, 0, body_height - t / 2], [lid, lid, t / 2])

@@ -20,10 +20,14 @@ EYE_HIDDEN_GROUP = 2  # geoms the eye cameras do not draw (the juice: people see
 
 class Renderer:
     """Renders named MuJoCo cameras at one image size; ``eyes``: as the robot's cameras (``EYE_HIDDEN_GROUP``
-    left out)."""
+    left out); ``cull``: geoms wholly outside the camera's view are left out of the drawing (the same pixels)."""
 
-    def __init__(self, model: mujoco.MjModel, width: int, height: int, eyes: bool = False) -> None:
+    def __init__(self, model: mujoco.MjModel, width: int, height: int, eyes: bool = False,
+                 cull: bool = True) -> None:
         _ensure_offscreen_platform()
+        self._model = model
+        self._cull = cull
+        self.geoms = self.left_out = 0  # of the last image: the scene's geoms, and those left out (``cull``)
         self._option = mujoco.MjvOption()
         if eyes:
             self._option.geomgroup[EYE_HIDDEN_GROUP] = 0
@@ -48,7 +52,42 @@ class Renderer:
     def render(self, data: mujoco.MjData, camera: str) -> np.ndarray:
         """(H, W, 3) uint8 RGB image of ``camera``."""
         self._renderer.update_scene(data, camera=camera, scene_option=self._option)
+        self.geoms = self._renderer.scene.ngeom
+        if self._cull:
+            self._leave_out_unseen(data)
         return self._renderer.render()
+
+    def _leave_out_unseen(self, data: mujoco.MjData) -> None:
+        """Marks as drawing nothing each geom whose bounding sphere is wholly outside the view's frustum.
+
+        The CPU rasterizer transforms and clips every triangle it is given; in an eye's view about half of the
+        scene's geoms (the robot's own body, the room behind it) are outside, and leaving them out draws the
+        same pixels in about two thirds of the time (``benchmarks/bench_sim.py``). Planes (bounding radius 0,
+        unbounded) and decorations that are not geoms are always drawn.
+        """
+        scene = self._renderer.scene
+        view, other = scene.camera[0], scene.camera[1]  # a mono image is drawn from between the two (MuJoCo's ipd)
+        eye = (np.array(view.pos) + np.array(other.pos)) / 2
+        forward, up = np.array(view.forward), np.array(view.up)
+        right = np.cross(forward, up)
+        near, bottom, top = view.frustum_near, view.frustum_bottom, view.frustum_top
+        centre = (view.frustum_center + other.frustum_center) / 2
+        half = view.frustum_width or 0.5 * (top - bottom) * self.width / self.height  # 0: from the image's aspect
+        normals = np.array([near * right - (centre - half) * forward, (centre + half) * forward - near * right,
+                            near * up - bottom * forward, top * forward - near * up])
+        normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+        normals = np.vstack([normals, forward])  # inward: the four sides, and in front of the eye
+        radius = self._model.geom_rbound
+        inside = ((data.geom_xpos - eye) @ normals.T >= -radius[:, None]).all(axis=1) | (radius <= 0)
+        self.left_out = 0
+        if inside.all():
+            return
+        geom, none = mujoco.mjtObj.mjOBJ_GEOM, mujoco.mjtGeom.mjGEOM_NONE
+        for k in range(scene.ngeom):
+            drawn = scene.geoms[k]
+            if drawn.objtype == geom and not inside[drawn.objid]:
+                drawn.type = none
+                self.left_out += 1
 
     def close(self) -> None:
         self._renderer.close()

@@ -48,6 +48,9 @@ class SimSettings:
     # pair is drawn at capture in a second process, while physics and control go on (for a single run on a machine
     # with a core to spare)
     frames: str = "on_demand"
+    # geoms wholly outside an eye's view are left out of its drawing (the same pixels, a quarter less time);
+    # False: every geom is drawn, as before 2026-12-17 (the benchmark's serial path)
+    cull: bool = True
     # MuJoCo's constraint solver: "newton" (few, exact iterations; the default, the pour's juice included), "cg"
     # or "pgs" (cheaper iterations; with CG at 20 iterations the fingers' grip on the cup and carton blew up)
     solver: str = "newton"
