@@ -11,7 +11,8 @@ path (the first run) draws every pair at capture, perceives in the loop and turn
 savings, which change results slightly (the controller as it was before 2026-12-14): the numeric fixation IK, a
 new platform plan at every sighting of the counter's edge, segmenting the whole of every image, one allocation
 radius for every hand, and each percept used in the tick its frame came; and it draws every geom, also those
-outside the eye's view (``sim.cull = False``, the same images). The simulator alone is the backend
+outside the eye's view (``sim.cull = False``, the same images), the robot's round parts at 48 slices, not 24
+(``sim.slices``; the cup and the wok are meshes of 48 either way). The simulator alone is the backend
 stepping a held command at the same rates, drawing every pair. The breakdown is the run's ``wall_breakdown_s``.
 """
 
@@ -46,7 +47,8 @@ def simulator_alone(seconds: float) -> float:
 
 
 BEFORE = {"gaze.ik_jacobian": "numeric", "tasks.approach.replan_edge_distance": 0.0, "perception.focus": False,
-          "estimation.first_fix_radius": 0.0, "perception.delay_ticks": 0, "sim.cull": False}
+          "estimation.first_fix_radius": 0.0, "perception.delay_ticks": 0, "sim.cull": False,
+          "sim.slices": 48}
 
 
 def experiment(seed: int, frames: str, before: bool = False, inline: bool = False) -> dict:

@@ -19,6 +19,8 @@ from dualservo.sim.rendering import EYE_HIDDEN_GROUP
 
 WORLD_CONTYPE = 1
 WORLD_CONAFFINITY = 3  # world geoms touch the world and the robot
+ROUND_SEGMENTS = 48  # the cup's and the wok's meshes for the eyes: the silhouettes perception models (the robot's
+# own round parts are MuJoCo's, at sim.slices)
 
 
 def _rgba(rgb: tuple[float, float, float]) -> list[float]:
@@ -36,7 +38,7 @@ def _add_geom(body: mujoco.MjsBody, name: str, **attributes: object) -> mujoco.M
     return geom
 
 
-def wok_mesh(wok: WokModel, segments: int = 48) -> tuple[np.ndarray, np.ndarray]:
+def wok_mesh(wok: WokModel, segments: int = ROUND_SEGMENTS) -> tuple[np.ndarray, np.ndarray]:
     """Vertices (N, 3) and faces (M, 3) of a closed bowl shell of ``wok.wall`` with a flat bottom.
 
     Rings, from the outside bottom round the rim to the inside bottom; faces wind
@@ -93,17 +95,35 @@ def add_wok(spec: mujoco.MjSpec, body: mujoco.MjsBody, wok: WokModel, name: str 
 CUP_SEGMENTS = 20  # the cup's wall, as boxes round its axis
 
 
+def cylinder_mesh(radius: float, half_height: float, segments: int = ROUND_SEGMENTS) -> tuple[np.ndarray, np.ndarray]:
+    """Vertices (N, 3) and faces (M, 3) of a closed cylinder about z, centred at the origin; faces wind
+    counter-clockwise seen from outside (MuJoCo keeps the rim's edges sharp and smooths the side)."""
+    phi = 2 * np.pi * np.arange(segments) / segments
+    ring = np.c_[radius * np.cos(phi), radius * np.sin(phi)]
+    vertices = np.vstack([np.c_[ring, np.full(segments, -half_height)], np.c_[ring, np.full(segments, half_height)],
+                          [[0.0, 0.0, -half_height], [0.0, 0.0, half_height]]])
+    bottom, top = 2 * segments, 2 * segments + 1
+    faces = []
+    for k in range(segments):
+        k1 = (k + 1) % segments
+        faces += [(k, k1, segments + k1), (k, segments + k1, segments + k), (bottom, k1, k),
+                  (top, segments + k, segments + k1)]
+    return vertices, np.array(faces)
+
+
 def add_cup(spec: mujoco.MjSpec, body: mujoco.MjsBody, cup: CupModel, name: str = "cup") -> None:
     """A cylinder for the eyes, with a dark disc on top that reads as the opening; for physics, an open cup
     (a bottom and a ring of boxes standing on it) that holds what is poured into it. Only the bottom touches
     what the cup stands on: walls down to the counter gave 80 of a wok run's 108 contacts, and the physics
     step took 7 times as long."""
-    body.add_geom(name=f"{name}_body", type=mujoco.mjtGeom.mjGEOM_CYLINDER,
-                  size=[cup.radius, cup.height / 2, 0], pos=[0, 0, cup.height / 2],
-                  rgba=_rgba(cup.rgb), mass=cup.mass, contype=0, conaffinity=0)
-    body.add_geom(name=f"{name}_opening", type=mujoco.mjtGeom.mjGEOM_CYLINDER,
-                  size=[cup.radius * 0.85, 0.001, 0], pos=[0, 0, cup.height + 0.0005],
-                  rgba=[0.05, 0.05, 0.08, 1], contype=0, conaffinity=0, mass=0)
+    for part, radius, half, z, rgba, mass in (("body", cup.radius, cup.height / 2, cup.height / 2, _rgba(cup.rgb),
+                                                cup.mass),
+                                               ("opening", cup.radius * 0.85, 0.001, cup.height + 0.0005,
+                                                [0.05, 0.05, 0.08, 1], 0.0)):
+        vertices, faces = cylinder_mesh(radius, half)
+        spec.add_mesh(name=f"{name}_{part}", uservert=vertices.ravel().tolist(), userface=faces.ravel().tolist())
+        body.add_geom(name=f"{name}_{part}", type=mujoco.mjtGeom.mjGEOM_MESH, meshname=f"{name}_{part}",
+                      pos=[0, 0, z], rgba=rgba, mass=mass, contype=0, conaffinity=0)
     solid = {"rgba": [0, 0, 0, 0], "mass": 0.0, "condim": 4, "group": 3}
     _add_geom(body, f"{name}_bottom", type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[cup.radius, cup.wall / 2, 0],
               pos=[0, 0, cup.wall / 2], **solid)

@@ -67,24 +67,26 @@ class Renderer:
         """
         scene = self._renderer.scene
         view, other = scene.camera[0], scene.camera[1]  # a mono image is drawn from between the two (MuJoCo's ipd)
-        eye = (np.array(view.pos) + np.array(other.pos)) / 2
-        forward, up = np.array(view.forward), np.array(view.up)
-        right = np.cross(forward, up)
+        (fx, fy, fz), (ux, uy, uz) = view.forward, view.up
+        rx, ry, rz = fy * uz - fz * uy, fz * ux - fx * uz, fx * uy - fy * ux  # right = forward x up
         near, bottom, top = view.frustum_near, view.frustum_bottom, view.frustum_top
         centre = (view.frustum_center + other.frustum_center) / 2
         half = view.frustum_width or 0.5 * (top - bottom) * self.width / self.height  # 0: from the image's aspect
-        normals = np.array([near * right - (centre - half) * forward, (centre + half) * forward - near * right,
-                            near * up - bottom * forward, top * forward - near * up])
-        normals /= np.linalg.norm(normals, axis=1, keepdims=True)
-        normals = np.vstack([normals, forward])  # inward: the four sides, and in front of the eye
+        left, right = centre - half, centre + half
+        normals = np.array([  # inward: the four sides, and in front of the eye (scalars: a tenth of NumPy's cost)
+            [near * rx - left * fx, near * ry - left * fy, near * rz - left * fz],
+            [right * fx - near * rx, right * fy - near * ry, right * fz - near * rz],
+            [near * ux - bottom * fx, near * uy - bottom * fy, near * uz - bottom * fz],
+            [top * fx - near * ux, top * fy - near * uy, top * fz - near * uz],
+            [fx, fy, fz]])
+        normals /= np.sqrt(np.einsum("ij,ij->i", normals, normals))[:, None]
+        eye = (np.array(view.pos) + np.array(other.pos)) / 2
         radius = self._model.geom_rbound
-        inside = ((data.geom_xpos - eye) @ normals.T >= -radius[:, None]).all(axis=1) | (radius <= 0)
+        margin = (data.geom_xpos - eye) @ normals.T + radius[:, None]  # > 0: some of the sphere is on the inside
+        inside = ((margin.min(axis=1) >= 0) | (radius <= 0)).tolist()
         self.left_out = 0
-        if inside.all():
-            return
-        geom, none = mujoco.mjtObj.mjOBJ_GEOM, mujoco.mjtGeom.mjGEOM_NONE
-        for k in range(scene.ngeom):
-            drawn = scene.geoms[k]
+        geom, none = int(mujoco.mjtObj.mjOBJ_GEOM), int(mujoco.mjtGeom.mjGEOM_NONE)  # ints: an enum compares slowly
+        for drawn in scene.geoms[: scene.ngeom]:
             if drawn.objtype == geom and not inside[drawn.objid]:
                 drawn.type = none
                 self.left_out += 1

@@ -51,6 +51,9 @@ class SimSettings:
     # geoms wholly outside an eye's view are left out of its drawing (the same pixels, a quarter less time);
     # False: every geom is drawn, as before 2026-12-17 (the benchmark's serial path)
     cull: bool = True
+    # slices of MuJoCo's own round geoms in images (the cup and the wok are meshes of 48 regardless); 48 before
+    # 2026-12-17 (the benchmark's serial path)
+    slices: int = 24
     # MuJoCo's constraint solver: "newton" (few, exact iterations; the default, the pour's juice included), "cg"
     # or "pgs" (cheaper iterations; with CG at 20 iterations the fingers' grip on the cup and carton blew up)
     solver: str = "newton"
@@ -69,6 +72,8 @@ class SimSettings:
             raise InvalidFieldError("frames", f"must be 'on_demand', 'every' or 'ahead', not {self.frames!r}")
         if self.solver not in SOLVERS:
             raise InvalidFieldError("solver", f"must be one of {', '.join(SOLVERS)}, not {self.solver!r}")
+        if not isinstance(self.slices, int) or self.slices < 8:
+            raise InvalidFieldError("slices", f"must be a whole number, at least 8, not {self.slices!r}")
         if self.solver_iterations < 1:
             raise InvalidFieldError("solver_iterations", "must be at least 1")
 

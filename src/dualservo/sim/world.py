@@ -98,9 +98,11 @@ def _configure(spec: mujoco.MjSpec, settings: Settings) -> None:
     spec.option.iterations = settings.sim.solver_iterations
     spec.visual.quality.shadowsize = 0  # shadows and multisampling cost far more than they show
     spec.visual.quality.offsamples = 0
-    # Fine enough that a cylinder keeps its true silhouette (perception models the real shape).
-    spec.visual.quality.numslices = 48
-    spec.visual.quality.numstacks = 16
+    # MuJoCo's own round geoms (the robot's capsules and spheres, the wok's handles, the juice): 24 slices draw an
+    # eye image in three quarters of the time of 48; the cup and the wok, whose silhouettes perception models,
+    # are meshes of their own (objects.ROUND_SEGMENTS).
+    spec.visual.quality.numslices = settings.sim.slices
+    spec.visual.quality.numstacks = max(4, settings.sim.slices // 3)
     spec.visual.quality.numquads = 1
     spec.visual.global_.offwidth, spec.visual.global_.offheight = OFFSCREEN_SIZE
     spec.visual.headlight.ambient = [0.35, 0.35, 0.35]
