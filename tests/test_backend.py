@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 
+import mujoco
 import numpy as np
 import pytest
 
@@ -12,6 +13,7 @@ from dualservo.experiments.scenarios import SCENARIOS
 from dualservo.robot import SIDES, Command, RobotProfile
 from dualservo.settings import load_settings
 from dualservo.sim import SimBackend, SimTruth
+from dualservo.sim.objects import cylinder_mesh
 from dualservo.sim.rendering import Renderer
 from dualservo.sim.world import CAMERAS
 from tests.conftest import OPEN_FLOOR, settings
@@ -223,3 +225,39 @@ def test_leaving_out_what_a_camera_cannot_see_draws_the_same_pixels(profile: Rob
     for renderer in (culled, full, *people.values()):
         renderer.close()
     sim.close()
+
+
+def _cup_silhouette(kind: str, slices: int) -> np.ndarray:
+    """The mask of a cup-sized cylinder seen obliquely from 0.5 m, drawn as MuJoCo's own cylinder or as the
+    simulator's mesh (``kind``), at ``slices`` for MuJoCo's round geoms."""
+    spec = mujoco.MjSpec()
+    spec.visual.quality.numslices, spec.visual.quality.numstacks = slices, max(4, slices // 3)
+    spec.visual.quality.shadowsize = spec.visual.quality.offsamples = 0
+    camera = spec.worldbody.add_camera(name="eye", pos=[0.0, -0.45, 0.35], fovy=30)
+    camera.alt.type = mujoco.mjtOrientation.mjORIENTATION_XYAXES
+    camera.alt.xyaxes = [1, 0, 0, 0, 0.62, 0.78]
+    radius, half = 0.04, 0.06
+    if kind == "mesh":
+        vertices, faces = cylinder_mesh(radius, half)
+        spec.add_mesh(name="cup", uservert=vertices.ravel().tolist(), userface=faces.ravel().tolist())
+        spec.worldbody.add_geom(type=mujoco.mjtGeom.mjGEOM_MESH, meshname="cup", rgba=[0.1, 0.3, 0.9, 1])
+    else:
+        spec.worldbody.add_geom(type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[radius, half, 0], rgba=[0.1, 0.3, 0.9, 1])
+    model = spec.compile()
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    renderer = Renderer(model, 640, 480)
+    image = renderer.render(data, "eye")
+    renderer.close()
+    return image.sum(axis=2) > 30  # the background is black
+
+
+def test_the_cup_s_mesh_draws_the_silhouette_of_a_fine_cylinder_whatever_the_slices() -> None:
+    """Oracle: MuJoCo's own cylinder at 48 slices (what the eyes saw before sim.slices). The mesh keeps that
+    silhouette at 24 slices, to a few edge pixels; MuJoCo's own cylinder at 24 slices does not (so the comparison
+    can fail: about a hundred pixels of its edge move)."""
+    fine = _cup_silhouette("cylinder", 48)
+    area = int(fine.sum())
+    assert area > 10_000  # the cup fills a good part of the view
+    assert (_cup_silhouette("mesh", 24) ^ fine).sum() <= 10
+    assert (_cup_silhouette("cylinder", 24) ^ fine).sum() > 50
