@@ -115,7 +115,7 @@ def add_cup(spec: mujoco.MjSpec, body: mujoco.MjsBody, cup: CupModel, name: str 
     """A cylinder for the eyes, with a dark disc on top that reads as the opening; for physics, an open cup
     (a bottom and a ring of boxes standing on it) that holds what is poured into it. Only the bottom touches
     what the cup stands on: walls down to the counter gave 80 of a wok run's 108 contacts, and the physics
-    step took 7 times as long."""
+    step took 3.6 times as long."""
     for part, radius, half, z, rgba, mass in (("body", cup.radius, cup.height / 2, cup.height / 2, _rgba(cup.rgb),
                                                 cup.mass),
                                                ("opening", cup.radius * 0.85, 0.001, cup.height + 0.0005,

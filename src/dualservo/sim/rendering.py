@@ -60,10 +60,10 @@ class Renderer:
     def _leave_out_unseen(self, data: mujoco.MjData) -> None:
         """Marks as drawing nothing each geom whose bounding sphere is wholly outside the view's frustum.
 
-        The CPU rasterizer transforms and clips every triangle it is given; in an eye's view about half of the
-        scene's geoms (the robot's own body, the room behind it) are outside, and leaving them out draws the
-        same pixels in about two thirds of the time (``benchmarks/bench_sim.py``). Planes (bounding radius 0,
-        unbounded) and decorations that are not geoms are always drawn.
+        The CPU rasterizer transforms and clips every triangle it is given; in an eye's view during a wok run
+        about a third of the scene's geoms (the robot's own body, the room behind it) are outside, and leaving
+        them out draws the same pixels in less time (``benchmarks/bench_eye_images.py``). Planes (bounding
+        radius 0, unbounded) and decorations that are not geoms are always drawn.
         """
         scene = self._renderer.scene
         view, other = scene.camera[0], scene.camera[1]  # a mono image is drawn from between the two (MuJoCo's ipd)

@@ -48,7 +48,7 @@ class SimSettings:
     # pair is drawn at capture in a second process, while physics and control go on (for a single run on a machine
     # with a core to spare)
     frames: str = "on_demand"
-    # geoms wholly outside an eye's view are left out of its drawing (the same pixels, a quarter less time);
+    # geoms wholly outside an eye's view are left out of its drawing (the same pixels, less time);
     # False: every geom is drawn, as before 2026-12-17 (the benchmark's serial path)
     cull: bool = True
     # slices of MuJoCo's own round geoms in images (the cup and the wok are meshes of 48 regardless); 48 before

@@ -99,8 +99,8 @@ def _configure(spec: mujoco.MjSpec, settings: Settings) -> None:
     spec.visual.quality.shadowsize = 0  # shadows and multisampling cost far more than they show
     spec.visual.quality.offsamples = 0
     # MuJoCo's own round geoms (the robot's capsules and spheres, the wok's handles, the juice): 24 slices draw an
-    # eye image in three quarters of the time of 48; the cup and the wok, whose silhouettes perception models,
-    # are meshes of their own (objects.ROUND_SEGMENTS).
+    # eye image in less time than 48 (benchmarks/bench_eye_images.py); the cup and the wok, whose silhouettes
+    # perception models, are meshes of their own (objects.ROUND_SEGMENTS).
     spec.visual.quality.numslices = settings.sim.slices
     spec.visual.quality.numstacks = max(4, settings.sim.slices // 3)
     spec.visual.quality.numquads = 1
