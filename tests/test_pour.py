@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 
 import numpy as np
@@ -214,6 +215,13 @@ def test_the_shipped_pour_holds_its_manipulation_poses_and_they_survive_toml(tmp
     again = build(TaughtTask, load_toml(path), source=str(path))
     for name in taught.poses:
         assert np.allclose(again.pose(name), taught.pose(name), atol=1e-12)
+    for side in ("left", "right"):  # the relation with the fingers closed too; a task without one reads back None
+        held, read = taught.hand(side).held, again.hand(side).held
+        assert held is not None and read is not None and np.allclose(read.matrix, held.matrix, atol=1e-12)
+    untaught = dataclasses.replace(taught, left=dataclasses.replace(taught.left, held=None))
+    path.write_text(dumps(untaught))
+    assert "held" not in path.read_text().split("[right]")[0]
+    assert build(TaughtTask, load_toml(path), source=str(path)).left.held is None
     with pytest.raises(SettingsError, match="no taught pose 'nowhere'"):
         taught.pose("nowhere")
 
@@ -305,7 +313,9 @@ def _run_pour(disturb: Callable[[float, str, str, np.ndarray], np.ndarray], unti
     cup, carton = np.eye(4), np.eye(4)
     cup[:3, 3] = [0.45, 0.10, 0.9]
     carton[:3, 3] = [0.45, -0.15, 0.9]
-    grips: dict[Side, np.ndarray] = {side: taught.hand(side).grasp.matrix for side in SIDES}  # T_object_tcp
+    held = {side: taught.hand(side).held for side in SIDES}  # T_object_tcp, as taught with the fingers closed
+    grips: dict[Side, np.ndarray] = {side: (taught.hand(side).grasp if pose is None else pose).matrix
+                                     for side, pose in held.items()}
     objects = {"cup": cup, "carton": carton}
     owner = {taught.hand(side).object: side for side in SIDES}
     outputs = []

@@ -119,3 +119,47 @@ def test_an_evaluation_stored_before_teaching_existed_is_the_same_evaluation(tmp
     ResultStore(folder, identity("wok", "default", False, None, None, teach=False), resume=True)
     with pytest.raises(DualservoError, match="teach None there, True now"):
         ResultStore(folder, identity("wok", "default", False, None, None, teach=True), resume=True)
+
+
+@pytest.mark.slow
+def test_teaching_the_pour_measures_how_each_object_sits_in_the_closed_hand(monkeypatch: pytest.MonkeyPatch,
+                                                                            tmp_path: object) -> None:
+    """Closing the fingers moves an object in the hand; the pour carries the objects by the relation taught with
+    the fingers closed. Against the simulator's truth at that moment it is closer than the open-hand grasp pose,
+    and re-teaching reproduces the shipped file."""
+    import contextlib
+    from collections.abc import Iterator
+    from pathlib import Path
+
+    from dualservo.experiments.runner import pose_distance_mm_deg
+    from dualservo.sim.guide import TeachingGuide
+
+    truth: dict[str, np.ndarray] = {}
+    steady = TeachingGuide.steady
+
+    @contextlib.contextmanager
+    def watched(guide: TeachingGuide, names: tuple[str, ...]) -> Iterator[None]:
+        for side, name in (("left", "cup"), ("right", "carton")):  # the hands closed on their objects, measured
+            truth[side] = np.linalg.solve(guide.truth.T_kitchen_object(name), guide.truth.T_kitchen_tcp(side))
+        with steady(guide, names):
+            yield
+
+    monkeypatch.setattr(TeachingGuide, "steady", watched)
+    shipped = load_task("pour")
+    seed = int(re.search(r"robot seed (\d+)", shipped.taught).group(1))  # type: ignore[union-attr]
+    scenario = SCENARIOS["pour"]
+    settings = load_settings(overrides={"seed": seed}, defaults=scenario.teaching_scene())  # as `dualservo teach`
+    taught, _, report = teach_scenario(scenario, settings, Path(str(tmp_path)) / "pour.toml")
+    print("\n" + report)
+    moved = {}
+    for side in ("left", "right"):
+        held, grasp = taught.hand(side).held, taught.hand(side).grasp
+        assert held is not None
+        position, rotation = pose_distance_mm_deg(held.matrix, truth[side])
+        open_hand, _ = pose_distance_mm_deg(grasp.matrix, truth[side])
+        moved[side] = open_hand
+        assert position <= 8.0 and rotation <= 5.0, (side, position, rotation)  # the eyes' and the model's errors
+        assert position < open_hand, (side, position, open_hand)
+        again = shipped.hand(side).held
+        assert again is not None and np.allclose(held.matrix[:3, 3], again.matrix[:3, 3], atol=1e-3), side
+    assert moved["right"] >= 10.0, moved  # the carton truly moves in the hand: the taught relation matters

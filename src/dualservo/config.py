@@ -210,7 +210,10 @@ def dumps(obj: Any, header: str = "") -> str:
 
 
 def _fields(obj: Any) -> list[tuple[str, Any]]:
-    return [(f.name, getattr(obj, f.name)) for f in dataclasses.fields(obj) if f.init]
+    """The fields to write: TOML has no null, so a field that is None is left out (it reads back as its
+    default, which must then be None)."""
+    return [(f.name, getattr(obj, f.name)) for f in dataclasses.fields(obj)
+            if f.init and getattr(obj, f.name) is not None]
 
 
 def _toml(value: Any) -> str:

@@ -16,6 +16,7 @@ tracker keeps the last verified pose of an object that does not move.
 
 from __future__ import annotations
 
+import contextlib
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -38,6 +39,8 @@ from dualservo.tasks.teach import LookTask
 
 # The person: moves one hand so that its true TCP sits at a pose given relative to its (true) object.
 Guide = Callable[[Side, np.ndarray], None]
+# The person again: holds the objects still (where they are on entry) while the hands let go of them.
+Steady = Callable[[], contextlib.AbstractContextManager[None]]
 
 
 @dataclass(frozen=True, slots=True)
@@ -97,6 +100,12 @@ class TeachingSession:
 
     def measure(self, objects_W: dict[str, np.ndarray], seconds: float = 1.5) -> Measurement:
         """Look at the hands; average T_object_tcp over the frames in which both hands were fixed."""
+        hands_W, frames = self.hands(seconds)
+        relative = {s: np.linalg.solve(objects_W[self.objects[s]], hands_W[s]) for s in SIDES}
+        return Measurement(relative, frames)
+
+    def hands(self, seconds: float = 1.5) -> tuple[dict[Side, np.ndarray], int]:
+        """Look at the hands; (T_world_tcp per hand averaged over the frames in which both were fixed, frames)."""
         self.task.point = None
         samples: dict[Side, list[np.ndarray]] = {s: [] for s in SIDES}
         frames = 0
@@ -104,18 +113,35 @@ class TeachingSession:
             if record.fixed == frozenset(SIDES):  # both hands fixed from the same stereo pair
                 frames += 1
                 assert record.estimate is not None
-                estimate = record.estimate
                 for side in SIDES:
-                    T_object = objects_W[self.objects[side]]
-                    samples[side].append(np.linalg.inv(T_object) @ np.array(estimate.hands[side].T_world_tcp))
+                    samples[side].append(np.array(record.estimate.hands[side].T_world_tcp))
         if frames < 5:
             raise DualservoError(f"teaching: both hands were seen in only {frames} frames; cannot measure")
-        return Measurement({s: _mean_pose(samples[s]) for s in SIDES}, frames)
+        return {s: _mean_pose(samples[s]) for s in SIDES}, frames
+
+    def close_hands(self, closure: float, seconds: float = 1.5) -> None:
+        """Close (1) or open (0) the fingers, the arms held, and wait ``seconds``."""
+        self.task.closure = closure
+        self.run(seconds)
+
+    def relocate(self, search: GazeSearch) -> dict[str, np.ndarray]:
+        """The objects were moved (by the fingers): track them afresh and return their poses (W)."""
+        for name in self.task.objects:
+            self.controller.estimator.forget(name)
+        return self.locate_objects(search)
 
 
 def teach(session: TeachingSession, guide: Guide, design: dict[Side, tuple[np.ndarray, np.ndarray]],
-          search: GazeSearch, task: str, robot: str, note: str) -> TaughtTask:
-    """Find the objects, guide each hand to its designed pre- and grasp pose, measure both visually."""
+          search: GazeSearch, task: str, robot: str, note: str, steady: Steady | None = None) -> TaughtTask:
+    """Find the objects, guide each hand to its designed pre- and grasp pose, measure both visually.
+
+    With ``steady`` (tasks that carry the objects) also how each object sits in the closed hand. Closing the
+    fingers pushes an object towards the palm by 1-2 cm, so the relation measured with the hand open is not
+    the one that holds while carrying. With the hands at the grasp poses the fingers close and the closed
+    hands are measured (their markers stay in view); then, the person holding the objects still where the
+    fingers pushed them, the fingers open and the hands go back to their pre-poses, and the objects are
+    measured again: T_object_tcp (held) = inv(T_world_object after) @ T_world_tcp (closed).
+    """
     objects_W = session.locate_objects(search)
     measured: dict[str, dict[Side, np.ndarray]] = {}
     for stage in ("pre", "grasp"):
@@ -130,7 +156,19 @@ def teach(session: TeachingSession, guide: Guide, design: dict[Side, tuple[np.nd
     centre = np.mean([objects_W[session.objects[s]] @ measured["grasp"][s] for s in SIDES], axis=0)[:3, 3]
     centre_P = np.linalg.solve(base, np.r_[centre, 1.0])[:3]
     object_yaw_P = math.degrees(yaw(np.linalg.solve(base, objects_W[session.objects["left"]])))
+    in_hand: dict[Side, RelativePose | None] = {side: None for side in SIDES}
+    if steady is not None:
+        session.close_hands(1.0)
+        closed_W, _ = session.hands()
+        with steady():
+            session.close_hands(0.0, seconds=1.0)
+            for side in SIDES:
+                guide(side, design[side][0])
+            session.run(0.6)
+        after_W = session.relocate(search)
+        in_hand = {side: RelativePose.from_matrix(np.linalg.solve(after_W[session.objects[side]], closed_W[side]))
+                   for side in SIDES}
     hands = {side: HandPoses(session.objects[side], RelativePose.from_matrix(measured["pre"][side]),
-                             RelativePose.from_matrix(measured["grasp"][side])) for side in SIDES}
+                             RelativePose.from_matrix(measured["grasp"][side]), in_hand[side]) for side in SIDES}
     return TaughtTask(task, robot, hands["left"], hands["right"], (float(centre_P[0]), float(centre_P[1])),
                       object_yaw_P, note)

@@ -77,6 +77,10 @@ class StateEstimator:
                 used.add(name)
         return VisualUpdate(percept.capture_time, allocation, frozenset(allocation.assigned), frozenset(used))
 
+    def forget(self, name: str) -> None:
+        """Track ``name`` afresh from its next sighting (it was moved on purpose: the old track is no guide)."""
+        self.objects[name] = ObjectTracker(name, self.settings)
+
     def object_estimates(self, time: float) -> dict[str, ObjectEstimate]:
         """Every object seen so far, predicted to ``time`` (no other effect)."""
         estimates = {}

@@ -48,7 +48,9 @@ OFF_CENTRE = 0.013  # [m] the object sits this far towards the fingers from the 
 
 # The hands, relative to their objects: level, rolled so that the fingers close sideways round the object.
 CUP_HAND = {"yaw_deg": -15.0, "roll_deg": 90.0, "back": 0.025, "height": 0.05}  # left hand
-CARTON_HAND = {"yaw_deg": 37.0, "roll_deg": -90.0, "back": 0.015, "height": 0.10}  # right hand
+# the carton's TCP stands 25 mm short of its axis: at 15 mm the palm came within 2 mm of the carton, and a few mm
+# of error pushed it back (the taught held relation, not this pose, carries the carton)
+CARTON_HAND = {"yaw_deg": 37.0, "roll_deg": -90.0, "back": 0.025, "height": 0.10}  # right hand
 # The pour: the cup before the chest, raised 5 cm and turned (it is round); the carton beside it, upright; then
 # tipped by READY_DEG about a level axis at AXIS_DEG (platform frame) with its spout (the lid corner lowest when
 # pouring) ABOVE the cup's rim, BACK from its axis against the way the juice will shoot out, still short of
@@ -97,6 +99,7 @@ class PourScenario(Scenario):
     task_file = "pour"
     timeout_s = 90.0
     video_camera = "counter"
+    carries_objects = True
 
     def scene(self) -> Mapping[str, Any]:
         return {
@@ -112,8 +115,10 @@ class PourScenario(Scenario):
         }
 
     def teaching_scene(self) -> Mapping[str, Any]:
+        # the carton full, as it will be carried: its weight shapes how closing the fingers moves it in the hand
         return {"scene.robot.pose": [*ROBOT_AT, 0.0], "scene.robot.posture": "tucked",
                 "scene.objects": {"cup": {"position": list(CUP_AT)}, "carton": {"position": list(CARTON_AT)}},
+                "scene.juice": {},
                 "gaze.search": {"x": [0.45, 0.7], "y": [-0.3, 0.3], "z": 0.95, "columns": 3, "rows": 2}}
 
     def teaching_design(self, settings: ControllerSettings,

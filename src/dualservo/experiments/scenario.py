@@ -25,6 +25,7 @@ class Scenario(ABC):
     task_file: str  # shipped taught poses, by name
     timeout_s: float = 90.0
     video_camera: str = "overview"  # the kitchen's camera for people that the run's video shows (sim/world.py)
+    carries_objects: bool = False  # the hands carry their objects after the grasp: teach how they sit in them
 
     @abstractmethod
     def scene(self) -> Mapping[str, Any]:

@@ -33,7 +33,8 @@ def teach_scenario(scenario: Scenario, settings: Settings, out: Path | None) -> 
                                   load_head_eye(nominal, settings.perception.calibration))
         note = f"dualservo teach {scenario.name}; robot seed {settings.seed}, gap {settings.sim.gap.preset}"
         taught = teach(session, place, design, GazeSearch(settings.gaze.search), scenario.name, backend.profile.name,
-                       note)
+                       note, steady=(lambda: guide.steady(tuple(objects.values()))) if scenario.carries_objects
+                       else None)
         poses = scenario.taught_poses(settings.controller)
         if poses:  # the manipulation's poses, as designed (the guide does not demonstrate them)
             taught = dataclasses.replace(taught, poses={name: RelativePose.from_matrix(T) for name, T in poses.items()})
@@ -43,5 +44,10 @@ def teach_scenario(scenario: Scenario, settings: Settings, out: Path | None) -> 
                 measured = (taught.hand(side).pre if stage == "pre" else taught.hand(side).grasp).matrix
                 position, rotation = pose_distance_mm_deg(measured, design[side][k])
                 lines.append(f"  {side} {stage}: {position:.1f} mm, {rotation:.2f} deg")
+            held = taught.hand(side).held
+            if held is not None:
+                position, rotation = pose_distance_mm_deg(held.matrix, design[side][1])
+                lines.append(f"  {side} held: the closed hand {position:.1f} mm, {rotation:.2f} deg from its grasp "
+                             f"pose on the object where the fingers left it")
     path = taught.save(out if out is not None else TASKS_DIR / f"{scenario.task_file}.toml")
     return taught, path, "\n".join(lines)

@@ -10,6 +10,9 @@ controller (``dualservo.teaching``), exactly as during servoing.
 
 from __future__ import annotations
 
+import contextlib
+from collections.abc import Iterator
+
 import mujoco
 import numpy as np
 
@@ -58,3 +61,12 @@ class TeachingGuide:
         self.operator.place_robot_true(np.array(data.qpos[adr]), joints)
         mujoco.mj_kinematics(model, data)
         return float(np.linalg.norm(T_kitchen_tcp[:3, 3] - data.site_xpos[site]))
+
+    @contextlib.contextmanager
+    def steady(self, names: tuple[str, ...]) -> Iterator[None]:
+        """The person holds the objects still while the fingers open and the hands are taken away (opening, the
+        fingers push a light cup several centimetres): afterwards each stands where it was on entry."""
+        poses = {name: self.object_pose(name) for name in names}
+        yield
+        for name, T in poses.items():
+            self.operator.place_object(name, T)

@@ -1,7 +1,8 @@
 """Decoupled dual-arm manipulation of two held objects: the pour (paper IV-E, eq. 6-7, experiment V-B).
 
 Each hand holds its own object. The object's pose comes from its hand's
-estimated pose and the relation measured when the fingers closed (eq. 6):
+estimated pose and the relation taught with the fingers closed (eq. 6; closing
+moves the object in the hand by 1-2 cm, see ``dualservo.teaching``):
 
     T_world_object = T_world_tcp @ T_tcp_object
 
@@ -81,6 +82,9 @@ class DecoupledPour:
         self.spout = shared_point(self.T_cup_carton["ready"], self.T_cup_carton["pour"])  # the carton turns about it
         self.phase = "raise"
         self.held: dict[Side, np.ndarray] = {}  # T_tcp_object per hand
+        in_hand = {side: taught.hand(side).held for side in SIDES}
+        # T_object_tcp with the fingers closed, if taught
+        self.taught_held = {side: (None if pose is None else pose.matrix) for side, pose in in_hand.items()}
         self.started = 0.0
         self.phase_started = 0.0
         self.motions: dict[Side, Motion] = {}
@@ -154,10 +158,15 @@ class DecoupledPour:
         return output
 
     def _start(self, context: TickContext) -> TaskOutput:
-        """The fingers have closed: measure what each hand holds (eq. 6), from the objects' last visual fix."""
+        """The fingers have closed: what each hand holds (eq. 6), as taught with the fingers closed; untaught, from
+        the objects' last visual fix (before the fingers moved them)."""
         estimate, t = context.estimate, context.time
         objects = {self.cup_side: self.cup, self.carton_side: self.carton}
         for side in SIDES:
+            taught = self.taught_held[side]
+            if taught is not None:
+                self.held[side] = np.linalg.inv(taught)
+                continue
             T_hand = np.array(estimate.hands[side].T_world_tcp)
             self.held[side] = np.linalg.solve(T_hand, np.array(estimate.objects[objects[side]].T_world_object))
         self.started = t

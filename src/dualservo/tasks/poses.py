@@ -49,6 +49,9 @@ class HandPoses:
     object: str  # the object these poses are relative to
     pre: RelativePose
     grasp: RelativePose
+    # the TCP in the object's frame once the fingers have closed on it (closing moves the object in the hand);
+    # None: not taught, the relation is measured when the fingers close (tasks that carry the object use it)
+    held: RelativePose | None = None
 
 
 @dataclass(frozen=True, slots=True)

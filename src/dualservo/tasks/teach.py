@@ -15,7 +15,8 @@ from dualservo.tasks.base import TaskOutput, TickContext, point_area
 
 
 class LookTask:
-    """Hold the arms, look at a point (or at the hands' centre): the measuring posture."""
+    """Hold the arms, look at a point (or at the hands' centre): the measuring posture. ``closure`` closes the
+    fingers (0 open, 1 closed), to teach how an object sits in the closed hand."""
 
     name = "look"
 
@@ -25,6 +26,7 @@ class LookTask:
         self._tcps = profile_tcps
         self._state = nominal.state()
         self.phase = "look"
+        self.closure = 0.0
 
     @property
     def objects(self) -> tuple[str, ...]:
@@ -35,4 +37,5 @@ class LookTask:
         if point is None:
             self._state.update(context.q)
             point = np.mean([self._state.T_world(frame)[:3, 3] for frame in self._tcps.values()], axis=0)
-        return TaskOutput("look", gaze=point_area(point, "teach"), force_mode="off", guided=True)
+        return TaskOutput("look", gaze=point_area(point, "teach"), hands={side: self.closure for side in self._tcps},
+                          force_mode="off", guided=True)
