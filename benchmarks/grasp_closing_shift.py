@@ -3,10 +3,12 @@
 Run: ``.venv/bin/python benchmarks/grasp_closing_shift.py | tee docs/results/bench/grasp_closing_shift.txt``.
 Prints figures; asserts nothing.
 
-The pour carries each object by the hand-object relation taught with the hand open at the grasp pose (eq. 6). The
-teaching guide puts the true TCP exactly at the designed grasp pose in the teaching layout (robot seed 424), the
-fingers close over 0.5 s and are held closed for 1 s, the arm commanded still; then the object's pose relative to the
-TCP is compared with the one before closing. The carton is also tried with its TCP further back from its axis.
+Why the pour is taught with the fingers closed (``dualservo.teaching``): the relation with the hand open at the grasp
+pose is not the one that carries the object (eq. 6). The teaching guide puts the true TCP exactly at the designed
+grasp pose in the teaching layout (robot seed 424, the carton full), the fingers are closed at once, as the grasp
+closes them, and held closed for 1.5 s, the arm commanded still; then the object's pose relative to the TCP is
+compared with the one before closing. The carton is also tried at its grasp before 2026-12-17, the TCP 15 mm short
+of its axis instead of 25.
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ from dualservo.sim import SimBackend, SimTruth
 from dualservo.sim.guide import TeachingGuide
 
 CASES = (("cup", "left", CUP_HAND), ("carton", "right", CARTON_HAND),
-         ("carton", "right", {**CARTON_HAND, "back": 0.025}))
+         ("carton", "right", {**CARTON_HAND, "back": 0.015}))  # the carton's grasp before 2026-12-17
 
 
 def shift(name: str, side: str, hand: dict[str, float], seed: int = 424) -> str:
@@ -41,9 +43,8 @@ def shift(name: str, side: str, hand: dict[str, float], seed: int = 424) -> str:
 
     before, tcp0, object0 = np.linalg.inv(tcp()) @ truth.T_kitchen_object(name), tcp(), truth.T_kitchen_object(name)
     ticks = int(1.5 / backend.control_period)
-    for k in range(ticks):
-        closure = min(1.0, k * backend.control_period / 0.5)
-        backend.send(Command.zero(backend.profile, hands={s: closure if s == side else 0.0 for s in SIDES}))
+    for _ in range(ticks):  # closed at once, as the grasp closes them
+        backend.send(Command.zero(backend.profile, hands={s: 1.0 if s == side else 0.0 for s in SIDES}))
         backend.step()
     after = np.linalg.inv(tcp()) @ truth.T_kitchen_object(name)
     moved = (after[:3, 3] - before[:3, 3]) * 1e3
