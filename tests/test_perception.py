@@ -182,3 +182,47 @@ def test_a_box_around_a_blob_finds_it_alone_and_a_box_that_cuts_it_searches_ever
     assert [b.centroid.tolist() for b in cutting.blobs(colour, 48)] == [b.centroid.tolist() for b in full]
     assert cutting._small is not None
     backend.close()
+
+
+def test_a_held_object_is_seen_against_its_held_pose_hidden_parts_aside(profile: RobotProfile,
+                                                                        nominal: NominalModel) -> None:
+    """The check of a grip (``HeldView``): at its true pose an object's blob lies inside its silhouette, with
+    part of it hidden too; moved 2 cm (sideways or up) from where it truly is, vision sees it stick out by what of
+    the move is across the line of sight (the check is in the images: along that line it sees nothing). A held
+    object is not also fitted as one standing on the table."""
+    from dualservo.sim import SimTruth
+
+    backend = SimBackend(settings(seed=15, **{"sim.gap.preset": "off"}), profile)
+    perception = Perception(nominal, backend.settings.perception, backend.settings.objects)
+    random_scene(backend, nominal, np.random.default_rng(0))
+    truth = SimTruth(backend)
+    frame = backend.read().stereo
+    assert frame is not None
+    for name in ("cup", "carton"):
+        T = truth.T_kitchen_object(name)
+        seen = perception.perceive(frame, held={name: T})
+        assert name not in seen.objects and seen.held[name].images == frozenset({"left", "right"})
+        assert seen.held[name].outside_m < 0.003, (name, seen.held[name])
+        for shift in ([0.0, 0.02, 0.0], [0.0, 0.0, 0.02]):
+            wrong = T.copy()
+            wrong[:3, 3] -= shift  # the hand says it is 2 cm from where it is
+            seen = perception.perceive(frame, held={name: wrong})
+            across = []
+            for side in ("left", "right"):
+                ray = T[:3, 3] - seen.stereo.camera(side).T_world_camera[:3, 3]  # type: ignore[union-attr]
+                ray /= np.linalg.norm(ray)
+                across.append(float(np.linalg.norm(shift - (ray @ shift) * ray)))
+            outside = seen.held[name].outside_m
+            assert abs(outside - max(across)) < 0.004 and outside > 0.01, (name, shift, outside, across)
+        # fingers in front: half of the blob hidden in both images, the rest still inside the silhouette
+        hidden = []
+        for side in ("left", "right"):
+            image = np.array(frame.image(side))
+            blob = Segmentation(image).blobs(getattr(backend.settings.perception, name), 50)[0]
+            x0, y0 = blob.contour.min(axis=0)
+            x1, _ = blob.contour.max(axis=0)
+            image[int(y0):, int(x0):int((x0 + x1) / 2)] = 90  # grey, the colour of no object
+            hidden.append(image)
+        covered = StereoFrame(hidden[0], hidden[1], frame.capture_time, frame.q_capture, frame.sequence)
+        assert perception.perceive(covered, held={name: T}).held[name].outside_m < 0.003, name
+    backend.close()

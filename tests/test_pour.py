@@ -289,25 +289,25 @@ def test_a_motion_s_twist_turns_about_its_pivot_and_the_servo_takes_it_as_feedfo
 
 
 def _pour_tick(pour: DecoupledPour, t: float, hands: dict[Side, np.ndarray],
-               objects: dict[str, tuple[np.ndarray, float]]) -> TaskOutput:
-    """One tick of DecoupledPour on a scripted estimate: hand poses, and object poses with their capture times."""
+               views: dict[str, tuple[float, float]]) -> TaskOutput:
+    """One tick of DecoupledPour on a scripted estimate: hand poses, and what vision sees of each held object
+    ((how far it sticks out of where its hand holds it [m], capture time))."""
     from dualservo.estimation.estimator import Estimate
     from dualservo.estimation.hand import HandEstimate
-    from dualservo.estimation.objects import ObjectEstimate
+    from dualservo.perception.objects import HeldView
     from dualservo.tasks.base import TickContext
 
     hand_estimates = {side: HandEstimate(T, T, np.zeros(3), t, 0.0, 0.001, True) for side, T in hands.items()}
-    seen = {name: ObjectEstimate(name, T, np.zeros(3), 0.0, when, t - when, 0.002) for name, (T, when) in
-            objects.items()}
-    return pour.step(TickContext(t, np.zeros(3), Estimate(t, hand_estimates, seen), {}, True))
+    held = {name: HeldView(name, when, outside, frozenset(SIDES)) for name, (outside, when) in views.items()}
+    return pour.step(TickContext(t, np.zeros(3), Estimate(t, hand_estimates, {}, held), {}, True))
 
 
 def _run_pour(disturb: Callable[[float, str, str, np.ndarray], np.ndarray], until: float = 30.0,
               knock: Callable[[str, dict[Side, np.ndarray]], None] | None = None,
               ) -> tuple[DecoupledPour, list[TaskOutput]]:
     """DecoupledPour against a world that follows its targets exactly (hands move the objects as eq. 6 says);
-    ``disturb(t, phase, name, T)`` may move what vision sees of an object, ``knock(phase, hands)`` the hands'
-    estimated poses. Returns the task and its outputs."""
+    ``disturb(t, phase, name, T)`` may move an object from where its hand holds it (vision sees it stick out by
+    that distance), ``knock(phase, hands)`` the hands' estimated poses. Returns the task and its outputs."""
     taught = load_task("pour")
     pour = DecoupledPour(taught, PourSettings(), lambda q: np.eye(4))
     cup, carton = np.eye(4), np.eye(4)
@@ -324,8 +324,9 @@ def _run_pour(disturb: Callable[[float, str, str, np.ndarray], np.ndarray], unti
         hands = {side: objects[taught.hand(side).object] @ grips[side] for side in SIDES}
         if knock is not None:
             knock(pour.phase, hands)
-        seen = {name: (disturb(t, pour.phase, name, T), t - 0.06) for name, T in objects.items()}
-        out = _pour_tick(pour, t, hands, seen)
+        views = {name: (float(np.linalg.norm(disturb(t, pour.phase, name, T)[:3, 3] - T[:3, 3])), t - 0.06)
+                 for name, T in objects.items()} if pour.held else {}
+        out = _pour_tick(pour, t, hands, views)
         outputs.append(out)
         if out.done or out.failure:
             break
@@ -354,7 +355,7 @@ def test_a_carton_seen_away_from_its_hand_while_tipped_has_slipped_and_the_pour_
 
     pour, outputs = _run_pour(slipping)
     failure = outputs[-1].failure
-    assert failure is not None and "carton slipped" in failure and "20 mm" in failure
+    assert failure is not None and "carton slipped" in failure and "20 mm further out" in failure
     phases = [o.phase for o in outputs]
     stop = phases.index("tilt") + [p for p in phases[phases.index("tilt"):]].index("untilt")
     assert "pour" not in phases  # it never held the carton over the cup
@@ -391,3 +392,42 @@ def test_the_raise_starts_where_the_objects_are_and_lifts_them_smoothly() -> Non
                            atol=1e-9)
         heights = [o.arm_targets[side][2, 3] for o in outputs]
         assert np.all(np.diff(heights) >= -1e-12) and max(np.diff(heights)) < 0.002  # no jump in 10 ms
+
+
+@pytest.mark.slow
+def test_a_carton_that_slides_in_the_hand_is_seen_by_the_eyes_and_the_pour_stops() -> None:
+    """A real slip, seen by vision in the simulated loop (development seed 1): once the carton tilts, it slides
+    2 cm along its own axis in the closed hand (the simulator moves it; its fingers' grip holds it there). The eyes
+    see its blob stick out of its silhouette at the held pose, and within a few views the pour stops: the carton
+    is tilted back upright. Before the slide the grip's views stay within the tolerance (no false alarm)."""
+    from dualservo.evaluation.spec import TrialSpec
+    from dualservo.evaluation.trial import trial_settings
+    from dualservo.experiments.runner import execute, prepare
+    from dualservo.experiments.scenarios import SCENARIOS
+
+    run = prepare(SCENARIOS["pour"], trial_settings(TrialSpec("pour", seed=1)))
+    operator, truth = SimOperator(run.backend), SimTruth(run.backend)
+    slid: dict[str, float] = {}
+    before: list[float] = []
+    phases: list[str] = []
+
+    def on_tick(run: object, record: object) -> None:
+        phase, time = record.phase, record.time  # type: ignore[attr-defined]
+        phases.append(phase)
+        if phase == "tilt" and not slid:
+            T = truth.T_kitchen_object("carton").copy()
+            T[:3, 3] -= 0.02 * T[:3, 2]  # 2 cm towards its base, along its own axis
+            operator.place_object("carton", T)
+            slid["at"] = time
+            before.append(run.controller.task.steps[-1].max_slip)  # type: ignore[attr-defined]
+
+    metrics = execute(run, on_tick=on_tick)
+    run.backend.close()
+    failure = metrics.get("failure") or ""
+    assert slid and "the carton slipped in its hand" in failure, failure
+    assert before[0] < PourSettings().slip_tolerance / 2, before  # the grip's views before the slide
+    after = phases[phases.index("tilt"):]
+    assert "pour" not in after and "untilt" in after  # never held over the cup: tilted back at once
+    stop = run.controller.task.steps[-1].events  # type: ignore[attr-defined]
+    stopped_at = next(t for t, event in stop if event.startswith("stopped"))
+    assert stopped_at - slid["at"] < 0.5, (stopped_at, slid)  # three views at 30 Hz, and the perception's delay

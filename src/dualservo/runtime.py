@@ -98,6 +98,7 @@ class Controller:
         self._ticks = 0
         self._last_time: float | None = None  # of the last tick's readings [s]
         self._image_seconds = 0.0  # of this tick: drawing the images of a frame before perceiving it
+        self._carried: dict[str, tuple[Side, np.ndarray]] = {}  # held objects: (hand, T_tcp_object), last tick
 
     def close(self) -> None:
         """Stop the perception worker."""
@@ -124,6 +125,8 @@ class Controller:
         forces = self.arms.sense(self.now, now, reading.wrenches)
         output = self.task.step(TickContext(now, q, estimate, forces, self.gaze.arrived(q, now), self.table))
         self._wants_table = output.wants_table
+        self._carried = {name: (side, output.held[side]) for side, name in output.held_objects.items()
+                         if side in output.held}
         self.arms.tare(self.now, output.tare, reading.wrenches)
         hands = {side: estimate.hands[side].T_world_tcp for side in SIDES}
         steps = self.arms.step(self.now, output.arm_targets, hands, forces, output.force_mode, output.feedforward,
@@ -186,7 +189,11 @@ class Controller:
             capture = self.capture
         wanted = self.estimator.wanted()
         focus = self._focus(wanted, estimates) if capture is not None else None
-        self.pipeline.submit(self._ticks, frame, wanted, priors, capture, table_height, focus)
+        held = {}
+        if capture is not None:  # each carried object where its hand holds it at the capture (eq. 6)
+            for name, (side, T_tcp_object) in self._carried.items():
+                held[name] = np.array(self.estimator.hands[side].estimate(capture).T_world_tcp) @ T_tcp_object
+        self.pipeline.submit(self._ticks, frame, wanted, priors, capture, table_height, focus, held)
 
     def _use(self, percept: Percept, capture: KinematicState | None) -> tuple[Percept, frozenset[Side]]:
         """A percept's effects: the eyes' health, the counter's edge, and the visual update of the estimates."""

@@ -10,7 +10,7 @@ which visual feedback it takes (the paper's, or a baseline's).
 from __future__ import annotations
 
 from collections.abc import Iterable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -20,6 +20,7 @@ from dualservo.estimation.modes import VISION_MODES, VisionMode
 from dualservo.estimation.objects import ObjectEstimate, ObjectTracker
 from dualservo.estimation.settings import EstimationSettings
 from dualservo.model.nominal import KinematicState, NominalModel
+from dualservo.perception.objects import HeldView
 from dualservo.perception.perceiver import Percept
 from dualservo.robot.profile import SIDES, Side
 
@@ -31,6 +32,7 @@ class Estimate:
     time: float  # [s]
     hands: dict[Side, HandEstimate]
     objects: dict[str, ObjectEstimate]  # only objects seen at least once
+    held: dict[str, HeldView] = field(default_factory=dict)  # the latest view of each held object against its hand
 
 
 @dataclass(frozen=True, slots=True)
@@ -52,6 +54,7 @@ class StateEstimator:
         self.hands = {side: HandEstimator(nominal, side, settings) for side in SIDES}
         self.objects = {name: ObjectTracker(name, settings) for name in objects}
         self._fixed_now: set[Side] = set()
+        self.held_views: dict[str, HeldView] = {}  # per held object, its latest view (vision's check of the grip)
 
     def wanted(self) -> list[str]:
         """The objects to perceive in the next frame (``objects-once``: only those not yet located)."""
@@ -71,6 +74,7 @@ class StateEstimator:
         for side, k in allocation.assigned.items():
             self.hands[side].fix(capture, percept.capture_time, detections[k])
             self._fixed_now.add(side)
+        self.held_views.update(percept.held)
         used = set()
         for name, observation in percept.objects.items():
             if name in self.objects and self.objects[name].observe(observation, percept.capture_time):
@@ -98,4 +102,4 @@ class StateEstimator:
         """Eq. (2) for both hands and the object tracks, at the readings (state ``now``) of ``time``."""
         hands = {side: hand.estimate(now, side in self._fixed_now) for side, hand in self.hands.items()}
         self._fixed_now.clear()
-        return Estimate(time, hands, self.object_estimates(time))
+        return Estimate(time, hands, self.object_estimates(time), dict(self.held_views))

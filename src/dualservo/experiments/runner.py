@@ -232,7 +232,10 @@ class Run:
             "spilled": count.spilled if count is not None else 0,
             "in_carton": count.in_carton if count is not None else total,
             "cup_max_tilt_deg": round(float(tilts.max()), 2),
-            "max_slip_mm": round(getattr(pour, "max_slip", 0.0) * 1e3, 1),
+            "max_slip_mm": round(getattr(pour, "max_slip", 0.0) * 1e3, 1),  # the largest change from how it sat
+            # how far out of where its hand holds it vision saw each object when the bring began (the grip settled)
+            "grip_offset_mm": {name: round(v * 1e3, 1) for name, v in
+                               (pour.grip_offsets() if hasattr(pour, "grip_offsets") else {}).items()},
         }
 
     def peak_contact_forces(self) -> dict[Side, float]:

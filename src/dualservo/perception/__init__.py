@@ -4,7 +4,7 @@ from dualservo.perception.camera import PinholeCamera, StereoPair, camera_from_s
 from dualservo.perception.head_eye import HeadEyeCalibration, HeadEyeModel, load_head_eye
 from dualservo.perception.health import StereoHealth
 from dualservo.perception.markers import MarkerCandidate, MarkerDetector
-from dualservo.perception.objects import ObjectObservation
+from dualservo.perception.objects import HeldView, ObjectObservation
 from dualservo.perception.perceiver import Percept, Perception
 from dualservo.perception.settings import ColourClass, PerceptionSettings
 
@@ -12,6 +12,7 @@ __all__ = [
     "ColourClass",
     "HeadEyeCalibration",
     "HeadEyeModel",
+    "HeldView",
     "MarkerCandidate",
     "MarkerDetector",
     "ObjectObservation",

@@ -18,7 +18,7 @@ from dualservo.objects import ObjectCatalog
 from dualservo.perception.camera import StereoPair
 from dualservo.perception.head_eye import HeadEyeModel
 from dualservo.perception.markers import MarkerCandidate, MarkerDetector
-from dualservo.perception.objects import ObjectLocalizer, ObjectObservation, make_localizers
+from dualservo.perception.objects import HeldView, ObjectLocalizer, ObjectObservation, make_localizers
 from dualservo.perception.regions import Box, Focus, search_regions
 from dualservo.perception.segmentation import Segmentation, valid_image
 from dualservo.perception.settings import ColourClass, PerceptionSettings
@@ -44,6 +44,7 @@ class Percept:
     # objects seen in both eyes whose fit was rejected only for its residual: the residual [px] (see ObjectLocalizer)
     rejected_fits: dict[str, float] = field(default_factory=dict)
     image_seconds: float = 0.0  # [s] waiting for the images (a simulator draws them when first looked at)
+    held: dict[str, HeldView] = field(default_factory=dict)  # held objects seen against their hands' poses
 
 
 class Perception:
@@ -78,8 +79,12 @@ class Perception:
 
     def perceive(self, frame: StereoFrame, objects: Iterable[str] | None = None,
                  priors: Mapping[str, np.ndarray] | None = None, capture: KinematicState | None = None,
-                 table_height: float | None = None, focus: Focus | None = None) -> Percept:
+                 table_height: float | None = None, focus: Focus | None = None,
+                 held: Mapping[str, np.ndarray] | None = None) -> Percept:
         """Markers and the named objects (default all) in ``frame``; ``priors`` help label partial views.
+
+        ``held``: objects carried by a hand, at the pose the hand predicts (eq. 6); they are not fitted as
+        objects on the table but checked against that pose (:class:`HeldView`).
 
         ``capture`` is the kinematic state of the frame's capture readings, if the caller has it.
         With ``table_height`` [m] the counter's edge is found too, cast onto that height. With ``focus`` (and
@@ -112,7 +117,13 @@ class Perception:
         found: dict[str, ObjectObservation] = {}
         rejected: dict[str, float] = {}
         names = list(self.localizers) if objects is None else list(objects)
-        for name in names:
+        carried = dict(held or {})
+        views = {}
+        for name, T_held in carried.items():
+            view = self.localizers[name].held_view(segmentations, stereo, T_held, frame.capture_time)
+            if view is not None:
+                views[name] = view
+        for name in (n for n in names if n not in carried):
             prior = priors.get(name) if priors else None
             localizer = self.localizers[name]
             localizer.rejected_fit_px = None
@@ -123,4 +134,4 @@ class Perception:
                 rejected[name] = localizer.rejected_fit_px
         table = self.table.detect(segmentations, stereo, table_height) if table_height is not None else None
         return Percept(frame.capture_time, frame.sequence, stereo, tuple(markers), found, usable,
-                       time.perf_counter() - start - image_seconds, mismatch, table, rejected, image_seconds)
+                       time.perf_counter() - start - image_seconds, mismatch, table, rejected, image_seconds, views)

@@ -67,7 +67,8 @@ class PerceptionPipeline:
         return self._in_flight is not None
 
     def submit(self, tick: int, frame: StereoFrame, wanted: list[str], priors: Mapping[str, np.ndarray],
-               capture: KinematicState | None, table_height: float | None, focus: Focus | None) -> None:
+               capture: KinematicState | None, table_height: float | None, focus: Focus | None,
+               held: Mapping[str, np.ndarray] | None = None) -> None:
         """Perceive a frame delivered at ``tick`` (:meth:`Perception.perceive`'s arguments; ``capture`` must not
         change until the percept is taken); take the percept in flight first with :meth:`take`."""
         if self._in_flight is not None:
@@ -75,9 +76,9 @@ class PerceptionPipeline:
         start = time.perf_counter()
         percept = None
         if self._process is not None and self._process.ready():
-            self._process.submit(frame, wanted, priors, table_height, focus)
+            self._process.submit(frame, wanted, priors, table_height, focus, held)
         else:  # inline, or while the process is still starting: the percept is the same
-            percept = self.perception.perceive(frame, wanted, priors, capture, table_height, focus)
+            percept = self.perception.perceive(frame, wanted, priors, capture, table_height, focus, held)
         self.loop_seconds += time.perf_counter() - start
         self._in_flight = _InFlight(tick + self.delay_ticks, percept, capture)
 

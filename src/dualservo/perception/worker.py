@@ -66,11 +66,11 @@ def _serve(requests: Connection, replies: Connection) -> None:
             break
         if request is None:
             break
-        capture_time, q_capture, sequence, pictures, wanted, priors, table_height, focus = request
+        capture_time, q_capture, sequence, pictures, wanted, priors, table_height, focus, held = request
         left, right = pictures if pictures is not None else (images[0], images[1])
         try:
             frame = StereoFrame(left, right, capture_time, q_capture, sequence)
-            reply: Percept | str = perception.perceive(frame, wanted, priors, None, table_height, focus)
+            reply: Percept | str = perception.perceive(frame, wanted, priors, None, table_height, focus, held)
         except Exception:  # reported in the loop, which raises it
             reply = traceback.format_exc()
         send(replies, reply)
@@ -104,7 +104,8 @@ class PerceptionProcess:
         return bool(started)
 
     def submit(self, frame: StereoFrame, wanted: list[str], priors: Mapping[str, np.ndarray],
-               table_height: float | None, focus: Focus | None) -> None:
+               table_height: float | None, focus: Focus | None,
+               held: Mapping[str, np.ndarray] | None = None) -> None:
         """Send a frame to perceive (once :meth:`ready`)."""
         left, right = frame.left, frame.right
         pictures = None
@@ -114,7 +115,7 @@ class PerceptionProcess:
         else:  # not what a camera gives: sent as they are, for perception to judge
             pictures = (left, right)
         send(self._helper.requests, (frame.capture_time, frame.q_capture, frame.sequence, pictures, wanted,
-                                    dict(priors), table_height, focus))
+                                    dict(priors), table_height, focus, dict(held or {})))
 
     def result(self) -> Percept:
         reply = self._helper.receive()

@@ -48,6 +48,7 @@ class TaskOutput:
     # Hands that carry an object (decoupled manipulation, IV-E): T_tcp_object, the object held in the hand (eq. 6).
     # Their arm targets are then the object's desired pose (eq. 7), and the servo moves the object's frame.
     held: dict[Side, np.ndarray] = field(default_factory=dict)
+    held_objects: dict[Side, str] = field(default_factory=dict)  # what those hands carry: vision checks it there
     guided: bool = False  # a person guides the arms (zero-force teaching, IV-C): command them no motion
     done: bool = False
     failure: str | None = None  # why the task gave up

@@ -39,8 +39,9 @@ follows the cup.
 Beyond the paper: if the cup is not where it should be (farther than
 ``cup_tolerance`` from its target) while the carton is tipped, the carton turns
 back upright and the task stops with the reason; and when vision sees a held
-object away from where its hand holds it (``slip_tolerance``, ``slip_frames``
-frames in a row), it has slipped: the same.
+object move in its hand (its blob against its silhouette at the held pose,
+``perception.objects.HeldView``: ``slip_tolerance`` further out than when the
+bring began, ``slip_frames`` views in a row), it has slipped: the same.
 """
 
 from __future__ import annotations
@@ -90,8 +91,10 @@ class DecoupledPour:
         self.motions: dict[Side, Motion] = {}
         self.failure: str | None = None
         self.slipped = 0  # fresh frames in a row that saw a held object away from its hand
-        self._checked: dict[str, float] = {}  # per object, the capture time of the last fix compared
-        self.max_slip = 0.0  # [m] the largest such distance seen (for people)
+        self._checked: dict[str, float] = {}  # per object, the capture time of the last view compared
+        self._first_views: dict[str, list[float]] = {}  # per object, its first views of the bring [m]
+        self.bring_started = np.inf  # [s]
+        self.max_slip = 0.0  # [m] the largest change from the reference seen (for people)
         self.cup_error = 0.0  # [m] the cup's distance from its target now
         self.events: list[tuple[float, str]] = []
         self._q = np.zeros(0)  # the tick's encoder readings (for the platform's pose)
@@ -138,7 +141,7 @@ class DecoupledPour:
             relative = np.linalg.solve(self.motions[self.cup_side].end, targets[self.carton_side])
             targets[self.carton_side] = objects[self.cup_side] @ relative
         self.cup_error = distance(objects[self.cup_side][:3, 3], targets[self.cup_side][:3, 3])
-        slipped = self._watch_slip(estimate, objects)
+        slipped = self._watch_slip(estimate)
         if self.phase in _TIPPED and self.failure is None:
             if self.cup_error > s.cup_tolerance:
                 self._stop(t, f"the {self.cup} is {self.cup_error * 1e3:.0f} mm from where it should be: "
@@ -154,7 +157,8 @@ class DecoupledPour:
         output = self._output(targets, {side: self.motions[side].twist(t - self.phase_started) for side in SIDES})
         if self.phase == "done" and self.failure is not None:
             return TaskOutput(output.phase, arm_targets=output.arm_targets, gaze=output.gaze, hands=output.hands,
-                              force_mode=output.force_mode, held=output.held, failure=self.failure)
+                              force_mode=output.force_mode, held=output.held, held_objects=output.held_objects,
+                              failure=self.failure)
         return output
 
     def _start(self, context: TickContext) -> TaskOutput:
@@ -179,6 +183,7 @@ class DecoupledPour:
     def _next(self, time: float) -> None:
         following = _NEXT[self.phase]
         if following == "bring":
+            self.bring_started = time
             self._tare = True  # the objects hang in the hands now: their weight is the sensors' new zero
             T_world_cup = self.platform_pose(self._q) @ self.T_platform_cup
             self._begin("bring", time, {self.cup_side: T_world_cup,
@@ -197,18 +202,30 @@ class DecoupledPour:
         now = {side: self.motions[side].at(time - self.phase_started) for side in SIDES}
         self._begin_carton("back" if self.phase == "tip" else "untilt", time, starts=now)
 
-    def _watch_slip(self, estimate: Estimate, objects: dict[Side, np.ndarray]) -> str | None:
-        """A held object seen by vision (a new fix, each counted once) away from where its hand holds it, in
-        ``slip_frames`` fixes in a row."""
+    def _watch_slip(self, estimate: Estimate) -> str | None:
+        """A held object seen slipping in its hand: ``slip_frames`` new views in a row in which it sticks out of
+        where its hand holds it ``slip_tolerance`` further than it did at the start of the bring.
+
+        Vision sees a held object against its silhouette at the held pose (``estimate.held``). How it sits in the
+        grip is measured visually from the raise on: lifting, the fingers settle on the object (the cup sinks about
+        a centimetre in them). So the first ``slip_reference_views`` views of the bring set each object's
+        reference, and a slip is a change from it. Each view is counted once.
+        """
         worst, name = 0.0, ""
         fresh = False
-        for side, obj in ((self.cup_side, self.cup), (self.carton_side, self.carton)):
-            seen = estimate.objects.get(obj)
-            if seen is None or seen.last_seen <= max(self.started, self._checked.get(obj, -np.inf)):
+        for obj in (self.cup, self.carton):
+            view = estimate.held.get(obj)
+            if view is None or view.capture_time <= self._checked.get(obj, -np.inf):
                 continue
-            self._checked[obj] = seen.last_seen
+            self._checked[obj] = view.capture_time
+            if view.capture_time < self.bring_started:
+                continue
+            first = self._first_views.setdefault(obj, [])
+            if len(first) < self.settings.slip_reference_views:
+                first.append(view.outside_m)
+                continue
             fresh = True
-            gap = distance(seen.position, objects[side][:3, 3])
+            gap = view.outside_m - float(np.median(first))
             if gap > worst:
                 worst, name = gap, obj
         if not fresh:
@@ -216,9 +233,14 @@ class DecoupledPour:
         self.max_slip = max(self.max_slip, worst)
         self.slipped = self.slipped + 1 if worst > self.settings.slip_tolerance else 0
         if self.slipped >= self.settings.slip_frames:
-            return (f"the {name} slipped in its hand: seen {worst * 1e3:.0f} mm from where the hand holds it, "
-                    f"{self.slipped} frames in a row")
+            return (f"the {name} slipped in its hand: seen {worst * 1e3:.0f} mm further out of where the hand holds "
+                    f"it than when it was lifted, {self.slipped} views in a row")
         return None
+
+    def grip_offsets(self) -> dict[str, float]:
+        """[m] per held object, how far vision saw it sticking out of where its hand holds it when the bring began
+        (its reference for slips); for people."""
+        return {name: float(np.median(views)) for name, views in self._first_views.items() if views}
 
     def _output(self, targets: dict[Side, np.ndarray], twists: dict[Side, np.ndarray] | None = None) -> TaskOutput:
         """The targets with their motions' twists as feedforward. While raising, the wrist sensors feel the
@@ -228,5 +250,6 @@ class DecoupledPour:
         tare, self._tare = (frozenset(SIDES) if self._tare else frozenset()), False
         return TaskOutput(self.phase, arm_targets=dict(targets), gaze=point_area(centre, "objects"),
                           hands={side: 1.0 for side in SIDES}, force_mode="off" if self.phase == "raise" else "safety",
-                          held=dict(self.held), tare=tare, feedforward=dict(twists or {}),
+                          held=dict(self.held), held_objects={self.cup_side: self.cup, self.carton_side: self.carton},
+                          tare=tare, feedforward=dict(twists or {}),
                           done=self.phase == "done" and self.failure is None)

@@ -132,16 +132,20 @@ class PourSettings:
     settle_tolerance: float = 0.01  # [m] an object within this of its motion's end may go on to the next phase
     settle_timeout_s: float = 3.0  # [s] longer than this after a motion's end without settling: go on anyway
     cup_tolerance: float = 0.02  # [m] the cup farther than this from where it should be: tilt back, stop pouring
-    slip_tolerance: float = 0.012  # [m] vision sees a held object this far from where its hand holds it: slipped
-    slip_frames: int = 3  # ... in this many frames in a row
+    # [m] vision sees a held object this much further out of where its hand holds it than when the bring began
+    # (the grip as it settled after lifting): it slipped ...
+    slip_tolerance: float = 0.012
+    slip_frames: int = 3  # ... in this many new views in a row
+    slip_reference_views: int = 5  # the views at the start of the bring that set how the object sits in the grip
 
     def __post_init__(self) -> None:
         for name in ("raise_s", "bring_s", "tip_s", "tilt_s", "pour_s", "untilt_s", "hold_s", "settle_tolerance",
                      "settle_timeout_s", "cup_tolerance", "slip_tolerance"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be positive")
-        if self.raise_height < 0 or self.slip_frames < 1:
-            raise ValueError("raise_height must not be negative and slip_frames must be at least 1")
+        if self.raise_height < 0 or self.slip_frames < 1 or self.slip_reference_views < 1:
+            raise ValueError("raise_height must not be negative, slip_frames and slip_reference_views must be at "
+                             "least 1")
 
 
 @dataclass(frozen=True, slots=True)

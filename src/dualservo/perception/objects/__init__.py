@@ -1,7 +1,7 @@
 """Object localization: one localizer per object model, all returning :class:`ObjectObservation`."""
 
 from dualservo.objects import ObjectCatalog
-from dualservo.perception.objects.base import ObjectLocalizer, ObjectObservation
+from dualservo.perception.objects.base import HeldView, ObjectLocalizer, ObjectObservation
 from dualservo.perception.objects.silhouette import CartonLocalizer, CupLocalizer
 from dualservo.perception.objects.wok import WokLocalizer
 from dualservo.perception.settings import PerceptionSettings
@@ -16,4 +16,4 @@ def make_localizers(settings: PerceptionSettings, catalog: ObjectCatalog) -> dic
     }
 
 
-__all__ = ["ObjectLocalizer", "ObjectObservation", "make_localizers"]
+__all__ = ["HeldView", "ObjectLocalizer", "ObjectObservation", "make_localizers"]

@@ -43,6 +43,22 @@ class ObjectObservation:
         return self.T_world_object is not None
 
 
+@dataclass(frozen=True, slots=True)
+class HeldView:
+    """A held object seen against where its hand holds it (beyond the paper: a slip is seen).
+
+    Fingers hide part of a held object, and it need not stand upright, so it is not fitted as an object on the
+    table is. Instead its silhouette at the pose its hand predicts (eq. 6) is drawn in each image, and the
+    colour blob must lie inside it: what sticks out is where the object is and the hand says it is not.
+    """
+
+    name: str
+    capture_time: float  # [s]
+    outside_m: float  # [m] how far the blob reaches beyond the predicted silhouette (robust largest), at the
+    # object's depth; 0 when it lies wholly inside
+    images: frozenset[Side]  # the images that saw it
+
+
 def pose_from_parameters(p: np.ndarray) -> np.ndarray:
     """(4, 4) pose from the fit's parameters (x, y, z [m], yaw [rad]): upright on a level table."""
     return planar_pose(p[0], p[1], p[3], p[2])
@@ -132,6 +148,11 @@ class ObjectLocalizer(ABC):
 
     def extent(self) -> Extent | None:
         """Its colour and the model points its image spans (for search boxes); None: search the whole image."""
+        return None
+
+    def held_view(self, segmentations: dict[Side, Segmentation | None], stereo: StereoPair,
+                  T_world_object: np.ndarray, capture_time: float) -> HeldView | None:
+        """The object as seen against the pose its hand predicts; None: not seen, or this object cannot say."""
         return None
 
     @abstractmethod

@@ -16,6 +16,7 @@ from dualservo.geometry import wrap_angle, yaw
 from dualservo.objects import CartonModel, CupModel
 from dualservo.perception.camera import PinholeCamera, StereoPair
 from dualservo.perception.objects.base import (
+    HeldView,
     ObjectLocalizer,
     ObjectObservation,
     blob_features,
@@ -100,6 +101,38 @@ class SilhouetteLocalizer(ObjectLocalizer):
         T = pose_from_parameters(parameters)
         return ObjectObservation(self.name, T, {"body": T[:3, 3] + T[:3, 2] * self.centre_height},
                                  frozenset(seen), rms, quality(len(seen), rms, self.settings.stereo_error_px))
+
+    HELD_POINTS = 120  # blob outline points checked against the predicted silhouette, at most
+    HELD_QUANTILE = 0.9  # of their distances outside it: a few noisy edge pixels do not count
+
+    def held_view(self, segmentations: dict[Side, Segmentation | None], stereo: StereoPair,
+                  T_world_object: np.ndarray, capture_time: float) -> HeldView | None:
+        """How far the object's blob reaches beyond its silhouette at the held pose, in each image; the larger.
+
+        The fingers and whatever else is in front only take pixels away from the blob, which keeps it inside
+        the silhouette; an object that slipped in the hand sticks out of it. The distance in pixels is taken to
+        metres at the object's depth.
+        """
+        T = np.asarray(T_world_object)
+        points = self.outline_O @ T[:3, :3].T + T[:3, 3]
+        worst, seen = 0.0, []
+        for side in SIDES:
+            blob = self._blob(segmentations[side])
+            if blob is None:
+                continue
+            camera = stereo.camera(side)
+            hull = cv2.convexHull(camera.project(points).astype(np.float32))
+            outline = blob.contour[:: max(1, len(blob.contour) // self.HELD_POINTS)]
+            inside = np.array([cv2.pointPolygonTest(hull, (float(u), float(v)), True) for u, v in outline])
+            outside_px = float(np.quantile(np.maximum(-inside, 0.0), self.HELD_QUANTILE))
+            depth = float(camera.to_camera(T[:3, 3] + T[:3, 2] * self.centre_height)[0, 2])
+            if depth <= 0:
+                continue
+            worst = max(worst, outside_px * depth / float(camera.K[0, 0]))
+            seen.append(side)
+        if not seen:
+            return None
+        return HeldView(self.name, capture_time, worst, frozenset(seen))
 
     def _outline_world(self, p: np.ndarray) -> np.ndarray:
         T = pose_from_parameters(np.r_[p, 0.0] if p.size == 3 else p)
