@@ -30,6 +30,7 @@ def main(scenes: int = 20, repeats: int = 20) -> None:
     focused = Perception(nominal, dataclasses.replace(settings.perception, focus=True), settings.objects)
     rng = np.random.default_rng(0)
     times, parts, focus_times = [], {"markers": 0, "objects": 0}, []
+    fitted_times, held_times = [], []  # the cup and the carton fitted on the table, or checked as held
     for _ in range(scenes):
         random_scene(backend, nominal, rng)
         frame = backend.read().stereo
@@ -48,6 +49,14 @@ def main(scenes: int = 20, repeats: int = 20) -> None:
             start = time.perf_counter()
             focused.perceive(frame, list(objects), focus=focus)
             focus_times.append(time.perf_counter() - start)
+        carried = {name: objects[name][0] for name in ("cup", "carton") if name in objects}
+        for _ in range(repeats if carried else 0):  # interleaved: the same frame, the same objects
+            start = time.perf_counter()
+            perception.perceive(frame, list(carried))
+            fitted_times.append(time.perf_counter() - start)
+            start = time.perf_counter()
+            perception.perceive(frame, [], held=carried)
+            held_times.append(time.perf_counter() - start)
     backend.close()
     ms = np.array(times) * 1e3
     print(f"full perception of a stereo pair (markers, wok, cup, carton), {scenes} scenes x {repeats}: "
@@ -56,6 +65,10 @@ def main(scenes: int = 20, repeats: int = 20) -> None:
     ms = np.array(focus_times) * 1e3
     print(f"  searching only around fresh predictions (perception.focus): median {np.median(ms):.2f} ms, "
           f"p90 {np.percentile(ms, 90):.2f} ms (goal 3 ms)")
+    fitted, held = np.array(fitted_times) * 1e3, np.array(held_times) * 1e3
+    print(f"  the cup and the carton, in the {len(fitted) // repeats} scenes that showed them, whole image, "
+          f"interleaved: fitted as objects on the table median {np.median(fitted):.2f} ms; checked as held "
+          f"against their poses (the pour's carrying) median {np.median(held):.2f} ms")
 
 
 if __name__ == "__main__":

@@ -114,24 +114,29 @@ class Perception:
         if left is not None and right is not None:
             markers = self.markers.detect(left, right, stereo)
             mismatch = self.markers.unmatched_epipolar_px
-        found: dict[str, ObjectObservation] = {}
-        rejected: dict[str, float] = {}
-        names = list(self.localizers) if objects is None else list(objects)
         carried = dict(held or {})
         views = {}
         for name, T_held in carried.items():
             view = self.localizers[name].held_view(segmentations, stereo, T_held, frame.capture_time)
             if view is not None:
                 views[name] = view
-        for name in (n for n in names if n not in carried):
-            prior = priors.get(name) if priors else None
+        names = [n for n in (self.localizers if objects is None else objects) if n not in carried]
+        found, rejected = self._localize(names, segmentations, stereo, priors)
+        table = self.table.detect(segmentations, stereo, table_height) if table_height is not None else None
+        return Percept(frame.capture_time, frame.sequence, stereo, tuple(markers), found, usable,
+                       time.perf_counter() - start - image_seconds, mismatch, table, rejected, image_seconds, views)
+
+    def _localize(self, names: list[str], segmentations: dict[Side, Segmentation | None], stereo: StereoPair,
+                  priors: Mapping[str, np.ndarray] | None) -> tuple[dict[str, ObjectObservation], dict[str, float]]:
+        """The named objects where they stand (those seen), and the residuals of whole views rejected for them."""
+        found: dict[str, ObjectObservation] = {}
+        rejected: dict[str, float] = {}
+        for name in names:
             localizer = self.localizers[name]
             localizer.rejected_fit_px = None
-            observation = localizer.localize(segmentations, stereo, prior)
+            observation = localizer.localize(segmentations, stereo, priors.get(name) if priors else None)
             if observation is not None:
                 found[name] = observation
             elif localizer.rejected_fit_px is not None:
                 rejected[name] = localizer.rejected_fit_px
-        table = self.table.detect(segmentations, stereo, table_height) if table_height is not None else None
-        return Percept(frame.capture_time, frame.sequence, stereo, tuple(markers), found, usable,
-                       time.perf_counter() - start - image_seconds, mismatch, table, rejected, image_seconds, views)
+        return found, rejected

@@ -203,14 +203,9 @@ class DecoupledPour:
         self._begin_carton("back" if self.phase == "tip" else "untilt", time, starts=now)
 
     def _watch_slip(self, estimate: Estimate) -> str | None:
-        """A held object seen slipping in its hand: ``slip_frames`` new views in a row in which it sticks out of
-        where its hand holds it ``slip_tolerance`` further than it did at the start of the bring.
-
-        Vision sees a held object against its silhouette at the held pose (``estimate.held``). How it sits in the
-        grip is measured visually from the raise on: lifting, the fingers settle on the object (the cup sinks about
-        a centimetre in them). So the first ``slip_reference_views`` views of the bring set each object's
-        reference, and a slip is a change from it. Each view is counted once.
-        """
+        """A held object slipping: ``slip_frames`` new views in a row (``estimate.held``) in which it sticks out of
+        where its hand holds it ``slip_tolerance`` further than in the first ``slip_reference_views`` views of the
+        bring (lifting, the fingers settle on it: the cup sinks about a centimetre). Each view counts once."""
         worst, name = 0.0, ""
         fresh = False
         for obj in (self.cup, self.carton):
