@@ -83,9 +83,10 @@ def _markdown(summary: dict[str, Any], header: dict[str, Any], plots: list[str])
     if any("pour" in m for m in summary["modes"].values()):
         lines += ["", "## The pour", "",
                   "Per trial, from the simulator's count of the juice's particles at the end: *poured fraction* = in "
-                  "the cup / out of the carton; the cup's largest tilt at any time; the largest distance at which "
-                  "vision saw a held object from where its hand holds it (slip). Median / p90 / max over all "
-                  "trials (one that never poured counts as 0 poured).", "",
+                  "the cup / out of the carton; the cup's largest tilt at any time; *slip*: the most that vision "
+                  "saw a held object stick out of where its hand holds it beyond how it sat when the bring began "
+                  "(before 2026-12-17: its distance from there in whole fits, which never came). Median / p90 / "
+                  "max over all trials (one that never poured counts as 0 poured).", "",
                   "| mode | n | poured fraction | in the cup | spilled | left in the carton | cup tilt [°] | "
                   "slip [mm] |", "|---|---|---|---|---|---|---|---|"]
         for mode, m in summary["modes"].items():
