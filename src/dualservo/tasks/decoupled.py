@@ -83,14 +83,14 @@ class DecoupledPour:
         self.spout = shared_point(self.T_cup_carton["ready"], self.T_cup_carton["pour"])  # the carton turns about it
         self.phase = "raise"
         self.held: dict[Side, np.ndarray] = {}  # T_tcp_object per hand
-        in_hand = {side: taught.hand(side).held for side in SIDES}
-        # T_object_tcp with the fingers closed, if taught
-        self.taught_held = {side: (None if pose is None else pose.matrix) for side, pose in in_hand.items()}
+        in_hand = {side: taught.hand(side).held for side in SIDES}  # T_object_tcp with the fingers closed, if taught
+        self.taught_held = {side: (None if pose is None else np.linalg.inv(pose.matrix))
+                            for side, pose in in_hand.items()}  # T_tcp_object
         self.started = 0.0
         self.phase_started = 0.0
         self.motions: dict[Side, Motion] = {}
         self.failure: str | None = None
-        self.slipped = 0  # fresh frames in a row that saw a held object away from its hand
+        self.slipped = 0  # new views in a row that saw a held object slipped
         self._checked: dict[str, float] = {}  # per object, the capture time of the last view compared
         self._first_views: dict[str, list[float]] = {}  # per object, its first views of the bring [m]
         self.bring_started = np.inf  # [s]
@@ -169,7 +169,7 @@ class DecoupledPour:
         for side in SIDES:
             taught = self.taught_held[side]
             if taught is not None:
-                self.held[side] = np.linalg.inv(taught)
+                self.held[side] = taught
                 continue
             T_hand = np.array(estimate.hands[side].T_world_tcp)
             self.held[side] = np.linalg.solve(T_hand, np.array(estimate.objects[objects[side]].T_world_object))
