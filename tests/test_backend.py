@@ -199,13 +199,16 @@ def test_platform_odometry_drifts_from_truth_by_the_slip(profile: RobotProfile) 
 
 
 def test_leaving_out_what_a_camera_cannot_see_draws_the_same_pixels(profile: RobotProfile) -> None:
-    """Oracle: the same scene drawn with every geom. The head turns and the platform drives, so the views sweep
-    over the kitchen, the objects and the robot's own arms; every eye image and the people's camera must be the
-    same pixel for pixel, while about half of the geoms are left out of each eye image."""
+    """Oracle: the same scene drawn as MuJoCo draws it, every geom and its haze. The head turns and the platform
+    drives, so the views sweep over the kitchen, the objects and the robot's own arms; every eye image and the
+    people's camera must be the same pixel for pixel, while about half of the geoms are left out of each eye
+    image."""
     sim = SimBackend(load_settings(overrides={"seed": 7}, defaults=SCENARIOS["wok"].scene()), profile)
     eye = profile.cameras["left"]
     culled, full = (Renderer(sim.model, eye.width, eye.height, eyes=True, cull=c) for c in (True, False))
     people = {c: Renderer(sim.model, 320, 240, cull=c) for c in (True, False)}
+    for renderer in (full, people[False]):
+        renderer._renderer.scene.flags[mujoco.mjtRndFlag.mjRND_HAZE] = 1  # MuJoCo's default
     command, seen, left_out = _moving_head(profile), [], []
     for step in range(60):
         sim.send(command)

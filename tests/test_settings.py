@@ -84,11 +84,12 @@ def test_a_bad_command_line_is_one_line_and_writes_nothing(tmp_path: Path, words
     assert not out.exists()
 
 
-def test_a_fault_after_the_run_s_end_is_named_before_the_run(tmp_path: Path) -> None:
+@pytest.mark.parametrize("command", [["run", "wok"], ["evaluate", "wok", "--trials", "1"]])
+def test_a_fault_after_the_run_s_end_is_named_before_the_run(tmp_path: Path, command: list[str]) -> None:
     path = tmp_path / "late.toml"
     path.write_text('[[sim.faults]]\nkind = "drop_frames"\nstart_s = 8.0\nduration_s = 1.0\n')
     out = tmp_path / "out"
-    result = subprocess.run([sys.executable, "-m", "dualservo.cli", "run", "wok", "--settings", str(path),
+    result = subprocess.run([sys.executable, "-m", "dualservo.cli", *command, "--settings", str(path),
                              "--time-limit", "5", "--out", str(out)], capture_output=True, text=True, timeout=120)
     assert result.returncode == 2
     assert "sim.faults[0].start_s: 8 s is after the run's end (5 s)" in result.stderr

@@ -316,6 +316,12 @@ def evaluate(experiment: str, trials: int, first_seed: int, gap: str, calibrate:
         modes = tuple(m.strip() for m in mode_list.split(",") if m.strip())
     plan = EvaluationPlan(experiment, trials, first_seed, gap, calibrate, modes,
                           str(settings_path) if settings_path else None, time_limit, teach)
+    if settings_path is not None and not report_only:  # a bad settings file is named before any trial runs
+        from dualservo.experiments.runner import check_faults
+
+        scenario = _scenario(experiment)
+        check_faults(load_settings(settings_path, defaults=scenario.scene()),
+                     scenario.timeout_s if time_limit is None else min(time_limit, scenario.timeout_s))
     if workers is None:
         workers = os.cpu_count() or 1
     if workers < 1:

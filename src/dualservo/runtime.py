@@ -105,8 +105,12 @@ class Controller:
         if record is None:
             record = self._hold(reading, status)
         q = reading.q if safety.usable else safety.readings.last_q  # the last usable readings
-        command = safety.guarded(record.command, q) if q is not None else record.command
-        return dataclasses.replace(record, command=command, safety=safety.status)
+        # The record was made in this tick and no one holds it yet: it is completed in place, not copied (a
+        # frozen dataclass's replace() costs more than the guard).
+        if q is not None:
+            object.__setattr__(record, "command", safety.guarded(record.command, q))
+        object.__setattr__(record, "safety", safety.status)
+        return record
 
     def _hold(self, reading: SensorReading, status: SafetyStatus) -> TickRecord:
         """A tick in which the task waits and the robot holds still, the hands keeping their grip. Stopped with
@@ -115,6 +119,7 @@ class Controller:
         if frame is not None and frame.sequence != self._last_sequence:  # looked at: is the stream back?
             self._last_sequence = frame.sequence
             assert self.safety is not None
+            self._draw(frame)
             self.safety.frame(reading.time, frame)
         output = self._last_output
         command = Command.zero(self.profile, hands=output.hands)
@@ -176,15 +181,12 @@ class Controller:
         else:
             self._last_sequence = frame.sequence
             gated = not self.gaze.allows(frame.capture_time)
+            if not gated:
+                self._draw(frame)
             fresh = self.safety is None or self.safety.frame(reading.time, None if gated else frame)
             if gated or not fresh:  # turned away by the gate, or the same images again (safety/stream.py)
                 frame = None
         taken: tuple[Percept | None, frozenset[Side]] = (None, frozenset())
-        if frame is not None:
-            waiting = wallclock.perf_counter()
-            for side in SIDES:  # drawn now, in the loop, by a simulator that draws frames when first looked at
-                frame.image(side)
-            self._image_seconds += wallclock.perf_counter() - waiting
         if self.pipeline.due(self._ticks) or (frame is not None and self.pipeline.busy):
             taken = self._use(*self.pipeline.take())
         if frame is not None:
@@ -192,6 +194,14 @@ class Controller:
             if self.pipeline.due(self._ticks):  # no delay: used in the tick that delivered it
                 taken = self._use(*self.pipeline.take())
         return taken[0], taken[1], gated
+
+    def _draw(self, frame: StereoFrame) -> None:
+        """Have the frame's images drawn now, by a simulator that draws a frame when it is first looked at (the
+        time is the robot's, not the controller's: on a robot the images come drawn)."""
+        waiting = wallclock.perf_counter()
+        for side in SIDES:
+            frame.image(side)
+        self._image_seconds += wallclock.perf_counter() - waiting
 
     def _submit(self, frame: StereoFrame) -> None:
         estimates = self.estimator.object_estimates(frame.capture_time)

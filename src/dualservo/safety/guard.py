@@ -44,29 +44,44 @@ class CommandGuard:
         self._starts = begins[[n > 0 for n in sizes]]  # where each group with joints begins in that order
         self._group = np.repeat(np.arange(self._starts.size), [n for n in sizes if n])  # (k,) each joint's group
         self._splits = np.cumsum(sizes)[:-1]
-        self._speed = np.concatenate([np.asarray(v, dtype=float) for v in speeds])  # (k,) [rad/s]
+        self._per_speed = 1.0 / np.concatenate([np.asarray(v, dtype=float) for v in speeds])  # (k,) [s/rad]
         self._low, self._high = lower[self._index] + margin, upper[self._index] - margin
         self.max_twist = np.asarray(profile.platform.max_twist, dtype=float)
         self.report = GuardReport()
+        self.sent = np.zeros(self._index.size)  # the velocities that left last, in the order of ``_index``
 
     def apply(self, command: Command, q: np.ndarray, slow: float = 1.0) -> Command:
-        """``command`` within the limits at the encoder readings ``q``; ``slow`` (0..1] scales every motion."""
-        qd = np.concatenate([command.arms["left"], command.arms["right"], command.head, command.hip])
-        ratio = np.maximum.reduceat(np.abs(qd) / self._speed, self._starts)  # per group, of its fastest joint
+        """``command`` within the limits at the encoder readings ``q``; ``slow`` (0..1] scales every motion.
+
+        The velocities that leave are kept in :attr:`sent` (arms, head, hip: the guard's joint order)."""
+        qd = np.concatenate((command.arms["left"], command.arms["right"], command.head, command.hip))
+        ratio = np.abs(qd) * self._per_speed  # of each joint's speed limit
+        top = float(ratio.max())
         report = self.report
-        report.max_speed_ratio = max(report.max_speed_ratio, float(ratio.max()))
+        if top > report.max_speed_ratio:
+            report.max_speed_ratio = top
+        # where each joint would be after the horizon: inside its margins (nearly every tick), or moving back
+        # towards them (the bounds below never stop a joint that returns from beyond a margin)
+        ahead = q.take(self._index) + qd * self.horizon
+        twist = command.platform_twist
+        if slow == 1.0 and top <= 1.0 and float(((ahead - self._low) * (self._high - ahead)).min()) >= 0.0 \
+                and bool((np.abs(twist) <= self.max_twist).all()):
+            self.sent = qd
+            return command  # nothing to change
         q = q[self._index]
         low = np.minimum((self._low - q) / self.horizon, 0.0)
         high = np.maximum((self._high - q) / self.horizon, 0.0)
-        twist = command.platform_twist
-        inside = ratio.max() <= 1.0 and bool(np.all((qd >= low) & (qd <= high)))
-        if slow == 1.0 and inside and bool(np.all(np.abs(twist) <= self.max_twist)):
-            return command  # nothing to change (nearly every tick)
-        scale = np.where(ratio * slow > 1.0, slow / np.maximum(ratio, 1e-300), slow)[self._group]
+        if slow == 1.0 and top <= 1.0 and bool(np.all((qd >= low) & (qd <= high))) \
+                and bool(np.all(np.abs(twist) <= self.max_twist)):
+            self.sent = qd
+            return command  # beyond a margin, but going back: nothing to change
+        group = np.maximum.reduceat(ratio, self._starts)  # per group, of its fastest joint
+        scale = np.where(group * slow > 1.0, slow / np.maximum(group, 1e-300), slow)[self._group]
         scaled = qd * scale
         bounded = np.clip(scaled, low, high)
         report.max_limit_reduction = max(report.max_limit_reduction, float(np.max(np.abs(bounded - scaled))))
         report.ticks_limited += 1
+        self.sent = bounded
         left, right, head, hip = (freeze(part.copy()) for part in np.split(bounded, self._splits))
         return Command(arms={"left": left, "right": right}, head=head, hip=hip,
                        platform_twist=freeze(np.clip(twist * slow, -self.max_twist, self.max_twist)),

@@ -33,7 +33,7 @@ class ReadingCheck:
         self.last_time: float | None = None
         self.last_q: np.ndarray | None = None  # the last usable encoder readings
         self.commanded = np.zeros(servo.size)  # [rad] the travel all commands sent so far asked of the motors
-        self._commanded_then = self.commanded  # ... as of the last usable reading
+        self._expected: np.ndarray | None = None  # the last usable reading less the travel commanded by then
         self._qd = np.zeros(servo.size)  # [rad/s] the velocities sent last, held until the next tick
         self._tick_time: float | None = None
         self.moved_by_hand = np.zeros(servo.size, dtype=bool)  # joints a person guides now: they move uncommanded
@@ -42,19 +42,21 @@ class ReadingCheck:
         """What makes this reading unusable (empty: nothing); a usable one becomes the reference."""
         found = []
         time, q = reading.time, reading.q
-        if self._tick_time is not None and math.isfinite(time) and time > self._tick_time:
-            self.commanded = self.commanded + self._qd * (time - self._tick_time)
         if math.isfinite(time):
+            if self._tick_time is not None and time > self._tick_time:
+                self.commanded = self.commanded + self._qd * (time - self._tick_time)
             self._tick_time = time
-        if not math.isfinite(time):
+            if self.last_time is not None and time <= self.last_time:
+                found.append(f"clock did not advance ({time:.3f} s after {self.last_time:.3f} s)")
+        else:
             found.append(f"clock reads {time}")
-        elif self.last_time is not None and time <= self.last_time:
-            found.append(f"clock did not advance ({time:.3f} s after {self.last_time:.3f} s)")
+        qs = None
         if not math.isfinite(float(q @ q)):  # a NaN or an infinity anywhere (one dot product: cheap)
             bad = ~np.isfinite(q)
             found.append("encoder not finite: " + ", ".join(self.names[k] for k in np.flatnonzero(bad)))
         else:
-            found += self._implausible(q, time)
+            qs = q.take(self.servo)
+            found += self._implausible(qs)
         for side in SIDES:
             force, torque = reading.wrenches[side].force, reading.wrenches[side].torque
             squared = float(force @ force)
@@ -62,30 +64,35 @@ class ReadingCheck:
                 found.append(f"{side} wrist sensor not finite")
             elif squared > self.wrench_range**2:
                 found.append(f"{side} wrist sensor beyond its range ({math.sqrt(squared):.0f} N)")
-        if not found:
+        if not found and qs is not None:
             self.last_time, self.last_q = time, q
-            self._commanded_then = self.commanded
+            self._expected = qs - self.commanded  # + the travel commanded from now on: where the motors will be
         return found
 
     def sent(self, qd: np.ndarray) -> None:
-        """The velocities (all joints, (nq,)) that left in this tick's command: the motors follow them."""
-        self._qd = qd[self.servo]
+        """The velocities of the driven joints (``servo``'s order) that left in this tick's command: the motors
+        follow them."""
+        self._qd = qd
 
-    def _implausible(self, q: np.ndarray, time: float) -> list[str]:
-        qs = q[self.servo]
+    def _implausible(self, qs: np.ndarray) -> list[str]:
+        """Of the driven joints' readings ``qs``: beyond their limits, or far from where the motors were told to
+        go since the last usable reading."""
         found = []
-        outside = (qs < self.lower) | (qs > self.upper)
-        if outside.any():
-            found.append("encoder beyond its joint's limits: " + self._named(outside))
-        if self.last_q is not None:  # where the commands since the last usable reading took the motors
-            travel = self.commanded - self._commanded_then
-            jumped = (np.abs(qs - self.last_q[self.servo] - travel) > self.jump) & ~self.moved_by_hand
-            if jumped.any():
-                found.append("encoder jumped: " + self._named(jumped))
+        if float(((qs - self.lower) * (self.upper - qs)).min()) < 0.0:  # some joint outside [lower, upper]
+            found.append("encoder beyond its joint's limits: " + self._named((qs < self.lower) | (qs > self.upper)))
+        if self._expected is not None:
+            deviation = np.abs(qs - self._expected - self.commanded)
+            if float(deviation.max()) > self.jump:
+                jumped = (deviation > self.jump) & ~self.moved_by_hand
+                if jumped.any():
+                    found.append("encoder jumped: " + self._named(jumped))
         return found
 
     def _named(self, mask: np.ndarray) -> str:
         return ", ".join(self.names[self.servo[k]] for k in np.flatnonzero(mask))
+
+
+SAMPLE_S = 0.05  # [s] the stuck-joint check looks at most this often
 
 
 class StuckJoints:
@@ -104,6 +111,8 @@ class StuckJoints:
         """Stuck joints as of this (usable) reading; ``commanded``: the travel all commands so far asked
         (:attr:`ReadingCheck.commanded`)."""
         history = self._history
+        if history and time - history[-1][0] < SAMPLE_S:
+            return []  # checked at most every SAMPLE_S: detected that much later, at a tenth of the cost
         history.append((time, q[self.servo], commanded))
         while len(history) > 1 and history[1][0] <= time - self.window:
             history.popleft()

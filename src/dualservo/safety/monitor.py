@@ -41,7 +41,8 @@ class SafetyMonitor:
         # the joints the controller drives with velocities, in a command's order (arms, head, hip)
         self._driven = np.concatenate([profile.index(joints) for joints in (
             profile.arms["left"].joints, profile.arms["right"].joints, profile.head.joints, profile.hip.joints)])
-        servo = np.sort(self._driven)
+        self._to_servo = np.argsort(self._driven)  # a command's velocities, taken in ``servo``'s order
+        servo = self._driven[self._to_servo]
         self.readings = ReadingCheck(profile, lower, upper, servo, settings)
         arms = np.concatenate([profile.index(profile.arms[side].joints) for side in SIDES])
         self._arm_joints = np.isin(servo, arms)  # (k,) of the driven joints, the arms'
@@ -149,9 +150,7 @@ class SafetyMonitor:
     def guarded(self, command: Command, q: np.ndarray) -> Command:
         """The command that may leave: within every limit at the readings ``q``, slowed after a late tick."""
         sent = self.guard.apply(command, q, self._slow)
-        qd = np.zeros(self.profile.nq)
-        qd[self._driven] = np.concatenate([sent.arms["left"], sent.arms["right"], sent.head, sent.hip])
-        self.readings.sent(qd)
+        self.readings.sent(self.guard.sent[self._to_servo])
         return sent
 
     # --- state ---------------------------------------------------------------------------

@@ -14,7 +14,7 @@ import zlib
 
 from dualservo.robot.types import StereoFrame
 
-_STRIDE = 7  # the sampled grid: every 7th pixel of every 7th row (of 640 x 480: 6,300 pixels an image)
+_STRIDE = 13  # the sampled grid: every 13th pixel of every 13th row (of 640 x 480: 1,850 pixels an image)
 
 
 def fingerprint(frame: StereoFrame) -> int:
