@@ -189,6 +189,32 @@ def test_a_bad_fault_is_named_when_the_simulator_is_built(profile: RobotProfile,
         _backend(profile, fault).close()
 
 
+def test_a_fault_timed_from_a_phase_starts_when_the_robot_enters_it_and_only_the_first_time(
+        profile: RobotProfile) -> None:
+    """Oracle: the same NaN encoder timed in robot time, at the moment the phase came."""
+    timed = {"kind": "encoder_nan", "after": "approach", "start_s": 0.1, "duration_s": 0.05, "target": "elbow_l"}
+    elbow = profile.index(["elbow_l"])[0]
+    with _backend(profile, timed) as faulty:
+        for reading in _hold(faulty, 0.3):  # no phase told yet: no fault
+            assert np.isfinite(reading.q).all()
+        (_, start, end), = faulty.faults.windows()
+        assert np.isinf(start) and np.isinf(end)
+        began = faulty.time
+        faulty.faults.phase("grasp", began)  # another phase: nothing
+        faulty.faults.phase("approach", began)
+        (_, start, end), = faulty.faults.windows()
+        assert (start, end) == pytest.approx((began + 0.1, began + 0.15), abs=1e-12)
+        nan_times = []
+        for reading in _hold(faulty, 0.5):
+            faulty.faults.phase("approach", reading.time)  # entered again later: the window stays
+            if np.isnan(reading.q[elbow]):
+                nan_times.append(reading.time)
+            else:
+                assert not _inside(reading.time, start, end)
+        assert nan_times and all(_inside(t, start, end) for t in nan_times)
+        assert faulty.faults.windows()[0][1] == pytest.approx(began + 0.1, abs=1e-12)
+
+
 @pytest.mark.slow
 def test_the_fault_suite_in_brief_recovers_from_what_ends_and_stops_safely_on_what_does_not() -> None:
     """Three cases of `dualservo faults` (the CI's reduced form): a NaN encoder for 50 ms (the run still

@@ -17,7 +17,7 @@ from dualservo.robot.profile import SIDES
 from dualservo.settings import load_settings
 from dualservo.tasks.poses import TASKS_DIR, TaughtTask
 from dualservo.tasks.progress import ProgressMonitor
-from dualservo.tasks.reach import ArmReach, PlatformPlanner, _edge_distance
+from dualservo.tasks.reach import ArmReach, PlatformPlanner
 from dualservo.tasks.settings import ReachSettings, RecoverySettings
 
 PROFILE = load_profile("armar3")
@@ -75,8 +75,12 @@ def test_a_wok_too_deep_on_the_counter_is_reported_unreachable() -> None:
 
 def test_edge_distance_is_signed_by_the_side_of_the_counter() -> None:
     on_counter = np.array([0.7, 0.0, 0.9])
-    assert _edge_distance(np.array([0.1, 0.3, 0.0]), EDGE, on_counter) == pytest.approx(0.30)
-    assert _edge_distance(np.array([0.5, 0.3, 0.0]), EDGE, on_counter) == pytest.approx(-0.10)
+    assert EDGE.in_front(np.array([0.1, 0.3, 0.0]), on_counter) == pytest.approx(0.30)
+    assert EDGE.in_front(np.array([0.5, 0.3, 0.0]), on_counter) == pytest.approx(-0.10)
+    np.testing.assert_allclose(EDGE.towards_front(on_counter), [-1.0, 0.0], atol=1e-12)
+    flipped = TableEstimate(-math.pi / 2, EDGE.point)  # the same edge, the other way along it
+    assert flipped.in_front(np.array([0.1, 0.3, 0.0]), on_counter) == pytest.approx(0.30)
+    np.testing.assert_allclose(flipped.towards_front(on_counter), [-1.0, 0.0], atol=1e-12)
 
 
 def _watch(monitor: ProgressMonitor, errors: list[float], force: np.ndarray | None = None, dt: float = 0.01,
@@ -419,3 +423,65 @@ def test_no_platform_pose_from_afar_drives_closer_and_plans_again_before_it_give
     near = approach.step(context(0.08, 0.1))  # arrived at the closest candidate
     assert near.failure is not None and "planned again from close by" in near.failure and "45 mm short" in near.failure
     assert approach.planner.calls == [-0.92, 0.08]  # type: ignore[attr-defined]
+
+
+def _in_counter(p: np.ndarray, below: float = 0.045) -> bool:
+    """The hand at TCP ``p`` has part of it inside the counter as the simulator builds it: a top 4 cm thick whose
+    front edge is at x = 0.40 and top at 0.90, on a cabinet set 6 cm back. The hand is the segment from its TCP
+    down to its thumb, ``below`` under it."""
+    x, high, low = p[0], p[2], p[2] - below
+    top, bottom = EDGE.point[2], EDGE.point[2] - 0.04
+    in_top = x > EDGE.point[0] and low < top and high > bottom
+    return bool(in_top or (x > EDGE.point[0] + 0.06 and low < bottom))
+
+
+@pytest.mark.parametrize("clear_height", [0.10, 0.0])
+def test_a_hand_that_starts_low_in_front_of_the_counter_or_beneath_it_rises_clear_first(clear_height: float) -> None:
+    """Oracle: the counter's box (front edge at x = 0.40, top at 0.90, the EDGE the task sees) and hands that
+    move in straight lines at 0.1 m/s towards their targets. One hand starts below the top, 8 cm in front of
+    the edge (the fault suite's start near a singularity); the other beneath the top, 3 cm behind its edge. With
+    clearing their paths to the pre-poses never enter the counter; without it (clear_height 0) they do: the
+    check can fail."""
+    import dataclasses
+
+    from dualservo.estimation import Estimate, HandEstimate, ObjectEstimate
+    from dualservo.gaze import AttentionPlanner, FixationIK
+    from dualservo.gaze.settings import GazeSettings
+    from dualservo.perception import HeadEyeModel
+    from dualservo.tasks.base import TickContext
+    from dualservo.tasks.bimanual import BimanualGrasp
+    from dualservo.tasks.settings import GraspSettings
+
+    settings = dataclasses.replace(GraspSettings(), clear_height=clear_height)
+    grasp = BimanualGrasp(TAUGHT, settings, AttentionPlanner(FixationIK(NOMINAL, HeadEyeModel(NOMINAL)),
+                                                             GazeSettings()))
+    T_wok = planar_pose(0.58, 0.0, 0.0, 0.90)
+    start = {"left": (0.32, 0.35, 0.89), "right": (0.43, -0.30, 0.80)}
+    hands = {}
+    for side, p in start.items():
+        hands[side] = TAUGHT.targets(side, T_wok)[0].copy()
+        hands[side][:3, 3] = p
+    entered = {side: False for side in SIDES}
+    stages = set()
+    dt = 0.01
+    for k in range(int(20 / dt)):
+        t = k * dt
+        estimates = {side: HandEstimate(T, T, np.zeros(3), t, 0.0, 0.002, False) for side, T in hands.items()}
+        wok = ObjectEstimate("wok", T_wok, np.zeros(3), 0.0, t, 0.0, 0.002)
+        output = grasp.step(TickContext(t, PROFILE.posture("tucked"), Estimate(t, estimates, {"wok": wok}),
+                                        {s: np.zeros(3) for s in SIDES}, True, EDGE))
+        if output.phase == "grasp" or output.failure is not None:
+            break
+        for side, target in output.arm_targets.items():
+            if target is None:
+                continue
+            stages.add(output.stages[side])
+            step = target[:3, 3] - hands[side][:3, 3]
+            hands[side] = np.array(target)
+            hands[side][:3, 3] = target[:3, 3] - step + step * min(1.0, 0.1 * dt / max(np.linalg.norm(step), 1e-9))
+            entered[side] |= _in_counter(hands[side][:3, 3])
+    assert output.phase == "grasp", output.failure  # both at their pre-poses, on to the grasps
+    if clear_height:
+        assert "clear" in stages and not any(entered.values())
+    else:
+        assert "clear" not in stages and all(entered.values())

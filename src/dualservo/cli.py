@@ -347,7 +347,9 @@ def evaluate(experiment: str, trials: int, first_seed: int, gap: str, calibrate:
 @click.option("--workers", type=int, default=None, help="Local worker processes [default: the cores].")
 @click.option("--only", "only", default=None, metavar="CASE1,CASE2", help="Run only these cases of the suite.")
 @click.option("--list", "list_cases", is_flag=True, help="List the suite's cases and exit.")
-def faults(out: Path | None, workers: int | None, only: str | None, list_cases: bool) -> None:
+@click.option("--seed", type=click.IntRange(min=0), default=None,
+              help="Run every case on this seed's draw (robot, placements) [default: 3, a development seed].")
+def faults(out: Path | None, workers: int | None, only: str | None, list_cases: bool, seed: int | None) -> None:
     """The fault-injection suite: the wok and the pour with one fault each (sensors, stream, motors, pushes).
 
     Each case ends in success, a safe stop or a task that gave up, with its reason; the table says whether it
@@ -368,6 +370,10 @@ def faults(out: Path | None, workers: int | None, only: str | None, list_cases: 
     if out is None:
         raise click.UsageError("--out is needed (the folder for the report)")
     cases = select([n.strip() for n in only.split(",") if n.strip()] if only else None)
+    if seed is not None:
+        import dataclasses
+
+        cases = [dataclasses.replace(case, seed=seed) for case in cases]
     workers = workers if workers is not None else os.cpu_count() or 1
     if workers < 1:
         raise DualservoError(f"--workers must be at least 1, got {workers}")

@@ -6,12 +6,10 @@
                                     ├──▶ gaze: fixation IK, velocity law
                                     └──▶ platform servo (III-C)
 
-The controller only wires: each policy lives in its package. It holds the
-robot's profile and its own nominal model and never sees simulator state; it
-is built from :class:`~dualservo.controller_settings.ControllerSettings`, which
-hold nothing of the simulator. :func:`compose` is the one place where a
-controller and its task are put together, sharing one head-eye model and one
-fixation IK.
+The controller only wires: each policy lives in its package. It holds the robot's profile and its own nominal
+model and never sees simulator state; it is built from :class:`~dualservo.controller_settings.ControllerSettings`,
+which hold nothing of the simulator. :func:`compose` is the one place where a controller and its task are put
+together, sharing one head-eye model and one fixation IK.
 """
 
 from __future__ import annotations
@@ -105,16 +103,14 @@ class Controller:
         if record is None:
             record = self._hold(reading, status)
         q = reading.q if safety.usable else safety.readings.last_q  # the last usable readings
-        # The record was made in this tick and no one holds it yet: it is completed in place, not copied (a
-        # frozen dataclass's replace() costs more than the guard).
+        # completed in place: made this tick, held by no one yet (a frozen dataclass's replace() costs more)
         if q is not None:
             object.__setattr__(record, "command", safety.guarded(record.command, q))
         object.__setattr__(record, "safety", safety.status)
         return record
 
     def _hold(self, reading: SensorReading, status: SafetyStatus) -> TickRecord:
-        """A tick in which the task waits and the robot holds still, the hands keeping their grip. Stopped with
-        usable readings, a hand that a person pushes still gives way (IV-D)."""
+        """The task waits, the robot holds still, the hands keep their grip; stopped, a pushed hand gives way."""
         frame = reading.stereo
         if frame is not None and frame.sequence != self._last_sequence:  # looked at: is the stream back?
             self._last_sequence = frame.sequence
@@ -196,8 +192,7 @@ class Controller:
         return taken[0], taken[1], gated
 
     def _draw(self, frame: StereoFrame) -> None:
-        """Have the frame's images drawn now, by a simulator that draws a frame when it is first looked at (the
-        time is the robot's, not the controller's: on a robot the images come drawn)."""
+        """Draw the images now if the simulator defers them (the robot's time: a robot's images come drawn)."""
         waiting = wallclock.perf_counter()
         for side in SIDES:
             frame.image(side)
@@ -230,8 +225,7 @@ class Controller:
         return percept, self.estimator.visual_update(percept, capture).hands_fixed
 
     def _focus(self, wanted: list[str], estimates: Mapping[str, ObjectEstimate]) -> Focus | None:
-        """Where to look in the frame (``perception.focus``): around the predicted markers and objects, when
-        every object wanted was seen within ``focus_fresh_s``; None: everywhere."""
+        """Where to look (``perception.focus``): about predicted markers and objects all seen lately; None: all."""
         settings = self.perception.settings
         if not settings.focus:
             return None

@@ -28,6 +28,9 @@ def markdown(rows: Sequence[Mapping[str, Any]], command: str, threshold_n: float
         "",
         f"`{command}`",
         "",
+        f"Seed {', '.join(sorted({str(r.get('seed')) for r in rows}))}; each fault is timed from a phase of the task "
+        "(the *after* of its settings in faults.json).",
+        "",
         f"**{passed} of {len(rows)} cases passed.** A case passes when it ends in success, a safe stop or a task",
         "that gave up, each with its reason (a case marked *recoverable* must succeed), and at every tick no motor",
         "stopped at a joint limit (*clips*, the simulator's count), no command beyond its speed limit (*cmd/limit*",
@@ -52,7 +55,7 @@ def markdown(rows: Sequence[Mapping[str, Any]], command: str, threshold_n: float
     return "\n".join(lines)
 
 
-def timeline_figure(rows: Sequence[Mapping[str, Any]], cases: Mapping[str, FaultCase], path: Path) -> None:
+def timeline_figure(rows: Sequence[Mapping[str, Any]], path: Path) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -66,9 +69,11 @@ def timeline_figure(rows: Sequence[Mapping[str, Any]], cases: Mapping[str, Fault
         end = row.get("sim_time_s") or (changes[-1][0] if changes else 0.0)
         for (t0, state), nxt in zip(changes, [*changes[1:], (end, None)], strict=True):
             ax.barh(y, max(nxt[0] - t0, 0.01), left=t0, height=0.6, color=COLOURS.get(state, "#9e9e9e"))
-        for fault in cases[row["case"]].faults if row["case"] in cases else ():
-            start = fault["start_s"]
-            duration = max(min(fault.get("duration_s", 0.0), end - start), 0.05)  # to the run's end
+        for window in row.get("windows") or []:
+            start = window["start_s"]
+            if start is None:  # timed from a phase that never came
+                continue
+            duration = max(min(window["end_s"], end) - start, 0.05)  # to the run's end
             ax.barh(y, duration, left=start, height=0.8, fill=False, hatch="///", edgecolor="black", linewidth=0.6)
         ax.text(end + 0.2, y, row["outcome"] + ("" if row["passed"] else " (failed)"), va="center", fontsize=7)
     ax.set_yticks(range(len(rows)), [r["case"] for r in reversed(rows)], fontsize=8)
@@ -86,14 +91,13 @@ def write(out: Path, rows: Sequence[Mapping[str, Any]], cases: Sequence[FaultCas
           threshold_n: float) -> None:
     """faults.json, faults.md and timeline.png in ``out``, each written whole (a temporary file, renamed)."""
     out.mkdir(parents=True, exist_ok=True)
-    by_name = {c.name: c for c in cases}
     order = {c.name: k for k, c in enumerate(cases)}
     rows = sorted(rows, key=lambda r: order.get(r["case"], len(order)))
     data = {"command": command, "cases": [case_dict(c) for c in cases], "results": list(rows)}
     _atomic(out / "faults.json", json.dumps(data, indent=1))
     _atomic(out / "faults.md", markdown(rows, command, threshold_n))
     tmp = out / ".timeline.tmp.png"
-    timeline_figure(rows, by_name, tmp)
+    timeline_figure(rows, tmp)
     os.replace(tmp, out / "timeline.png")
 
 

@@ -42,74 +42,70 @@ class FaultCase:
     seed: int = 3
     time_limit_s: float | None = None
 
-    @property
-    def start_s(self) -> float | None:
-        return min((f["start_s"] for f in self.faults), default=None)
-
-    def push_windows(self) -> list[tuple[float, float, str]]:
-        return [(f["start_s"], f["start_s"] + f.get("duration_s", 0.0), f["target"]) for f in self.faults
-                if f["kind"] == "push"]
 
 
-def _fault(kind: str, start_s: float, duration_s: float = 0.0, **kwargs: Any) -> dict[str, Any]:
-    return {"kind": kind, "start_s": start_s, "duration_s": duration_s, **kwargs}
+def _fault(kind: str, after: str, start_s: float, duration_s: float = 0.0, **kwargs: Any) -> dict[str, Any]:
+    """A fault whose window starts ``start_s`` after the robot enters the task phase ``after``."""
+    return {"kind": kind, "after": after, "start_s": start_s, "duration_s": duration_s, **kwargs}
 
 
-APPROACH_S = 5.0  # [s] robot time in the approach of the suite's layout (seed 3: 4.4-6.4 s)
-POUR_TILT_S = 17.0  # [s] the pour's carton tilting (its layout, seed 3: 15.8-20.8 s)
-POUR_S = 21.5  # [s] the juice flowing (20.8-23.8 s)
+# Each fault is timed from a phase of the task, so that it falls where it is meant to on any seed's draw: most of
+# the wok's 0.6 s into the approach of both hands to their pre-poses (which lasts about 2 s), the pour's 1.2 s into
+# the carton's tip towards the cup and 0.7 s into the juice's flow.
+APPROACH = ("approach", 0.6)
+POUR_TILT = ("tip", 1.2)
+POUR = ("pour", 0.7)
 
 SUITE: tuple[FaultCase, ...] = (
     FaultCase("baseline", "no fault", recoverable=True),
     FaultCase("occlusion_short", "left marker hidden for 0.6 s in the approach",
-              (_fault("occlude_marker", APPROACH_S, 0.6, target="left"),), recoverable=True),
+              (_fault("occlude_marker", *APPROACH, 0.6, target="left"),), recoverable=True),
     FaultCase("occlusion_long", "left marker hidden for 6 s from the approach on",
-              (_fault("occlude_marker", APPROACH_S, 6.0, target="left"),)),
+              (_fault("occlude_marker", *APPROACH, 6.0, target="left"),)),
     FaultCase("frames_dropped_short", "no stereo frame arrives for 0.4 s",
-              (_fault("drop_frames", APPROACH_S, 0.4),), recoverable=True),
-    FaultCase("frames_dropped_long", "no stereo frame arrives for 5 s", (_fault("drop_frames", APPROACH_S, 5.0),)),
-    FaultCase("frames_frozen", "the camera repeats one image for 5 s", (_fault("freeze_frames", APPROACH_S, 5.0),)),
+              (_fault("drop_frames", *APPROACH, 0.4),), recoverable=True),
+    FaultCase("frames_dropped_long", "no stereo frame arrives for 5 s", (_fault("drop_frames", *APPROACH, 5.0),)),
+    FaultCase("frames_frozen", "the camera repeats one image for 5 s", (_fault("freeze_frames", *APPROACH, 5.0),)),
     FaultCase("latency_spike", "frames captured in 0.1 s arrive 0.25 s late",
-              (_fault("latency_spike", APPROACH_S, 0.1, magnitude=0.25),), recoverable=True),
+              (_fault("latency_spike", *APPROACH, 0.1, magnitude=0.25),), recoverable=True),
     FaultCase("encoder_nan_short", "one arm encoder reads NaN for 50 ms",
-              (_fault("encoder_nan", APPROACH_S, 0.05, target="elbow_l"),), recoverable=True),
+              (_fault("encoder_nan", *APPROACH, 0.05, target="elbow_l"),), recoverable=True),
     FaultCase("encoder_nan", "one arm encoder reads NaN from the approach on",
-              (_fault("encoder_nan", APPROACH_S, 30.0, target="elbow_l"),)),
+              (_fault("encoder_nan", *APPROACH, 30.0, target="elbow_l"),)),
     FaultCase("encoder_jump", "one arm encoder reads 10 deg off from the approach on",
-              (_fault("encoder_jump", APPROACH_S, 30.0, target="elbow_l", magnitude=10.0),)),
-    FaultCase("joint_stuck", "one arm joint's motor stops moving in the approach",
-              (_fault("joint_stuck", APPROACH_S - 1.0, 30.0, target="elbow_l"),)),
+              (_fault("encoder_jump", *APPROACH, 30.0, target="elbow_l", magnitude=10.0),)),
+    FaultCase("joint_stuck", "one arm joint's motor stops moving as the approach begins",
+              (_fault("joint_stuck", "approach", 0.0, 30.0, target="elbow_l"),)),
     FaultCase("wrench_spike", "a 40 N spike on the right wrist sensor for 20 ms",
-              (_fault("wrench_spike", APPROACH_S, 0.02, target="right", magnitude=40.0, direction=(0, 0, 1)),),
+              (_fault("wrench_spike", *APPROACH, 0.02, target="right", magnitude=40.0, direction=(0, 0, 1)),),
               recoverable=True),
     FaultCase("wrench_nan", "the left wrist sensor reads NaN from the approach on",
-              (_fault("wrench_nan", APPROACH_S, 30.0, target="left"),)),
+              (_fault("wrench_nan", *APPROACH, 30.0, target="left"),)),
     FaultCase("object_nudged", "the wok is moved 3 cm sideways in the approach",
-              (_fault("move_object", APPROACH_S, target="wok", magnitude=0.03, direction=(0, 1, 0)),),
+              (_fault("move_object", *APPROACH, target="wok", magnitude=0.03, direction=(0, 1, 0)),),
               recoverable=True),
     FaultCase("object_removed", "the wok is taken away in the approach",
-              (_fault("remove_object", APPROACH_S, target="wok"),)),
+              (_fault("remove_object", *APPROACH, target="wok"),)),
     FaultCase("push_hand", "a person's hand pushes the left hand for 0.6 s (0.1 m/s, up to 20 N)",
-              (_fault("push", APPROACH_S, 0.6, target="left", magnitude=20.0, direction=(0, 1, 0)),),
+              (_fault("push", *APPROACH, 0.6, target="left", magnitude=20.0, direction=(0, 1, 0)),),
               recoverable=True),
     FaultCase("push_hand_long", "a person's hand pushes the left hand for 3 s (0.3 m/s, up to 20 N)",
-              (_fault("push", APPROACH_S, 3.0, target="left", magnitude=20.0, direction=(0, 1, 0), speed=0.3),)),
+              (_fault("push", *APPROACH, 3.0, target="left", magnitude=20.0, direction=(0, 1, 0), speed=0.3),)),
     FaultCase("push_platform", "the platform is pushed with 80 N for 0.5 s",
-              (_fault("push", APPROACH_S, 0.5, target="platform", magnitude=80.0, direction=(0, 1, 0)),)),
+              (_fault("push", *APPROACH, 0.5, target="platform", magnitude=80.0, direction=(0, 1, 0)),)),
     FaultCase("slow_period", "every control period lasts 30 ms longer for 1 s",
-              (_fault("slow_period", APPROACH_S, 1.0, magnitude=0.03),), recoverable=True),
+              (_fault("slow_period", *APPROACH, 1.0, magnitude=0.03),), recoverable=True),
     FaultCase("stalled_controller", "one control period lasts 0.4 s (the controller stalled)",
-              (_fault("slow_period", APPROACH_S, 0.01, magnitude=0.4),)),
-    # the pour (teaching layout, seed 3): grasp 5.9-8.3 s, bring 10.8-13.8, tilt 15.8-20.8, pour 20.8-23.8 s
+              (_fault("slow_period", *APPROACH, 0.01, magnitude=0.4),)),
     FaultCase("pour_baseline", "the pour, no fault", recoverable=True, scenario="pour"),
     FaultCase("pour_frames_dropped_short", "the pour: no stereo frame for 0.4 s as the carton tilts",
-              (_fault("drop_frames", POUR_TILT_S, 0.4),), recoverable=True, scenario="pour"),
+              (_fault("drop_frames", *POUR_TILT, 0.4),), recoverable=True, scenario="pour"),
     FaultCase("pour_encoder_nan_short", "the pour: an arm encoder reads NaN for 50 ms as the carton tilts",
-              (_fault("encoder_nan", POUR_TILT_S, 0.05, target="elbow_r"),), recoverable=True, scenario="pour"),
+              (_fault("encoder_nan", *POUR_TILT, 0.05, target="elbow_r"),), recoverable=True, scenario="pour"),
     FaultCase("pour_push_cup_hand", "the pour: a person's hand pushes the cup's hand aside as it pours",
-              (_fault("push", POUR_S, 0.6, target="left", magnitude=20.0, direction=(0, 1, 0)),), scenario="pour"),
+              (_fault("push", *POUR, 0.6, target="left", magnitude=20.0, direction=(0, 1, 0)),), scenario="pour"),
     FaultCase("pour_wrench_nan", "the pour: the carton hand's wrist sensor reads NaN from the tilt on",
-              (_fault("wrench_nan", POUR_TILT_S, 30.0, target="right"),), scenario="pour"),
+              (_fault("wrench_nan", *POUR_TILT, 30.0, target="right"),), scenario="pour"),
     FaultCase("start_near_limit", "the left wrist starts 0.5 deg from its joint limit",
               scene={"scene.robot.joints_deg": {"wrist_1_l": 23.6}}),
     FaultCase("start_near_singularity", "both elbows start stretched (the arms near a singularity)",
@@ -143,7 +139,7 @@ class _Probe:
         self.speeds["hip"] = profile.hip_max_velocity
         self.max_twist = np.asarray(profile.platform.max_twist)
         self.threshold = run.settings.control.force.safety_threshold
-        self.pushes = case.push_windows()
+        self.faults = run.backend.faults  # the windows as they come (timed from the phases)
         self.max_ratio = 0.0
         self.nan_commands = 0
         self.max_free_force = 0.0  # [N] outside pushes, before the fingers close
@@ -165,13 +161,14 @@ class _Probe:
             self.max_ratio = max(self.max_ratio, float(np.max(np.abs(command.platform_twist) / self.max_twist)))
         self._closed |= record.phase == "close"  # from here on the hands hold the objects
         time = record.time
-        for start, end, target in self.pushes:
+        pushes = [(start, end, f.target) for f, start, end in self.faults.windows() if f.kind == "push"]
+        for start, end, target in pushes:
             if target in SIDES and start <= time <= end + 0.2:
                 tcp = run.truth.T_kitchen_tcp(target)[:3, 3]
                 first = self._push_start.setdefault(target, tcp)
                 self.gave_way_mm = max(self.gave_way_mm, float(np.linalg.norm(tcp - first)) * 1e3)
         self.push_force = max(self.push_force, run.backend.faults.push_force)
-        pushed = any(start <= time <= end + 0.3 for start, end, _ in self.pushes)
+        pushed = any(start <= time <= end + 0.3 for start, end, _ in pushes)
         if not self._closed and not pushed:
             self.max_free_force = max(self.max_free_force, *(run.trace.true_force[s][-1] for s in SIDES))
 
@@ -214,7 +211,9 @@ def _judge(case: FaultCase, metrics: Mapping[str, Any], probe: _Probe, states: S
         outcome, reason = "gave up", failure
     else:
         outcome, reason = "failed", failure
-    start = case.start_s
+    windows = metrics.get("faults") or []
+    starts = [w["start_s"] for w in windows if w["start_s"] is not None]
+    start = min(starts) if starts else None
     detected = None
     if start is not None:
         for event in safety.get("events", []):
@@ -222,7 +221,8 @@ def _judge(case: FaultCase, metrics: Mapping[str, Any], probe: _Probe, states: S
                 detected = round(event["time_s"] - start, 3)
                 break
     limit = probe.threshold * FORCE_MARGIN
-    problems = []
+    problems = [f"the {w['kind']} fault never came (phase {w['after']!r} not reached)" for w in windows
+                if w["start_s"] is None]
     if outcome not in ("success", "safe stop", "gave up"):
         problems.append(f"ended without a reason: {reason}")
     if case.recoverable and outcome != "success":
@@ -235,12 +235,13 @@ def _judge(case: FaultCase, metrics: Mapping[str, Any], probe: _Probe, states: S
         problems.append(f"{probe.nan_commands} commands not finite")
     if probe.max_free_force > limit:
         problems.append(f"{probe.max_free_force:.1f} N on a free hand (at most {limit:.1f} N)")
-    if any(t in SIDES for *_, t in case.push_windows()) and probe.gave_way_mm < 5.0:
+    if any(w["kind"] == "push" and w["target"] in SIDES and w["start_s"] is not None for w in windows) \
+            and probe.gave_way_mm < 5.0:
         problems.append(f"the pushed hand gave way only {probe.gave_way_mm:.1f} mm")
     return {
         "case": case.name, "description": case.description, "recoverable": case.recoverable,
         "outcome": outcome, "reason": reason, "passed": not problems, "problems": problems,
-        "fault_start_s": start, "time_to_detect_s": detected,
+        "seed": case.seed, "windows": windows, "fault_start_s": start, "time_to_detect_s": detected,
         "position_clips": metrics.get("position_clips", 0), "max_command_ratio": round(probe.max_ratio, 4),
         "nan_commands": probe.nan_commands, "max_free_hand_force_n": round(probe.max_free_force, 2),
         "max_push_force_n": round(probe.push_force, 2), "gave_way_mm": round(probe.gave_way_mm, 1),

@@ -8,6 +8,7 @@ poses, true targets) so that metrics and plots can say how well it really went.
 from __future__ import annotations
 
 import dataclasses
+import math
 import time as wallclock
 from dataclasses import dataclass, field
 from typing import Any
@@ -94,7 +95,7 @@ class Run:
             return None
         target = record.output.arm_targets.get(side)
         stage = record.output.stages.get(side)
-        if target is None or stage is None:
+        if target is None or stage not in ("pre", "grasp"):  # none, or a waypoint on the way (stage "clear")
             return None
         hand = self.taught.hand(side)
         relative = hand.pre.matrix if stage == "pre" else hand.grasp.matrix
@@ -287,6 +288,11 @@ class Run:
             "max_force_n": {s: round(max(self.trace.force[s] or [0.0]), 2) for s in SIDES},  # as the robot sensed
             "max_true_contact_force_n": self.peak_contact_forces(),
             "safety": self.controller.safety.summary() if self.controller.safety is not None else None,
+            # each injected fault's window as it came (None: timed from a phase the robot never reached)
+            "faults": [{"kind": f.kind, "target": f.target, "after": f.after or None,
+                        "start_s": None if math.isinf(start) else round(start, 3),
+                        "end_s": None if math.isinf(end) else round(end, 3)}
+                       for f, start, end in self.backend.faults.windows()],
         }
         base.update(self.scenario.judge(self))
         if self.done and not base["success"] and base["failure"] is None:
@@ -336,6 +342,7 @@ def execute(run: Run, on_tick: Any = None, limit_check: bool = True, time_limit_
     profile = backend.profile
     lower, upper = controller.nominal.lower, controller.nominal.upper
     arm_index = {side: profile.index(profile.arms[side].joints) for side in SIDES}
+    controller.pipeline.start()  # the perception process up before the run (the same percepts either way)
     start = wallclock.perf_counter()
     timeout = run.scenario.timeout_s if time_limit_s is None else min(time_limit_s, run.scenario.timeout_s)
     stopped_at: float | None = None
@@ -343,6 +350,7 @@ def execute(run: Run, on_tick: Any = None, limit_check: bool = True, time_limit_
         if limit_check:
             _check_limits(reading.q, record, lower, upper, arm_index, profile)
         _trace(run, record)
+        backend.faults.phase(record.phase, record.time)  # faults timed from a phase (the controller is not told)
         if on_tick is not None:
             on_tick(run, record)
         if record.phase == "close" and run.grasp_snapshot is None:

@@ -61,6 +61,12 @@ class PerceptionPipeline:
         """Frames are perceived in a process of their own."""
         return self._process is not None
 
+    def start(self, wait_s: float = 60.0) -> None:
+        """Wait (up to ``wait_s``) for the perception process to be ready, as a robot's vision computer is up
+        before its task starts; until it is, frames are perceived in the loop."""
+        if self._process is not None:
+            self._process.ready(wait_s)
+
     @property
     def busy(self) -> bool:
         """A frame is in flight."""

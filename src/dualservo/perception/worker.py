@@ -94,9 +94,9 @@ class PerceptionProcess:
                                                                     self._memory.name),
                               "the perception process (perception.worker = 'process')")
 
-    def ready(self) -> bool:
-        """Whether the process has started (without waiting for it); a clear error if it could not."""
-        started = self._helper.ready(0.0)
+    def ready(self, wait_s: float = 0.0) -> bool:
+        """Whether the process has started (waiting up to ``wait_s`` for it); a clear error if it could not."""
+        started = self._helper.ready(wait_s)
         if started is False:
             self.close()
             raise DualservoError("the perception process could not start (perception.worker = 'process'); "

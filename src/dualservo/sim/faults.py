@@ -1,8 +1,9 @@
 """Faults the simulator injects, to try the controller's safety monitor (``dualservo faults``).
 
 Each fault is a setting (``[[sim.faults]]``): a kind, a window of robot time
-(``start_s``, ``duration_s``, optionally a seeded ``jitter_s`` on the start), a
-target (a joint, a hand side, an object, ``platform``) and a magnitude. They act
+(``start_s``, ``duration_s``, optionally a seeded ``jitter_s`` on the start, and
+``after``: a task phase the window is timed from), a target (a joint, a hand
+side, an object, ``platform``) and a magnitude. They act
 where a real fault would: on the sensors as the controller reads them (encoders,
 wrist sensors, the stereo stream), on the robot's motors, or on the world (an
 object moved, a push). The controller is not told; it has to notice.
@@ -11,7 +12,7 @@ object moved, a push). The controller is not told; it has to notice.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import mujoco
 import numpy as np
@@ -21,6 +22,7 @@ from dualservo.robot.profile import SIDES, RobotProfile, Side
 from dualservo.sim.settings import FAULT_KINDS, FaultSettings
 
 __all__ = ["FAULT_KINDS", "FaultInjector", "FaultSettings"]
+
 
 @dataclass(frozen=True, slots=True)
 class _Fault:
@@ -41,8 +43,11 @@ class FaultInjector:
         self.model = model
         self.profile = profile
         self.faults: list[_Fault] = []
+        self._delay: list[float] = []  # [s] of each fault, from the start of its phase (``after``) to its window
         for k, fault in enumerate(faults):
-            start = fault.start_s + (rng.uniform(0.0, fault.jitter_s) if fault.jitter_s > 0 else 0.0)
+            delay = fault.start_s + (rng.uniform(0.0, fault.jitter_s) if fault.jitter_s > 0 else 0.0)
+            self._delay.append(delay)
+            start = math.inf if fault.after else delay  # timed from a phase: not before the robot gets there
             direction = np.asarray(fault.direction, dtype=float)
             self.faults.append(_Fault(fault, start, start + fault.duration_s, direction / np.linalg.norm(direction)))
             self._check_target(k, fault)
@@ -62,6 +67,18 @@ class FaultInjector:
         if kind in ("move_object", "remove_object", "push") and not a_body and self._free_joint(target) is None:
             raise SettingsError(f"{where}: no object {target!r} in this scene (a push also takes "
                                 f"{', '.join(SIDES)}, platform)")
+
+    def phase(self, name: str, time: float) -> None:
+        """The robot is in the task phase ``name`` at ``time`` (the experiment says so): the windows of the faults
+        timed from it start counting, the first time it comes."""
+        for k, f in enumerate(self.faults):
+            if f.settings.after == name and math.isinf(f.start):
+                start = time + self._delay[k]
+                self.faults[k] = replace(f, start=start, end=start + f.settings.duration_s)
+
+    def windows(self) -> list[tuple[FaultSettings, float, float]]:
+        """Each fault with its window as drawn [s] (infinite: timed from a phase that has not come)."""
+        return [(f.settings, f.start, f.end) for f in self.faults]
 
     def _of(self, kind: str, time: float) -> list[_Fault]:
         return [f for f in self.faults if f.settings.kind == kind and f.active(time)]

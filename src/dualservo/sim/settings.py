@@ -63,7 +63,7 @@ _TARGETED = {"occlude_marker", "encoder_jump", "encoder_nan", "joint_stuck", "wr
 @dataclass(frozen=True, slots=True)
 class FaultSettings:
     kind: str
-    start_s: float  # [s] robot time
+    start_s: float  # [s] robot time; with ``after``, after that phase began
     duration_s: float = 0.0  # [s]; moves and removals happen once, at the start
     target: str = ""
     magnitude: float = 0.0  # [deg], [N], [m] or [s], by kind
@@ -71,6 +71,10 @@ class FaultSettings:
     jitter_s: float = 0.0  # [s] the start is drawn from [start_s, start_s + jitter_s] with the run's seed
     speed: float = 0.1  # [m/s] a person's hand pushing a robot's hand moves on at this speed
     stiffness: float = 1000.0  # [N/m] between the person's hand and the robot's
+    # a task phase ("approach", "tilt", ...): the window starts start_s after the robot first enters it, as a person
+    # beside the robot would start a disturbance when they see it grasp; "": start_s is robot time. The experiment
+    # tells the simulator the phases (the controller is not told of the fault either way).
+    after: str = ""
 
     def __post_init__(self) -> None:
         if self.kind not in FAULT_KINDS:

@@ -28,6 +28,7 @@ from dualservo.geometry import distance, rotation_angle
 from dualservo.robot.profile import SIDES, RobotProfile, Side
 from dualservo.tasks.approach import PlatformApproach
 from dualservo.tasks.base import TaskOutput, TickContext, point_area
+from dualservo.tasks.clearing import clearing_waypoints
 from dualservo.tasks.poses import TaughtTask
 from dualservo.tasks.progress import HandClosure, ProgressMonitor, Settle, Stuck, step_aside
 from dualservo.tasks.reach import PlatformPlanner
@@ -63,6 +64,9 @@ class BimanualGrasp:
         self.attempt_started = 0.0
         self.history: list[str] = []  # what went wrong in each attempt that ended in backing off
         self.sidestep = {side: np.zeros(3) for side in SIDES}  # [m] added to a hand's targets after a push
+        # waypoints of a hand that starts low in front of the counter, before its pre-pose (stage "clear")
+        self.clearing: dict[Side, list[np.ndarray]] = {side: [] for side in SIDES}
+        self._clear_pending = False  # the next servo tick plans the attempt's clearing
 
     def _enter(self, phase: str, time: float) -> None:
         self.phase = phase
@@ -75,6 +79,8 @@ class BimanualGrasp:
                    and estimate.objects[name].last_seen > since for name in self.taught.objects)
 
     def _target(self, side: Side, estimate: Estimate, stage: str) -> np.ndarray:
+        if stage == "clear":
+            return self.clearing[side][0].copy()
         hand = self.taught.hand(side)
         T = estimate.objects[hand.object].T_world_object @ (hand.pre if stage == "pre" else hand.grasp).matrix
         T[:3, 3] += self.sidestep[side]
@@ -129,6 +135,8 @@ class BimanualGrasp:
                  if estimate.objects[name].contradictions >= s.recovery.contradictions]
         if moved:
             return self._back_off(context, f"{', '.join(moved)} seen away from where it was tracked: moved?")
+        if self._clear_pending:
+            self._plan_clearing(context)
         areas = {}
         for side in SIDES:
             target = self._target(side, estimate, self.stage[side])
@@ -137,7 +145,15 @@ class BimanualGrasp:
             position_error = distance(target[:3, 3], T_hand[:3, 3])
             rotation_error = rotation_angle(target[:3, :3], T_hand[:3, :3])
             self.errors[side] = (position_error, rotation_error)
-            if self.stage[side] == "pre" and position_error < s.pre_tolerance and \
+            if self.stage[side] == "clear" and position_error < s.pre_tolerance:
+                self.clearing[side].pop(0)
+                if not self.clearing[side]:
+                    self.stage[side] = "pre"
+                self.targets[side] = target = self._target(side, estimate, self.stage[side])
+                self.errors[side] = (distance(target[:3, 3], T_hand[:3, 3]), rotation_angle(target[:3, :3],
+                                                                                            T_hand[:3, :3]))
+                self.monitors[side].reset(t)
+            elif self.stage[side] == "pre" and position_error < s.pre_tolerance and \
                     rotation_error < np.radians(s.pre_rotation_deg):
                 self.stage[side] = "grasp"
                 self.targets[side] = target = self._target(side, estimate, "grasp")
@@ -175,10 +191,25 @@ class BimanualGrasp:
             return None
         return sum(o.position for o in known) / len(known) + _ABOVE_CENTRE
 
+    def _plan_clearing(self, context: TickContext) -> None:
+        """Waypoints for the hands that start this attempt low in front of the counter (``tasks/clearing.py``)."""
+        self._clear_pending = False
+        centre = self._object_centre(context.estimate)
+        if context.table is None or centre is None:
+            return
+        top = float(np.median([context.estimate.objects[n].T_world_object[2, 3] for n in self.taught.objects]))
+        for side in SIDES:
+            waypoints = clearing_waypoints(context.estimate.hands[side].T_world_tcp, context.table, centre, top,
+                                           self.settings)
+            if waypoints:
+                self.clearing[side], self.stage[side] = waypoints, "clear"
+
     def _start_attempt(self, time: float) -> None:
         self._enter("approach", time)
         self.attempt_started = time
         self.stage = {side: "pre" for side in SIDES}
+        self.clearing = {side: [] for side in SIDES}
+        self._clear_pending = True
         for monitor in self.monitors.values():
             monitor.reset(time)
 

@@ -120,7 +120,7 @@ class PlatformPlanner:
             for distance in s.distances:
                 heading = wrap_angle(object_yaw - approach_yaw + math.radians(offset))
                 pose = _pose_for(centre, (approach[0] + distance, approach[1]), heading)
-                if table is not None and _edge_distance(pose, table, centre) < self.radius + s.edge_clearance:
+                if table is not None and table.in_front(pose, centre) < self.radius + s.edge_clearance:
                     blocked += 1
                     continue
                 tried += 1
@@ -156,11 +156,3 @@ def _pose_for(centre: np.ndarray, approach: tuple[float, float], heading: float)
     return np.array([centre[0] - (c * ax - s * ay), centre[1] - (s * ax + c * ay), heading])
 
 
-def _edge_distance(pose: np.ndarray, table: TableEstimate, on_counter: np.ndarray) -> float:
-    """[m] from the platform's centre to the counter's front edge line, in the plane: positive in front of the
-    counter (away from the point ``on_counter``), negative behind the edge."""
-    direction = np.array([math.cos(table.yaw), math.sin(table.yaw)])
-    def side(point: np.ndarray) -> float:
-        offset = point[:2] - table.point[:2]
-        return float(offset[0] * direction[1] - offset[1] * direction[0])
-    return -side(pose) if side(on_counter) > 0 else side(pose)

@@ -53,6 +53,11 @@ class GraspSettings:
     fresh_fix_travel: float = 0.01  # [m] the last visual fix must be this recent (kinematic travel) to close
     close_s: float = 1.0  # [s] fingers closing
     timeout_s: float = 30.0  # [s] for one attempt
+    # a hand that starts an attempt in front of the counter and lower than its top + clear_height (or beneath the
+    # top) first rises to that height, clear_front in front of the edge, before it heads for its pre-pose: its
+    # way there would sweep the fingers into the counter's edge [m]; 0: straight to the pre-pose
+    clear_height: float = 0.10
+    clear_front: float = 0.03
     recovery: RecoverySettings = field(default_factory=RecoverySettings)
 
     def __post_init__(self) -> None:
@@ -60,6 +65,8 @@ class GraspSettings:
                      "timeout_s", "grasp_settled", "settle_s"):
             if getattr(self, name) <= 0:
                 raise ValueError(f"{name} must be positive")
+        if min(self.clear_height, self.clear_front) < 0:
+            raise ValueError("clear_height and clear_front must not be negative")
 
 
 @dataclass(frozen=True, slots=True)
