@@ -51,9 +51,9 @@ def _fault(kind: str, after: str, start_s: float, duration_s: float = 0.0, **kwa
 
 # Each fault is timed from a phase of the task, so that it falls where it is meant to on any seed's draw: most of
 # the wok's 0.6 s into the approach of both hands to their pre-poses (which lasts about 2 s), the pour's 1.2 s into
-# the carton's tip towards the cup and 0.7 s into the juice's flow.
+# the carton's tilt over the cup (about 5 s) and 0.7 s into the juice's flow.
 APPROACH = ("approach", 0.6)
-POUR_TILT = ("tip", 1.2)
+POUR_TILT = ("tilt", 1.2)
 POUR = ("pour", 0.7)
 
 SUITE: tuple[FaultCase, ...] = (
