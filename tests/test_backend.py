@@ -164,6 +164,32 @@ def test_bad_commands_never_reach_the_robot(profile: RobotProfile) -> None:
     sim.close()
 
 
+def test_the_drives_stop_when_the_controller_falls_silent(profile: RobotProfile) -> None:
+    """Oracle: the encoders (the motors' references, gap off) against velocity x time. Told once to move one
+    joint, the motor follows for command_timeout_s, then holds still however long no command comes; told every
+    period, it goes on."""
+    sim = SimBackend(settings(**{"sim.gap.preset": "off", **OPEN_FLOOR}), profile)
+    zero = Command.zero(profile)
+    speed = 0.2  # [rad/s]
+    arm = np.zeros(7)
+    arm[3] = speed
+    move = Command(arms={"left": arm, "right": np.zeros(7)}, head=zero.head, hip=zero.hip,
+                   platform_twist=zero.platform_twist, hands=zero.hands)
+    elbow = profile.index(profile.arms["left"].joints)[3]
+    timeout = sim.settings.sim.command_timeout_s
+    start = sim.read().q[elbow]
+    sim.send(move)
+    for _ in range(20):  # 0.2 s without a new command
+        sim.step()
+    assert sim.read().q[elbow] - start == pytest.approx(speed * timeout, abs=speed * sim.model.opt.timestep + 1e-12)
+    start = sim.read().q[elbow]
+    for _ in range(20):  # the same 0.2 s, told every period
+        sim.send(move)
+        sim.step()
+    assert sim.read().q[elbow] - start == pytest.approx(speed * 0.2, abs=1e-9)
+    sim.close()
+
+
 def test_the_robot_clips_what_exceeds_its_velocity_limits(profile: RobotProfile) -> None:
     sim = SimBackend(settings(**{"sim.gap.preset": "off", **OPEN_FLOOR}), profile)
     zero = Command.zero(profile)

@@ -153,6 +153,7 @@ class SimBackend:
             self.stats.velocity_clips += 1
         self._qd = limited
         self._twist = twist
+        self._sent_at = self.time
         for side in SIDES:
             self._closure[side] = command.hands[side]
         self._frames_wanted = command.frames_wanted
@@ -184,7 +185,9 @@ class SimBackend:
             self._motor[profile.index([joint])[0]] = np.radians(angle)
         self._motor = np.clip(self._motor, self._lower, self._upper)
         self._qd = np.zeros(profile.nq)
+        self._still = np.zeros(profile.nq)
         self._twist = np.zeros(3)
+        self._sent_at = 0.0  # [s] robot time of the last command
         self._closure: dict[Side, float] = {side: 0.0 for side in SIDES}
         self._frames_wanted = True
         self._odometry = np.zeros(3)
@@ -275,7 +278,9 @@ class SimBackend:
     def _drive(self, dt: float) -> None:
         """Integrate the held command over ``dt`` into motor and platform references."""
         ctrl = self.data.ctrl
-        qd = self._qd
+        qd, twist = self._qd, self._twist
+        if self.time - self._sent_at > self.settings.sim.command_timeout_s + 1e-9:  # the controller fell silent
+            qd, twist = self._still, self._still[:3]
         if not self.faults.empty:
             stuck = self.faults.stuck(self.time)
             if stuck.size:  # these motors do not move, whatever they are told
@@ -290,7 +295,6 @@ class SimBackend:
         servo = self._servo
         ctrl[self._actuator[servo]] = motor[servo] - self._offsets[servo] + self._feedforward[servo] * qd[servo]
         # Platform: true motion slips against what odometry integrates.
-        twist = self._twist
         slipped = twist * (1.0 + self.gap.platform_slip)
         v_kitchen = _rotate(self._platform_ref[2], slipped)
         self._platform_ref += v_kitchen * dt

@@ -99,6 +99,10 @@ class SimSettings:
     control_rate_hz: float = 100.0
     camera_rate_hz: float = 30.0
     settle_s: float = 0.5  # physics run at reset so that sag and objects settle [s]
+    # the drives' command watchdog: a velocity command is followed this long after it came, then the motors hold
+    # still until the next (a real drive stops when its controller falls silent); at most the controller's
+    # safety.limit_horizon_s, so that a joint its guard let approach a limit never passes it [s]
+    command_timeout_s: float = 0.05
     # "on_demand": a captured pair is drawn when someone first looks at its images, as the cameras saw it at capture
     # (identical images); "every": each pair is drawn at capture (the serial path, for comparison); "ahead": each
     # pair is drawn at capture in a second process, while physics and control go on (for a single run on a machine
@@ -125,6 +129,8 @@ class SimSettings:
             raise InvalidFieldError("physics_rate_hz", "must be a whole multiple of control_rate_hz")
         if self.settle_s < 0:
             raise InvalidFieldError("settle_s", "must not be negative")
+        if not self.command_timeout_s >= 1.0 / self.control_rate_hz:
+            raise InvalidFieldError("command_timeout_s", "must be at least one control period")
         if self.frames not in ("on_demand", "every", "ahead"):
             raise InvalidFieldError("frames", f"must be 'on_demand', 'every' or 'ahead', not {self.frames!r}")
         if self.solver not in SOLVERS:
