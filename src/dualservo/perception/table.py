@@ -33,11 +33,7 @@ class TableEstimate:
     def in_front(self, point: np.ndarray, on_counter: np.ndarray) -> float:
         """[m] from the front edge's line to ``point``, in the plane: positive in front of the counter (on the
         side away from ``on_counter``, a point on the counter), negative behind the edge."""
-        dx, dy = point[0] - self.point[0], point[1] - self.point[1]
-        cx, cy = on_counter[0] - self.point[0], on_counter[1] - self.point[1]
-        c, s = math.cos(self.yaw), math.sin(self.yaw)
-        side = dx * s - dy * c
-        return -side if cx * s - cy * c > 0 else side
+        return float((point[:2] - self.point[:2]) @ self.towards_front(on_counter))
 
     def towards_front(self, on_counter: np.ndarray) -> np.ndarray:
         """(2,) the unit normal of the front edge pointing away from the counter (``on_counter`` is on it)."""

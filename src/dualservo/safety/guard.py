@@ -62,13 +62,13 @@ class CommandGuard:
             report.max_speed_ratio = top
         # where each joint would be after the horizon: inside its margins (nearly every tick), or moving back
         # towards them (the bounds below never stop a joint that returns from beyond a margin)
-        ahead = q.take(self._index) + qd * self.horizon
+        q = q.take(self._index)
+        ahead = q + qd * self.horizon
         twist = command.platform_twist
         if slow == 1.0 and top <= 1.0 and float(((ahead - self._low) * (self._high - ahead)).min()) >= 0.0 \
                 and bool((np.abs(twist) <= self.max_twist).all()):
             self.sent = qd
             return command  # nothing to change
-        q = q[self._index]
         low = np.minimum((self._low - q) / self.horizon, 0.0)
         high = np.maximum((self._high - q) / self.horizon, 0.0)
         if slow == 1.0 and top <= 1.0 and bool(np.all((qd >= low) & (qd <= high))) \

@@ -185,7 +185,6 @@ class SimBackend:
             self._motor[profile.index([joint])[0]] = np.radians(angle)
         self._motor = np.clip(self._motor, self._lower, self._upper)
         self._qd = np.zeros(profile.nq)
-        self._still = np.zeros(profile.nq)
         self._twist = np.zeros(3)
         self._sent_at = 0.0  # [s] robot time of the last command
         self._closure: dict[Side, float] = {side: 0.0 for side in SIDES}
@@ -280,7 +279,7 @@ class SimBackend:
         ctrl = self.data.ctrl
         qd, twist = self._qd, self._twist
         if self.time - self._sent_at > self.settings.sim.command_timeout_s + 1e-9:  # the controller fell silent
-            qd, twist = self._still, self._still[:3]
+            qd, twist = np.zeros_like(qd), np.zeros(3)
         if not self.faults.empty:
             stuck = self.faults.stuck(self.time)
             if stuck.size:  # these motors do not move, whatever they are told

@@ -47,7 +47,7 @@ class Renderer:
         finally:
             global_.offwidth, global_.offheight = largest
         # Haze blends a band at the horizon of a skybox; the kitchen has none, so it drew the same pixels at a cost
-        # (4-12 % of an eye image of the wok scene, timed interleaved; tests/test_rendering.py: the same pixels)
+        # (4-12 % of an eye image of the wok scene, timed interleaved; tests/test_backend.py: the same pixels)
         self._renderer.scene.flags[mujoco.mjtRndFlag.mjRND_HAZE] = 0
         self.width = width
         self.height = height

@@ -66,7 +66,6 @@ class BimanualGrasp:
         self.sidestep = {side: np.zeros(3) for side in SIDES}  # [m] added to a hand's targets after a push
         # waypoints of a hand that starts low in front of the counter, before its pre-pose (stage "clear")
         self.clearing: dict[Side, list[np.ndarray]] = {side: [] for side in SIDES}
-        self._clear_pending = False  # the next servo tick plans the attempt's clearing
 
     def _enter(self, phase: str, time: float) -> None:
         self.phase = phase
@@ -120,7 +119,7 @@ class BimanualGrasp:
         if centre is None:
             return TaskOutput("init", failure="the objects to grasp are not known (not seen yet)")
         if t - self.phase_started >= s.init_view_s and context.gaze_arrived and self._objects_seen(estimate):
-            self._start_attempt(t)
+            self._start_attempt(context)
         elif t - self.phase_started > s.init_view_s + s.init_wait_s:
             unseen = [n for n in self.taught.objects
                       if n not in estimate.objects or estimate.objects[n].age > s.object_fresh_s]
@@ -135,8 +134,6 @@ class BimanualGrasp:
                  if estimate.objects[name].contradictions >= s.recovery.contradictions]
         if moved:
             return self._back_off(context, f"{', '.join(moved)} seen away from where it was tracked: moved?")
-        if self._clear_pending:
-            self._plan_clearing(context)
         areas = {}
         for side in SIDES:
             target = self._target(side, estimate, self.stage[side])
@@ -147,19 +144,10 @@ class BimanualGrasp:
             self.errors[side] = (position_error, rotation_error)
             if self.stage[side] == "clear" and position_error < s.pre_tolerance:
                 self.clearing[side].pop(0)
-                if not self.clearing[side]:
-                    self.stage[side] = "pre"
-                self.targets[side] = target = self._target(side, estimate, self.stage[side])
-                self.errors[side] = (distance(target[:3, 3], T_hand[:3, 3]), rotation_angle(target[:3, :3],
-                                                                                            T_hand[:3, :3]))
-                self.monitors[side].reset(t)
+                self._next(side, "clear" if self.clearing[side] else "pre", estimate, T_hand, t)
             elif self.stage[side] == "pre" and position_error < s.pre_tolerance and \
                     rotation_error < np.radians(s.pre_rotation_deg):
-                self.stage[side] = "grasp"
-                self.targets[side] = target = self._target(side, estimate, "grasp")
-                self.errors[side] = (distance(target[:3, 3], T_hand[:3, 3]), rotation_angle(target[:3, :3],
-                                                                                            T_hand[:3, :3]))
-                self.monitors[side].reset(t)
+                self._next(side, "grasp", estimate, T_hand, t)
             elif not self._at_grasp(side, estimate):
                 stuck = self._watch(context, side, position_error)
                 if stuck is not None:
@@ -175,6 +163,13 @@ class BimanualGrasp:
         gaze = self.attention.plan(t, context.q, areas, context.gaze_arrived)
         return TaskOutput(self.phase, arm_targets=dict(self.targets), gaze=gaze, force_mode="safety",
                           stages=dict(self.stage))
+
+    def _next(self, side: Side, stage: str, estimate: Estimate, T_hand: np.ndarray, time: float) -> None:
+        """The hand reached its target: on to ``stage``'s, watched afresh."""
+        self.stage[side] = stage
+        self.targets[side] = target = self._target(side, estimate, stage)
+        self.errors[side] = (distance(target[:3, 3], T_hand[:3, 3]), rotation_angle(target[:3, :3], T_hand[:3, :3]))
+        self.monitors[side].reset(time)
 
     def _at_grasp(self, side: Side, estimate: Estimate) -> bool:
         s = self.settings
@@ -193,7 +188,6 @@ class BimanualGrasp:
 
     def _plan_clearing(self, context: TickContext) -> None:
         """Waypoints for the hands that start this attempt low in front of the counter (``tasks/clearing.py``)."""
-        self._clear_pending = False
         centre = self._object_centre(context.estimate)
         if context.table is None or centre is None:
             return
@@ -204,12 +198,13 @@ class BimanualGrasp:
             if waypoints:
                 self.clearing[side], self.stage[side] = waypoints, "clear"
 
-    def _start_attempt(self, time: float) -> None:
+    def _start_attempt(self, context: TickContext) -> None:
+        time = context.time
         self._enter("approach", time)
         self.attempt_started = time
         self.stage = {side: "pre" for side in SIDES}
         self.clearing = {side: [] for side in SIDES}
-        self._clear_pending = True
+        self._plan_clearing(context)
         for monitor in self.monitors.values():
             monitor.reset(time)
 
@@ -243,7 +238,7 @@ class BimanualGrasp:
         out = self.recovery.step(context, centre, lambda since: self._objects_seen(estimate, since),
                                  lambda side, stage: self._target(side, estimate, stage))
         if out is None:
-            self._start_attempt(context.time)
+            self._start_attempt(context)
             return self._servo(context)
         self.phase = out.phase
         self.targets = dict(self.recovery.targets)
