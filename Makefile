@@ -36,6 +36,7 @@ test: lint
 bench: $(BIN)/.installed
 	$(BIN)/python benchmarks/bench_sim.py
 	$(BIN)/python benchmarks/bench_sim.py --scene pour
+	$(BIN)/python benchmarks/bench_pour.py
 	$(BIN)/python benchmarks/bench_perception.py
 	$(BIN)/python benchmarks/bench_control.py
 	$(BIN)/python benchmarks/bench_experiment.py

@@ -275,10 +275,11 @@ class SimBackend:
         return self._hand_open[side] + c * (self._hand_closed[side] - self._hand_open[side])
 
     def _drive(self, dt: float) -> None:
-        """Integrate the held command over ``dt`` into motor and platform references."""
+        """Integrate the held command over ``dt`` into motor and platform references (500 times a robot second:
+        ufuncs and methods, not NumPy's slower wrappers such as np.clip and np.any)."""
         ctrl = self.data.ctrl
         qd, twist = self._qd, self._twist
-        if self.time - self._sent_at > self.settings.sim.command_timeout_s + 1e-9:  # the controller fell silent
+        if self.data.time - self._sent_at > self.settings.sim.command_timeout_s + 1e-9:  # the controller fell silent
             qd, twist = np.zeros_like(qd), np.zeros(3)
         if not self.faults.empty:
             stuck = self.faults.stuck(self.time)
@@ -286,12 +287,12 @@ class SimBackend:
                 qd = qd.copy()
                 qd[stuck] = 0.0
         unclipped = self._motor + qd * dt
-        motor = np.clip(unclipped, self._lower, self._upper)
-        if np.any(motor[self._servo] != unclipped[self._servo]):
+        motor = np.minimum(np.maximum(unclipped, self._lower), self._upper)
+        servo = self._servo
+        if (motor[servo] != unclipped[servo]).any():
             self.stats.position_clips += 1
         qd = (motor - self._motor) / dt if dt > 0 else np.zeros_like(motor)
         self._motor = motor
-        servo = self._servo
         ctrl[self._actuator[servo]] = motor[servo] - self._offsets[servo] + self._feedforward[servo] * qd[servo]
         # Platform: true motion slips against what odometry integrates.
         slipped = twist * (1.0 + self.gap.platform_slip)
