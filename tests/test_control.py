@@ -137,6 +137,55 @@ def test_force_safety_gives_way_beyond_the_onset() -> None:
     assert safety_response(np.array([12.0, 0.0, 0.0]), settings).task_weight == 0.0
 
 
+def test_a_hand_backing_off_gives_way_to_a_lighter_touch() -> None:
+    """``release`` (recovery): the same law between release_onset and release_threshold [N]."""
+    settings = ForceSettings(safety_threshold=8.0, onset=0.6, compliance=0.03, release_onset=1.5,
+                             release_threshold=4.0)
+    under_a_handle = np.array([0.0, 0.0, -5.3])  # what a handle resting on a hand that lifted it presses
+    task = safety_response(under_a_handle, settings)
+    released = safety_response(under_a_handle, settings, release=True)
+    assert task.task_weight == pytest.approx((8.0 - 5.3) / (8.0 - 4.8))  # the task still pulls
+    np.testing.assert_allclose(task.velocity, [0, 0, -0.03 * 0.5])
+    assert released.task_weight == 0.0  # backing off: the hand only gives way ...
+    np.testing.assert_allclose(released.velocity, [0, 0, -0.03 * 3.8])  # ... at 0.03 m/s per newton beyond 1.5
+    assert not safety_response(np.array([1.0, 0.0, 0.0]), settings, release=True).active
+    with pytest.raises(ValueError, match="release_threshold"):
+        ForceSettings(safety_threshold=3.0, release_threshold=4.0)
+    with pytest.raises(ValueError, match="release_threshold"):
+        ForceSettings(release_onset=4.0, release_threshold=4.0)
+
+
+def test_in_release_mode_the_arm_moves_along_the_contact_not_back_to_its_target(profile: RobotProfile,
+                                                                               nominal: NominalModel) -> None:
+    """The whole arm step (ArmsControl): a hand pressed down by 5.3 N while its target lies 5 cm behind it. With
+    the task's force safety the hand still moves mostly back (and would drag what it is caught under); backing off
+    (``release``) it first drops free. Oracle: the TCP velocity J qd from the nominal model."""
+    from dualservo.control import ArmsControl
+    from dualservo.settings import load_settings
+
+    control = load_settings().controller.control
+    side = "left"
+    state = nominal.state(profile.posture("ready"))
+    frame = profile.arms[side].tcp_frame
+    T_tcp = state.T_world(frame)
+    behind = T_tcp.copy()
+    behind[:3, 3] -= [0.05, 0.0, 0.0]  # back, horizontally (the robot faces +x)
+    hands = {s: state.T_world(profile.arms[s].tcp_frame) for s in ("left", "right")}
+    forces = {side: np.array([0.0, 0.0, -5.3]), "right": np.zeros(3)}
+    servo = ArmServo(nominal, side, control.arm)
+    J = state.jacobian(frame)[:3, servo.columns]
+    moves = {}
+    for mode in ("safety", "release"):
+        step = ArmsControl(nominal, control).step(state, {side: behind, "right": None}, hands, forces, mode, {})[side]
+        assert step is not None
+        v = J @ step.qd
+        moves[mode] = (float(-v[0]), float(-v[2]))  # (back towards the target, down along the force)
+    assert moves["safety"][0] > 2 * moves["safety"][1] > 0  # mostly back
+    assert moves["release"][1] > 10 * abs(moves["release"][0])  # down, not back: free first ...
+    assert moves["release"][1] == pytest.approx(control.force.compliance * (5.3 - control.force.release_onset),
+                                                rel=0.1)  # ... at the release law's speed
+
+
 def test_internal_force_is_eased_symmetrically() -> None:
     settings = ForceSettings(internal_threshold=5.0, internal_compliance=0.01)
     left, right = np.array([0.0, 0.2, 1.0]), np.array([0.0, -0.2, 1.0])

@@ -191,15 +191,19 @@ def test_a_grasp_that_cannot_finish_backs_off_looks_again_and_stops_after_its_at
     world = FakeWorld(stop_short=0.01)  # 10 mm short of each grasp pose, for ever
     world.last_seen = 0.0
     phases, failure, dt = [], None, 0.01
+    modes: dict[str, set[str]] = {}
     for k in range(int(120 / dt)):
         t = k * dt
         output = grasp.step(world.context(t, seen=grasp.phase in ("init", "relook")))
         phases.append((t, output.phase))
+        modes.setdefault(output.phase, set()).add(output.force_mode)
         if output.failure is not None:
             failure = output.failure
             break
         world.move(output)
     assert failure is not None, "the grasp neither finished nor gave up"
+    # backing off, the hands give way to a lighter touch (a hand caught under a handle drops free of it)
+    assert modes["retreat"] == modes["relook"] == {"release"} and modes["grasp"] == {"safety"}
     attempts = settings.recovery.attempts
     assert failure.startswith(f"grasp given up after {attempts} attempts")
     assert all(f"attempt {n}: " in failure and "no progress" in failure for n in range(1, attempts + 1))

@@ -21,7 +21,7 @@ from collections.abc import Callable, Mapping
 
 import numpy as np
 
-from dualservo.control import ArmsControl, PlatformServo
+from dualservo.control import GIVING_WAY, ArmsControl, PlatformServo
 from dualservo.controller_settings import ControllerSettings
 from dualservo.errors import CommandError
 from dualservo.estimation import VISION_MODES, ObjectEstimate, StateEstimator, VisionMode, vision_mode
@@ -119,11 +119,11 @@ class Controller:
             self.safety.frame(reading.time, frame)
         output = self._last_output
         command = Command.zero(self.profile, hands=output.hands)
-        if status.stopped and self.safety is not None and self.safety.usable and output.force_mode == "safety":
+        if status.stopped and self.safety is not None and self.safety.usable and output.force_mode in GIVING_WAY:
             self.now.update(reading.q)
             forces = self.arms.sense(self.now, reading.time, reading.wrenches)
             hands = {side: self.now.T_world(self.profile.arms[side].tcp_frame) for side in SIDES}
-            steps = self.arms.step(self.now, {side: None for side in SIDES}, hands, forces, "safety", {})
+            steps = self.arms.step(self.now, {side: None for side in SIDES}, hands, forces, output.force_mode, {})
             command = dataclasses.replace(command, arms=self.arms.command(steps))
         return TickRecord(reading.time, output.phase, output, command, safety=status)
 
@@ -151,7 +151,7 @@ class Controller:
         if output.platform_target is not None:
             platform = self.platform.step(q[self._platform], output.platform_target)
             twist, distance = platform.twist, platform.distance
-            if output.force_mode == "safety" and self.arms.pushed(forces):
+            if output.force_mode in GIVING_WAY and self.arms.pushed(forces):
                 twist = _STILL  # a hand meets something: the platform stops until it is clear again
         self.gaze.record(now, head, float(twist[2]))
         period = now - self._last_time if self._last_time is not None and now > self._last_time else 0.0

@@ -1,6 +1,6 @@
 """Control: the per-arm PBVS law (eq. 5) cut into features, gains, damping and limits; force behaviour; platform."""
 
-from dualservo.control.arms import FORCE_MODES, ArmsControl
+from dualservo.control.arms import FORCE_MODES, GIVING_WAY, ArmsControl
 from dualservo.control.damping import SingularDamping
 from dualservo.control.features import Feature, FramePoseFeature, HeldObjectFeature
 from dualservo.control.force import ExternalForce, SafetyResponse, internal_offsets, safety_response
@@ -13,6 +13,7 @@ from dualservo.control.settings import ArmServoSettings, ControlSettings, ForceS
 
 __all__ = [
     "FORCE_MODES",
+    "GIVING_WAY",
     "ArmServo",
     "ArmsControl",
     "ArmServoSettings",

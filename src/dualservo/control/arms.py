@@ -1,8 +1,9 @@
 """Both arms for one tick: wrist forces, the force behaviour a task asks for, and each arm's servo (IV-D, IV-E).
 
 Force behaviours: ``safety`` (a pushed hand gives way and its task pull fades,
-IV-D), ``internal`` (in a two-handed grasp the hands ease the internal force of
-the closed chain, IV-E) or ``off``. A hand without a target holds the pose it
+IV-D), ``release`` (the same from a lighter touch: a hand backing off frees
+itself), ``internal`` (in a two-handed grasp the hands ease the internal force
+of the closed chain, IV-E) or ``off``. A hand without a target holds the pose it
 had when its task ended, and still gives way to a push. While a person guides
 the arms (teaching) they are commanded no motion.
 """
@@ -21,7 +22,8 @@ from dualservo.model.nominal import KinematicState, NominalModel
 from dualservo.robot.profile import SIDES, Side
 from dualservo.robot.types import Wrench, freeze
 
-FORCE_MODES = ("safety", "internal", "off")
+FORCE_MODES = ("safety", "release", "internal", "off")
+GIVING_WAY = frozenset({"safety", "release"})  # the modes in which a free hand gives way to a push
 
 
 class ArmsControl:
@@ -67,9 +69,9 @@ class ArmsControl:
         velocities: dict[Side, np.ndarray | None] = {side: feedforward.get(side) for side in SIDES}
         weights = {side: 1.0 for side in SIDES}
         offsets: dict[Side, np.ndarray] = {}
-        if force_mode == "safety":
+        if force_mode in GIVING_WAY:
             for side in SIDES:
-                response = safety_response(forces[side], self.settings.force)
+                response = safety_response(forces[side], self.settings.force, force_mode == "release")
                 if response.active:  # pushed: give way along the force
                     velocities[side] = _plus_velocity(velocities[side], response.velocity)
                     weights[side] = response.task_weight

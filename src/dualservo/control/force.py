@@ -64,7 +64,7 @@ class SafetyResponse:
 _NO_RESPONSE = SafetyResponse(freeze(np.zeros(3)), 1.0, active=False)
 
 
-def safety_response(force: np.ndarray, settings: ForceSettings) -> SafetyResponse:
+def safety_response(force: np.ndarray, settings: ForceSettings, release: bool = False) -> SafetyResponse:
     """The answer to an external force on a hand (IV-D).
 
     Below ``onset`` (a fraction of the threshold) nothing happens. From there the
@@ -72,12 +72,16 @@ def safety_response(force: np.ndarray, settings: ForceSettings) -> SafetyRespons
     towards the task target fades, to nothing at the threshold itself. A person
     pushing the hand thus meets a force that levels off near the threshold
     instead of growing with the push; once the push ends the task resumes.
+    ``release``: a hand backing off, which gives way sooner (``release_onset`` to ``release_threshold``).
     """
     magnitude = math.sqrt(force @ force)
-    onset = settings.onset * settings.safety_threshold
+    if release:
+        onset, threshold = settings.release_onset, settings.release_threshold
+    else:
+        onset, threshold = settings.onset * settings.safety_threshold, settings.safety_threshold
     if magnitude <= onset:
         return _NO_RESPONSE
-    weight = max(0.0, (settings.safety_threshold - magnitude) / (settings.safety_threshold - onset))
+    weight = max(0.0, (threshold - magnitude) / (threshold - onset))
     return SafetyResponse(force / magnitude * (magnitude - onset) * settings.compliance, weight)
 
 

@@ -37,13 +37,21 @@ class ForceSettings:
     internal_threshold: float = 6.0  # [N] internal force in a two-handed grasp beyond which hands adjust
     internal_compliance: float = 0.004  # [m/N]
     filter_s: float = 0.03  # [s] time constant of the force low-pass
+    # A hand backing off from a stuck grasp (force mode "release") gives way to any contact from release_onset,
+    # and its pull back fades to nothing at release_threshold: a hand caught under a handle drops free instead
+    # of dragging the object along (seen on a wok lifted 1 cm by both hands and dragged 8 cm back)
+    release_onset: float = 1.5  # [N]
+    release_threshold: float = 4.0  # [N]
 
     def __post_init__(self) -> None:
-        for name in ("safety_threshold", "compliance", "internal_threshold", "internal_compliance", "filter_s"):
-            if getattr(self, name) <= 0:
+        for name in ("safety_threshold", "compliance", "internal_threshold", "internal_compliance", "filter_s",
+                     "release_onset"):
+            if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be positive")
         if not 0.0 <= self.onset < 1.0:
             raise ValueError("onset must lie in [0, 1)")
+        if not self.release_onset < self.release_threshold <= self.safety_threshold:
+            raise ValueError("release_threshold must lie above release_onset and at most at safety_threshold")
 
 
 @dataclass(frozen=True, slots=True)

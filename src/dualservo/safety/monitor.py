@@ -22,6 +22,7 @@ from typing import Any
 
 import numpy as np
 
+from dualservo.control.arms import GIVING_WAY
 from dualservo.robot.profile import SIDES, RobotProfile, Side
 from dualservo.robot.types import Command, SensorReading, StereoFrame
 from dualservo.safety.guard import CommandGuard
@@ -128,11 +129,11 @@ class SafetyMonitor:
         self.readings.moved_by_hand = self._arm_joints if guided else self._nothing
 
     def forces(self, time: float, forces: Mapping[Side, np.ndarray], force_mode: str) -> None:
-        """A push on a free hand (force mode ``safety``) beyond ``force_stop_factor`` x the threshold that lasts
-        longer than ``force_stop_s``: the hand gave way and the push goes on; stop."""
+        """A push on a free hand (force mode ``safety`` or ``release``) beyond ``force_stop_factor`` x the threshold
+        that lasts longer than ``force_stop_s``: the hand gave way and the push goes on; stop."""
         for side in SIDES:
             f = forces[side]
-            if force_mode == "safety" and math.sqrt(f @ f) > self.force_limit:
+            if force_mode in GIVING_WAY and math.sqrt(f @ f) > self.force_limit:
                 since = self._pushed_since[side]
                 if since is None:
                     self._pushed_since[side] = time

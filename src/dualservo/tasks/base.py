@@ -19,7 +19,7 @@ from dualservo.gaze import AreaOfInterest
 from dualservo.perception.table import TableEstimate
 from dualservo.robot.profile import SIDES, Side
 
-ForceMode = Literal["safety", "internal", "off"]
+ForceMode = Literal["safety", "release", "internal", "off"]
 
 
 @dataclass(frozen=True, slots=True)

@@ -10,7 +10,9 @@ look starts over once. An object seen again out of reach from where the
 platform stands (pushed away) makes the platform drive again, as it did to get
 here (``tasks/approach.py``), with the hands held still in the world
 (*reposition*); then the objects are looked at once more. Then the grasp task
-starts its next attempt.
+starts its next attempt. All the while the hands give way to a lighter touch than
+in the task (force mode ``release``): a hand that backs off caught under a handle
+drops free of it instead of dragging the object back with it.
 """
 
 from __future__ import annotations
@@ -114,7 +116,7 @@ class Recovery:
         if self.phase == "relook" and looking > 0:
             centre = centre + s.recovery.look_around * _AROUND[int(looking / s.init_view_s) % len(_AROUND)]
         return TaskOutput(self.phase, arm_targets=dict(self.targets), gaze=point_area(centre, "initialization"),
-                          force_mode="safety", stages={side: "pre" for side in SIDES})
+                          force_mode="release", stages={side: "pre" for side in SIDES})
 
     def _reposition(self, context: TickContext) -> TaskOutput:
         """The platform drives to where both hands reach the objects, the hands held still in the world; then the
@@ -129,7 +131,7 @@ class Recovery:
         if out.done:
             self._enter("relook", context.time)  # hands stay withdrawn: no second withdrawal
         return TaskOutput("reposition", arm_targets=dict(self.targets), gaze=out.gaze,
-                          platform_target=out.platform_target, wants_table=out.wants_table, force_mode="safety",
+                          platform_target=out.platform_target, wants_table=out.wants_table, force_mode="release",
                           stages={side: "pre" for side in SIDES})
 
     def _out_of_reach(self, context: TickContext, target: Target) -> str | None:
