@@ -215,15 +215,37 @@ def test_a_fault_timed_from_a_phase_starts_when_the_robot_enters_it_and_only_the
         assert faulty.faults.windows()[0][1] == pytest.approx(began + 0.1, abs=1e-12)
 
 
+def test_process_faults_fall_due_in_their_windows_and_need_the_perceiving_process(profile: RobotProfile) -> None:
+    """A crash is due from its start on (the process stays dead), a hang inside its window only; with perception
+    inline there is no process to upset, which is named when the run is built."""
+    from dualservo.experiments.runner import prepare
+
+    crash = {"kind": "perception_crash", "start_s": 0.2}
+    hang = {"kind": "perception_hang", "start_s": 0.1, "duration_s": 0.2}
+    with _backend(profile, crash, hang) as sim:
+        due = {round(t, 2): sim.faults.process_faults(t) for t in (0.05, 0.1, 0.2, 0.29, 0.3, 5.0)}
+    assert due == {0.05: frozenset(), 0.1: {"perception_hang"}, 0.2: {"perception_hang", "perception_crash"},
+                   0.29: {"perception_hang", "perception_crash"}, 0.3: {"perception_crash"},
+                   5.0: {"perception_crash"}}
+    inline = load_settings(overrides={**WOK_LAYOUT, "perception.worker": "inline", "sim.faults": [crash]},
+                           defaults=SCENARIOS["wok"].scene())
+    with pytest.raises(SettingsError, match="needs the perceiving process"):
+        prepare(SCENARIOS["wok"], inline)
+
+
 @pytest.mark.slow
 def test_the_fault_suite_in_brief_recovers_from_what_ends_and_stops_safely_on_what_does_not() -> None:
-    """Three cases of `dualservo faults` (the CI's reduced form): a NaN encoder for 50 ms (the run still
-    succeeds), a frozen camera (a safe stop that says why) and a push that goes on (the hand gives way, then a
-    safe stop); in all, every tick within the limits."""
+    """Four cases of `dualservo faults` (the CI's reduced form): a NaN encoder for 50 ms (the run still
+    succeeds), a frozen camera (a safe stop that says why), a push that goes on (the hand gives way, then a
+    safe stop) and the perceiving process killed (a safe stop that says why); in all, every tick within the
+    limits."""
     from dualservo.evaluation.faults import run_case, select
 
     rows = {row["case"]: row for row in map(run_case, select(["encoder_nan_short", "frames_frozen",
-                                                                 "push_hand_long"]))}
+                                                                 "push_hand_long", "perception_crash"]))}
+    crashed = rows["perception_crash"]
+    assert crashed["outcome"] == "safe stop" and "perception failed" in crashed["reason"]
+    assert crashed["time_to_detect_s"] <= 0.5  # at the next percept it owed (0.15 s in the suite's run)
     assert rows["encoder_nan_short"]["outcome"] == "success"
     assert rows["encoder_nan_short"]["time_to_detect_s"] == pytest.approx(0.0, abs=0.011)
     frozen = rows["frames_frozen"]

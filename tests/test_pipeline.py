@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from dualservo.config import SettingsError
-from dualservo.errors import DualservoError
+from dualservo.errors import HelperStoppedError
 from dualservo.evaluation.perception import random_scene
 from dualservo.model import NominalModel
 from dualservo.perception import Percept, Perception
@@ -114,16 +114,52 @@ def test_a_percept_is_used_the_set_number_of_ticks_later_or_when_the_next_frame_
 
 
 def test_the_perception_process_gone_is_a_clear_error(profile: RobotProfile, nominal: NominalModel) -> None:
+    """Killed with a frame in flight (suspended first, so that it cannot have answered): taking the percept says
+    so, and so does sending it another frame."""
+    import os
+    import signal
+
     pipeline = PerceptionPipeline(Perception(nominal, settings().perception, settings().objects), 2, "process")
+    pipeline.start()
     process = pipeline._process
-    assert process is not None
-    while not process.ready():
-        pass
+    assert process is not None and pipeline.pid is not None
     frame = _scenes(profile, nominal, 1)[0]
+    os.kill(pipeline.pid, signal.SIGSTOP)
     pipeline.submit(0, frame, [], {}, None, None, None)
     process._helper.process.kill()
-    with pytest.raises(DualservoError, match="the perception process .* stopped"):
+    process._helper.process.wait()
+    with pytest.raises(HelperStoppedError, match="the perception process .* stopped"):
         pipeline.take()
+    with pytest.raises(HelperStoppedError, match="the perception process .* stopped"):
+        pipeline.submit(1, frame, [], {}, None, None, None)
+    pipeline.close()
+
+
+def test_a_hung_perception_process_is_an_error_after_the_reply_timeout(profile: RobotProfile,
+                                                                       nominal: NominalModel) -> None:
+    """Oracle: the wall clock. A suspended process (SIGSTOP) is given ``reply_timeout_s``, then named; resumed, it
+    closes as usual."""
+    import os
+    import signal
+    import time
+
+    pipeline = PerceptionPipeline(Perception(nominal, settings().perception, settings().objects), 2, "process",
+                                  reply_timeout_s=0.3)
+    pipeline.start()
+    frame = _scenes(profile, nominal, 1)[0]
+    pipeline.submit(0, frame, [], {}, None, None, None)
+    assert pipeline.take()[0].sequence == frame.sequence  # answers while it runs
+    pid = pipeline.pid
+    assert pid is not None
+    os.kill(pid, signal.SIGSTOP)
+    try:
+        pipeline.submit(1, frame, [], {}, None, None, None)
+        began = time.monotonic()
+        with pytest.raises(HelperStoppedError, match="did not answer within 0.3 s"):
+            pipeline.take()
+        assert 0.3 <= time.monotonic() - began < 1.0
+    finally:
+        os.kill(pid, signal.SIGCONT)
     pipeline.close()
 
 
@@ -131,6 +167,8 @@ def test_the_perception_process_gone_is_a_clear_error(profile: RobotProfile, nom
     ("perception.worker", "thread", "worker must be 'process' or 'inline'"),
     ("perception.delay_ticks", -1, "delay_ticks must be a whole number of ticks, at least 0"),
     ("perception.delay_ticks", 1.5, "delay_ticks"),
+    ("perception.reply_timeout_s", float("nan"), "reply_timeout_s: expected a finite number"),
+    ("perception.reply_timeout_s", 0.0, "reply_timeout_s must be positive"),
 ])
 def test_bad_perception_pipeline_settings_are_named(key: str, value: object, message: str) -> None:
     with pytest.raises(SettingsError, match=message):

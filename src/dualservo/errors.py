@@ -27,3 +27,7 @@ def unknown_choice(kind: str, name: str, choices: Iterable[object]) -> str:
     """A message for an unknown name that lists the valid ones."""
     listed = ", ".join(sorted(str(c) for c in choices))
     return f"unknown {kind} {name!r}; valid choices: {listed}"
+
+
+class HelperStoppedError(DualservoError):
+    """A helper process (perception's, the eye-drawing one) died, or did not answer in time."""

@@ -8,14 +8,16 @@ microseconds more per message).
 
 from __future__ import annotations
 
+import math
 import os
 import pickle
 import subprocess
 import sys
+import time
 from multiprocessing.connection import Connection
 from typing import Any
 
-from dualservo.errors import DualservoError
+from dualservo.errors import HelperStoppedError
 
 
 class Helper:
@@ -47,15 +49,26 @@ class Helper:
                 self._ready = False
         return self._ready
 
-    def receive(self) -> Any:
-        """The next reply, waiting for it; a clear error if the helper stopped."""
-        while not self.replies.poll(1.0):
+    def send(self, message: Any) -> None:
+        """A request; :class:`HelperStoppedError` if the helper is gone."""
+        try:
+            send(self.requests, message)
+        except (BrokenPipeError, OSError):
+            raise HelperStoppedError(f"{self.what} stopped (exit status {self.process.poll()})") from None
+
+    def receive(self, timeout_s: float | None = None) -> Any:
+        """The next reply, waiting for it (at most ``timeout_s`` [s] of wall time, None: as long as it lives);
+        :class:`HelperStoppedError` if the helper died or did not answer in time."""
+        deadline = math.inf if timeout_s is None else time.monotonic() + timeout_s
+        while not self.replies.poll(max(0.0, min(0.1, deadline - time.monotonic()))):
             if self.process.poll() is not None and not self.replies.poll():
-                raise DualservoError(f"{self.what} stopped")
+                raise HelperStoppedError(f"{self.what} stopped (exit status {self.process.returncode})")
+            if time.monotonic() >= deadline:
+                raise HelperStoppedError(f"{self.what} did not answer within {timeout_s:g} s")
         try:
             return receive(self.replies)
         except (EOFError, OSError):
-            raise DualservoError(f"{self.what} stopped") from None
+            raise HelperStoppedError(f"{self.what} stopped") from None
 
     def close(self) -> None:
         if self.process.poll() is None:

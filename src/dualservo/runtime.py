@@ -23,7 +23,7 @@ import numpy as np
 
 from dualservo.control import GIVING_WAY, ArmsControl, PlatformServo
 from dualservo.controller_settings import ControllerSettings
-from dualservo.errors import CommandError
+from dualservo.errors import CommandError, HelperStoppedError
 from dualservo.estimation import VISION_MODES, ObjectEstimate, StateEstimator, VisionMode, vision_mode
 from dualservo.gaze import FixationIK, GazeDirector
 from dualservo.model import KinematicState, NominalModel
@@ -65,7 +65,7 @@ class Controller:
         self._wants_table = False  # the task asked for the counter's edge: find it in the next frame
         self.stereo_health = StereoHealth(settings.perception)  # do the eyes agree? (a hint when things go wrong)
         self.pipeline = PerceptionPipeline(self.perception, settings.perception.delay_ticks,
-                                           settings.perception.worker)
+                                           settings.perception.worker, settings.perception.reply_timeout_s)
         self.timing = ControllerTiming()
         self._ticks = 0
         self._last_time: float | None = None  # of the last tick's readings [s]
@@ -100,6 +100,8 @@ class Controller:
                 record = self._tick(reading)
             except CommandError as e:  # the laws gave something that must not leave (not finite)
                 status = safety.stop(reading.time, f"command not sent: {e}")
+            except HelperStoppedError as e:  # the perceiving process died or hangs: no more percepts
+                status = safety.stop(reading.time, f"perception failed: {e}")
         if record is None:
             record = self._hold(reading, status)
         q = reading.q if safety.usable else safety.readings.last_q  # the last usable readings
@@ -209,10 +211,8 @@ class Controller:
             capture = self.capture
         wanted = self.estimator.wanted()
         focus = self._focus(wanted, estimates) if capture is not None else None
-        held = {}
-        if capture is not None:  # each carried object where its hand holds it at the capture (eq. 6)
-            for name, (side, T_tcp_object) in self._carried.items():
-                held[name] = np.array(self.estimator.hands[side].estimate(capture).T_world_tcp) @ T_tcp_object
+        held = {name: np.array(self.estimator.hands[side].estimate(capture).T_world_tcp) @ T_tcp_object
+                for name, (side, T_tcp_object) in self._carried.items()} if capture is not None else {}  # eq. 6
         self.pipeline.submit(self._ticks, frame, wanted, priors, capture, table_height, focus, held)
 
     def _use(self, percept: Percept, capture: KinematicState | None) -> tuple[Percept, frozenset[Side]]:

@@ -55,6 +55,7 @@ def _fault(kind: str, after: str, start_s: float, duration_s: float = 0.0, **kwa
 APPROACH = ("approach", 0.6)
 POUR_TILT = ("tilt", 1.2)
 POUR = ("pour", 0.7)
+IN_PROCESS = {"perception.worker": "process"}  # the suite perceives inline (a case a core); these upset the process
 
 SUITE: tuple[FaultCase, ...] = (
     FaultCase("baseline", "no fault", recoverable=True),
@@ -97,6 +98,10 @@ SUITE: tuple[FaultCase, ...] = (
               (_fault("slow_period", *APPROACH, 1.0, magnitude=0.03),), recoverable=True),
     FaultCase("stalled_controller", "one control period lasts 0.4 s (the controller stalled)",
               (_fault("slow_period", *APPROACH, 0.01, magnitude=0.4),)),
+    FaultCase("perception_crash", "the perceiving process is killed in the approach",
+              (_fault("perception_crash", *APPROACH),), scene=IN_PROCESS),
+    FaultCase("perception_hang", "the perceiving process hangs for 3 s in the approach",
+              (_fault("perception_hang", *APPROACH, 3.0),), scene=IN_PROCESS),
     FaultCase("pour_baseline", "the pour, no fault", recoverable=True, scenario="pour"),
     FaultCase("pour_frames_dropped_short", "the pour: no stereo frame for 0.4 s as the carton tilts",
               (_fault("drop_frames", *POUR_TILT, 0.4),), recoverable=True, scenario="pour"),

@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
+import signal
 import time as wallclock
 from dataclasses import dataclass, field
 from typing import Any
@@ -25,6 +27,7 @@ from dualservo.robot.profile import SIDES, Side, load_profile
 from dualservo.runtime import Controller, TickRecord, compose
 from dualservo.settings import Settings, load_settings
 from dualservo.sim import SimBackend, SimTruth
+from dualservo.sim.faults import PROCESS_FAULTS
 from dualservo.sim.truth import JuiceCount
 from dualservo.tasks.poses import TaughtTask, load_task
 
@@ -319,6 +322,11 @@ def prepare(scenario: Scenario, settings: Settings | None = None, mode: str = "s
     controller = compose(nominal, settings.controller, lambda ik: scenario.build_task(nominal, settings.controller,
                                                                                       taught, ik), head_eye, mode)
     backend = SimBackend(settings, profile)
+    if controller.pipeline.pid is None and any(f.kind in PROCESS_FAULTS for f in settings.sim.faults):
+        controller.close()
+        backend.close()
+        raise SettingsError("sim.faults: a perception_crash or perception_hang fault needs the perceiving process "
+                            "(perception.worker = 'process', perception.delay_ticks > 0)")
     run = Run(scenario, settings, backend, SimTruth(backend), controller, taught)
     for name in settings.scene.objects:
         run.start_heights[name] = float(run.truth.T_kitchen_object(name)[2, 3])
@@ -343,6 +351,7 @@ def execute(run: Run, on_tick: Any = None, limit_check: bool = True, time_limit_
     lower, upper = controller.nominal.lower, controller.nominal.upper
     arm_index = {side: profile.index(profile.arms[side].joints) for side in SIDES}
     controller.pipeline.start()  # the perception process up before the run (the same percepts either way)
+    upsets = _ProcessFaults(run) if any(f.kind in PROCESS_FAULTS for f in run.settings.sim.faults) else None
     start = wallclock.perf_counter()
     timeout = run.scenario.timeout_s if time_limit_s is None else min(time_limit_s, run.scenario.timeout_s)
     stopped_at: float | None = None
@@ -351,6 +360,8 @@ def execute(run: Run, on_tick: Any = None, limit_check: bool = True, time_limit_
             _check_limits(reading.q, record, lower, upper, arm_index, profile)
         _trace(run, record)
         backend.faults.phase(record.phase, record.time)  # faults timed from a phase (the controller is not told)
+        if upsets is not None:
+            upsets(record.time)
         if on_tick is not None:
             on_tick(run, record)
         if record.phase == "close" and run.grasp_snapshot is None:
@@ -371,11 +382,39 @@ def execute(run: Run, on_tick: Any = None, limit_check: bool = True, time_limit_
         phase = trace.phase[-1] if trace.phase else "?"
         run.failure = f"timed out after {timeout:.0f} s (phase {phase})"
     run.wall_seconds = wallclock.perf_counter() - start
+    if upsets is not None:
+        upsets.end()
     controller.close()
     hint = controller.stereo_health.hint() if run.failure is not None else None
     if hint is not None:
         run.failure = f"{run.failure}; {hint}"
     return run.metrics()
+
+
+class _ProcessFaults:
+    """The controller's process faults (``PROCESS_FAULTS``), dealt from outside as the operating system would: its
+    perceiving process killed, or suspended for a window (hung) and then resumed. The controller is not told."""
+
+    def __init__(self, run: Run) -> None:
+        self.faults = run.backend.faults
+        self.pid = run.controller.pipeline.pid
+        self.killed = self.suspended = False
+
+    def __call__(self, time: float) -> None:
+        if self.pid is None or self.killed:
+            return
+        due = self.faults.process_faults(time)
+        if "perception_crash" in due:
+            os.kill(self.pid, signal.SIGKILL)
+            self.killed = True
+        elif ("perception_hang" in due) != self.suspended:
+            self.suspended = not self.suspended
+            os.kill(self.pid, signal.SIGSTOP if self.suspended else signal.SIGCONT)
+
+    def end(self) -> None:
+        """Resume a process still suspended, so that it can be closed."""
+        if self.pid is not None and self.suspended and not self.killed:
+            os.kill(self.pid, signal.SIGCONT)
 
 
 def _grasp_snapshot(run: Run, q: np.ndarray) -> dict[Side, GraspSnapshot]:

@@ -12,7 +12,9 @@ delivered its frame, and the work is always inline.
 
 One frame is in flight at a time: a frame that comes while one is still in
 flight first takes that one's percept (earlier than its due tick, with either
-worker).
+worker). A process that died, or that does not answer within
+``reply_timeout_s`` of wall time, raises ``HelperStoppedError`` (the
+controller's safety monitor then stops the robot).
 """
 
 from __future__ import annotations
@@ -40,13 +42,14 @@ class _InFlight:
 
 
 class PerceptionPipeline:
-    def __init__(self, perception: Perception, delay_ticks: int, worker: str) -> None:
+    def __init__(self, perception: Perception, delay_ticks: int, worker: str, reply_timeout_s: float = 1.0) -> None:
         if worker not in PERCEPTION_WORKERS:
             raise ValueError(f"perception worker must be one of {', '.join(PERCEPTION_WORKERS)}, got {worker!r}")
         if delay_ticks < 0:
             raise ValueError(f"perception delay must be at least 0 ticks, got {delay_ticks}")
         self.perception = perception
         self.delay_ticks = delay_ticks
+        self.reply_timeout_s = reply_timeout_s  # [s] wall time the process has to answer (else HelperStoppedError)
         self._process: PerceptionProcess | None = None
         if worker == "process" and delay_ticks > 0:
             self._process = PerceptionProcess(perception.profile, perception.settings, perception.catalog,
@@ -60,6 +63,11 @@ class PerceptionPipeline:
     def in_process(self) -> bool:
         """Frames are perceived in a process of their own."""
         return self._process is not None
+
+    @property
+    def pid(self) -> int | None:
+        """The perceiving process's id (None: perceived inline)."""
+        return None if self._process is None else self._process.pid
 
     def start(self, wait_s: float = 60.0) -> None:
         """Wait (up to ``wait_s``) for the perception process to be ready, as a robot's vision computer is up
@@ -101,7 +109,7 @@ class PerceptionPipeline:
         if percept is None:
             assert self._process is not None
             start = time.perf_counter()
-            percept = self._process.result()
+            percept = self._process.result(self.reply_timeout_s)
             self.loop_seconds += time.perf_counter() - start
         self.worked += percept.seconds
         return percept, flight.capture

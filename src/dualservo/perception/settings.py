@@ -80,6 +80,9 @@ class PerceptionSettings:
     # delivering tick ("inline"): the same run, at a different speed.
     delay_ticks: int = 4
     worker: str = "process"
+    # [s] of wall time the perceiving process has to give a percept when it is due; past that, or once the process
+    # died, the safety monitor stops the robot (it answers in milliseconds: a process that does not is hung)
+    reply_timeout_s: float = 1.0
 
     def __post_init__(self) -> None:
         if self.worker not in PERCEPTION_WORKERS:
@@ -89,9 +92,9 @@ class PerceptionSettings:
         if self.min_blob_area_px < 1:
             raise ValueError("min_blob_area_px must be at least 1")
         positive = ("epipolar_tolerance_px", "max_reprojection_px", "marker_size_tolerance", "max_range_m",
-                    "max_fit_residual_px", "focus_fresh_s", "focus_margin_m")
+                    "max_fit_residual_px", "focus_fresh_s", "focus_margin_m", "reply_timeout_s")
         for name in positive:
-            if getattr(self, name) <= 0:
+            if not getattr(self, name) > 0:  # NaN too
                 raise ValueError(f"{name} must be positive")
         if not 0.0 <= self.stereo_error_px < 50.0:
             raise ValueError("stereo_error_px must be in [0, 50) px")

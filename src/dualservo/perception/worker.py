@@ -21,7 +21,7 @@ from multiprocessing.shared_memory import SharedMemory
 
 import numpy as np
 
-from dualservo.errors import DualservoError
+from dualservo.errors import DualservoError, HelperStoppedError
 from dualservo.objects import ObjectCatalog
 from dualservo.perception.head_eye import HeadEyeCalibration
 from dualservo.perception.perceiver import Percept, Perception
@@ -114,13 +114,18 @@ class PerceptionProcess:
             self._images[0], self._images[1] = left, right
         else:  # not what a camera gives: sent as they are, for perception to judge
             pictures = (left, right)
-        send(self._helper.requests, (frame.capture_time, frame.q_capture, frame.sequence, pictures, wanted,
+        self._helper.send((frame.capture_time, frame.q_capture, frame.sequence, pictures, wanted,
                                     dict(priors), table_height, focus, dict(held or {})))
 
-    def result(self) -> Percept:
-        reply = self._helper.receive()
-        if isinstance(reply, str):
-            raise DualservoError(f"the perception process failed:\n{reply}")
+    @property
+    def pid(self) -> int:
+        return self._helper.process.pid
+
+    def result(self, timeout_s: float | None = None) -> Percept:
+        """The percept of the frame last submitted (waiting at most ``timeout_s``: else HelperStoppedError)."""
+        reply = self._helper.receive(timeout_s)
+        if isinstance(reply, str):  # it raised (a bug): no more percepts, as if it had stopped
+            raise HelperStoppedError(f"the perception process failed:\n{reply}")
         percept: Percept = reply
         return percept
 

@@ -19,9 +19,9 @@ import numpy as np
 
 from dualservo.errors import SettingsError, unknown_choice
 from dualservo.robot.profile import SIDES, RobotProfile, Side
-from dualservo.sim.settings import FAULT_KINDS, FaultSettings
+from dualservo.sim.settings import FAULT_KINDS, PROCESS_FAULTS, FaultSettings
 
-__all__ = ["FAULT_KINDS", "FaultInjector", "FaultSettings"]
+__all__ = ["FAULT_KINDS", "PROCESS_FAULTS", "FaultInjector", "FaultSettings"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -125,6 +125,13 @@ class FaultInjector:
     def stuck(self, time: float) -> np.ndarray:
         """Indices (profile order) of joints whose motors do not move now."""
         return self.profile.index([f.settings.target for f in self._of("joint_stuck", time)])
+
+    def process_faults(self, time: float) -> frozenset[str]:
+        """The controller's process faults due now (``PROCESS_FAULTS``; the experiment deals them): a crash once
+        its start has come (the process stays dead), a hang within its window."""
+        return frozenset(f.settings.kind for f in self.faults
+                         if (f.settings.kind == "perception_crash" and time >= f.start - 1e-9)
+                         or (f.settings.kind == "perception_hang" and f.active(time)))
 
     def extra_substeps(self, time: float) -> int:
         """Physics steps added to this control period (a late controller: the command is held longer)."""

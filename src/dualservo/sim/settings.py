@@ -55,7 +55,12 @@ FAULT_KINDS = {  # kind: what it does (for `dualservo faults` and error messages
             "by a person's hand that moves at `speed` m/s along `direction` through a spring of `stiffness` N/m, "
             "at most `magnitude` N",
     "slow_period": "each control period in the window lasts `magnitude` s longer (the controller is late)",
+    # the controller's own processes, dealt by the experiment from outside, as the operating system would (the
+    # simulator does not reach them); they need perception.worker = "process"
+    "perception_crash": "the controller's perceiving process is killed at the start",
+    "perception_hang": "the controller's perceiving process is suspended in the window (hung), then resumed",
 }
+PROCESS_FAULTS = frozenset({"perception_crash", "perception_hang"})
 _TARGETED = {"occlude_marker", "encoder_jump", "encoder_nan", "joint_stuck", "wrench_spike", "wrench_nan",
              "move_object", "remove_object", "push"}
 
