@@ -84,12 +84,12 @@ def test_edge_distance_is_signed_by_the_side_of_the_counter() -> None:
 
 
 def _watch(monitor: ProgressMonitor, errors: list[float], force: np.ndarray | None = None, dt: float = 0.01,
-           age: float = 0.0) -> tuple[float, str] | None:
+           age: float = 0.0, free: bool = False) -> tuple[float, str] | None:
     """Feed a hand moving along +x towards a target at x = 0; returns (time, reason) of the first stuck."""
     target = np.zeros(3)
     force = np.zeros(3) if force is None else force
     for k, error in enumerate(errors):
-        stuck = monitor.update(k * dt, error, target, np.array([-error, 0.0, 0.0]), force, age)
+        stuck = monitor.update(k * dt, error, target, np.array([-error, 0.0, 0.0]), force, age, free)
         if stuck is not None:
             return k * dt, stuck.reason
     return None
@@ -116,6 +116,19 @@ def test_a_push_against_the_way_makes_a_hand_stuck_and_a_push_across_it_does_not
     assert s.contact_s <= time <= s.contact_s + 0.011 and "pushed back" in reason
     across = np.array([0.0, 0.0, 3 * s.contact_force])
     assert _watch(ProgressMonitor(s), errors, force=across) is None
+
+
+def test_on_its_way_to_a_pre_pose_any_touch_makes_a_hand_stuck_after_the_shorter_time() -> None:
+    """In free space (a pre-pose) a touch from any side is an obstacle: stuck after free_contact_s; the same touch
+    on the way to a grasp, across the way, is the handle under the fingers and never makes it stuck."""
+    s = RecoverySettings()
+    errors = list(np.linspace(0.05, 0.02, 300))  # still progressing
+    across = np.array([0.0, 0.0, s.contact_force + 1.0])  # a finger on top of an edge pushes the hand up
+    time, reason = _watch(ProgressMonitor(s), errors, force=across, free=True)
+    assert s.free_contact_s <= time <= s.free_contact_s + 0.011 and "on its way to the pre-pose" in reason
+    assert _watch(ProgressMonitor(s), errors, force=across) is None
+    light = np.array([0.0, 0.0, s.contact_force - 0.5])
+    assert _watch(ProgressMonitor(s), errors, force=light, free=True) is None
 
 
 def test_touching_while_the_object_goes_unseen_makes_a_hand_stuck_at_once() -> None:

@@ -213,7 +213,7 @@ class BimanualGrasp:
         hand = context.estimate.hands[side]
         tracked = context.estimate.objects[self.taught.hand(side).object]
         return self.monitors[side].update(context.time, position_error, self.targets[side][:3, 3], hand.position,
-                                          context.forces[side], tracked.age)
+                                          context.forces[side], tracked.age, free=self.stage[side] != "grasp")
 
     def _back_off(self, context: TickContext, what: str) -> TaskOutput:
         """A hand is stuck: retreat and look again, or, after the last attempt, stop and say why."""

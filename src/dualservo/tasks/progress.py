@@ -42,9 +42,10 @@ class ProgressMonitor:
         self._target: np.ndarray | None = None
 
     def update(self, time: float, error: float, target: np.ndarray, hand: np.ndarray, force: np.ndarray,
-               object_age: float) -> Stuck | None:
+               object_age: float, free: bool = False) -> Stuck | None:
         """``error``: [m] to the target; ``target``, ``hand``: (3,) positions; ``force``: (3,) external force [N]
-        on the hand; ``object_age``: [s] since the target's object was last seen."""
+        on the hand; ``object_age``: [s] since the target's object was last seen; ``free``: the target is in free
+        space (a pre-pose), where any touch is an obstacle (``free_contact_s``), not only a push back."""
         s = self.settings
         if self._target is not None and float(np.linalg.norm(target - self._target)) > s.target_jump:
             self.reset(time)  # the object was seen elsewhere: a new target, judged afresh
@@ -56,12 +57,17 @@ class ProgressMonitor:
         towards = target - hand
         length = float(np.linalg.norm(towards))
         against = float(-force @ towards) / length if length > 1e-6 else 0.0  # the push back along the way
+        if free:
+            against = float(np.linalg.norm(force))
         if against < s.contact_force:
             self._pushing_since = None
             return None
         if self._pushing_since is None:
             self._pushing_since = time
         pushed_for = time - self._pushing_since
+        if free and pushed_for > s.free_contact_s:
+            return Stuck(f"touched with {against:.1f} N for {pushed_for:.1f} s on its way to the pre-pose, "
+                         f"{error * 1e3:.0f} mm short", np.array(force))
         if pushed_for > s.contact_s:
             return Stuck(f"pushed back by {against:.1f} N for {pushed_for:.1f} s, {error * 1e3:.0f} mm short",
                          np.array(force))

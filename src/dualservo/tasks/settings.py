@@ -13,6 +13,10 @@ class RecoverySettings:
     stall_progress: float = 0.002  # [m]
     contact_force: float = 3.0  # [N] pushing back against the hand's way to its target ...
     contact_s: float = 1.5  # [s] ... for this long
+    # [s] a hand on its way to its pre-pose, in free space where nothing should touch it, that meets contact_force
+    # or more (from any side) this long is in something's way: it backs off sooner (a finger had pressed on the
+    # carton's top edge for 1.5 s, its chattering contact up to 10.8 N)
+    free_contact_s: float = 0.3
     stale_object_s: float = 3.0  # [s] a hand touches something while its object has not been seen this long
     target_jump: float = 0.005  # [m] a target that moves this far at once is a new target (watched afresh)
     retreat_timeout_s: float = 5.0  # [s] to get back to the pre-poses
@@ -31,7 +35,8 @@ class RecoverySettings:
     attempts: int = 3  # grasps tried before a safe stop
 
     def __post_init__(self) -> None:
-        for name in ("stall_s", "stall_progress", "contact_force", "contact_s", "stale_object_s", "target_jump",
+        for name in ("stall_s", "stall_progress", "contact_force", "contact_s", "free_contact_s", "stale_object_s",
+                     "target_jump",
                      "retreat_timeout_s", "relook_s", "look_around", "withdraw"):
             if getattr(self, name) <= 0:
                 raise ValueError(f"{name} must be positive")
