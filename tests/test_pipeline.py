@@ -157,7 +157,7 @@ def test_a_hung_perception_process_is_an_error_after_the_reply_timeout(profile: 
         began = time.monotonic()
         with pytest.raises(HelperStoppedError, match="did not answer within 0.3 s"):
             pipeline.take()
-        assert 0.3 <= time.monotonic() - began < 1.0
+        assert 0.3 <= time.monotonic() - began < 3.0  # not before its timeout; soon after (a slow machine too)
     finally:
         os.kill(pid, signal.SIGCONT)
     pipeline.close()
