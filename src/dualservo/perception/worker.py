@@ -114,8 +114,8 @@ class PerceptionProcess:
             self._images[0], self._images[1] = left, right
         else:  # not what a camera gives: sent as they are, for perception to judge
             pictures = (left, right)
-        self._helper.send((frame.capture_time, frame.q_capture, frame.sequence, pictures, wanted,
-                                    dict(priors), table_height, focus, dict(held or {})))
+        self._helper.send((frame.capture_time, frame.q_capture, frame.sequence, pictures, wanted, dict(priors),
+                           table_height, focus, dict(held or {})))
 
     @property
     def pid(self) -> int:

@@ -54,11 +54,12 @@ class ProgressMonitor:
             self._best, self._improved_at = error, time
         if time - self._improved_at > s.stall_s:
             return Stuck(f"no progress for {s.stall_s:.0f} s, {error * 1e3:.0f} mm short")
-        towards = target - hand
-        length = float(np.linalg.norm(towards))
-        against = float(-force @ towards) / length if length > 1e-6 else 0.0  # the push back along the way
-        if free:
+        if free:  # in free space a touch from any side is an obstacle
             against = float(np.linalg.norm(force))
+        else:  # the push back along the way
+            towards = target - hand
+            length = float(np.linalg.norm(towards))
+            against = float(-force @ towards) / length if length > 1e-6 else 0.0
         if against < s.contact_force:
             self._pushing_since = None
             return None
