@@ -66,13 +66,16 @@ class StateEstimator:
         ``capture`` is the kinematic state of the frame's capture readings.
         """
         predicted = {side: hand.predicted_marker(capture) for side, hand in self.hands.items()}
-        detections = [m.position for m in percept.markers] if self.mode.hand_fixes else []
+        wrist = [m for m in percept.markers if m.colour == 0]
+        detections = [m.position for m in wrist] if self.mode.hand_fixes else []
         s = self.settings
         radius = {side: max(s.first_fix_radius, s.allocation_radius) if hand.fix_time is None else s.allocation_radius
                   for side, hand in self.hands.items()}
         allocation = allocate(detections, predicted, radius)
         for side, k in allocation.assigned.items():
-            self.hands[side].fix(capture, percept.capture_time, detections[k])
+            hand = self.hands[side]
+            hand.fix(capture, percept.capture_time, detections[k], self._pose_markers(hand, capture, detections[k],
+                                                                                       percept))
             self._fixed_now.add(side)
         self.held_views.update(percept.held)
         used = set()
@@ -80,6 +83,22 @@ class StateEstimator:
             if name in self.objects and self.objects[name].observe(observation, percept.capture_time):
                 used.add(name)
         return VisualUpdate(percept.capture_time, allocation, frozenset(allocation.assigned), frozenset(used))
+
+    def _pose_markers(self, hand: HandEstimator, capture: KinematicState, marker: np.ndarray,
+                      percept: Percept) -> np.ndarray | None:
+        """(k - 1, 3) the hand's pose markers in this frame, each the ball of its colour nearest where it should be
+        (within ``pose_marker_radius``); None unless all were seen."""
+        expected = hand.predicted_pose_markers(capture, marker)
+        if not expected.size or not any(m.colour for m in percept.markers):
+            return None
+        found = []
+        for k, where in enumerate(expected, start=1):
+            near = [(float(np.linalg.norm(m.position - where)), m.position) for m in percept.markers if m.colour == k]
+            best = min(near, key=lambda pair: pair[0], default=None)
+            if best is None or best[0] > self.settings.pose_marker_radius:
+                return None
+            found.append(best[1])
+        return np.array(found)
 
     def forget(self, name: str) -> None:
         """Track ``name`` afresh from its next sighting (it was moved on purpose: the old track is no guide)."""

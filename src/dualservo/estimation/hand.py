@@ -25,6 +25,22 @@ Every fix carries the noise of one frame's head encoder readings, which at arm's
 length is a millimetre or more in depth. While the hand stays where it was
 (its kinematic TCP within ``average_radius``), the offset is therefore the mean
 of the recent fixes; once it moves on, the old fixes no longer apply.
+
+The orientation from vision (the paper's future work, VI). A hand whose further
+balls (``pose_marker_frames``) are seen with its marker is fitted as a rigid
+body: the rotation and translation that carry the balls' nominal centres in the
+TCP frame onto the triangulated ones (Kabsch, SciPy's ``align_vectors``) give
+the visual TCP pose. Eq. (1)-(2) then hold on SE(3), with the translation kept
+apart from the rotation so that the rotation offset does not swing the position
+about the world's origin:
+
+    dp_kin(t) = p_kin(q(t)) - p_vis(t),     dR(t) = R_vis(t) R_kin(q(t))^T
+    p_est = p_kin(q) - dp_kin,              R_est = dR R_kin(q)
+
+Recent rotation offsets are averaged like the positions (``Rotation.mean``).
+A fix of the marker alone, once the orientation was seen, turns the
+marker-to-TCP offset by R_est rather than by FK's R_kin. Until the balls are
+seen, and with ``perception.hand_orientation = "kinematics"``, R_est = R_kin.
 """
 
 from __future__ import annotations
@@ -32,6 +48,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from dualservo.estimation.settings import EstimationSettings
 from dualservo.geometry import distance
@@ -51,6 +68,7 @@ class HandEstimate:
     travel: float  # [m] kinematic TCP motion since the last fix
     sigma: float  # [m] position uncertainty (grows with travel)
     seen_now: bool  # the fix came from the frame of this update
+    oriented: bool = False  # the orientation is corrected by vision (else FK's)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "T_world_tcp", frozen_array(self.T_world_tcp, (4, 4)))
@@ -71,25 +89,55 @@ class HandEstimator:
         arm = nominal.profile.arms[side]
         self.tcp_frame = arm.tcp_frame
         self.marker_frame = arm.marker_frame
+        rest = nominal.state()
         # The marker-to-TCP offset in the hand (TCP) frame: TCP = marker + R_tcp @ marker_to_tcp.
-        self.marker_to_tcp = -nominal.state().T(self.tcp_frame, self.marker_frame)[:3, 3]
+        self.marker_to_tcp = -rest.T(self.tcp_frame, self.marker_frame)[:3, 3]
+        # (k, 3) the centres of the marker and then of the pose markers in the TCP frame [m]
+        self.markers_tcp = np.array([rest.T(self.tcp_frame, frame)[:3, 3] for frame in arm.marker_frames])
         self.offset = freeze(np.zeros(3))  # replaced, never changed in place: estimates share it
+        self.rotation: np.ndarray | None = None  # (3, 3) dR, world axes; None: the orientation is FK's
         self.fix_time: float | None = None
+        self.fit_rms: float | None = None  # [m] of the last rigid fit of the balls
         self._p_kin_at_fix = np.zeros(3)
-        self._recent: list[tuple[np.ndarray, np.ndarray]] = []  # (p_kin, offset) of fixes at this place
+        # (p_kin, offset, rotation offset or None) of the fixes at this place
+        self._recent: list[tuple[np.ndarray, np.ndarray, np.ndarray | None]] = []
 
     def predicted_marker(self, state: KinematicState) -> np.ndarray:
-        """(3,) where the marker should be for the readings of ``state``, with the current offset."""
-        return state.T_world(self.marker_frame)[:3, 3] - self.offset
+        """(3,) where the marker should be for the readings of ``state``, with the current offsets."""
+        if self.rotation is None:
+            return state.T_world(self.marker_frame)[:3, 3] - self.offset
+        T = self.estimate(state).T_world_tcp
+        return T[:3, :3] @ self.markers_tcp[0] + T[:3, 3]
 
-    def fix(self, capture: KinematicState, capture_time: float, marker_world: np.ndarray) -> None:
-        """Eq. (1): store dp_kin from a marker seen in the frame whose capture readings ``capture`` holds."""
+    def predicted_pose_markers(self, capture: KinematicState, marker_world: np.ndarray) -> np.ndarray:
+        """(k - 1, 3) where the pose markers should be, given the marker seen at ``marker_world`` and the hand's
+        orientation estimate at ``capture``."""
+        R = self._orientation(capture.T_world(self.tcp_frame)[:3, :3])
+        return marker_world + (self.markers_tcp[1:] - self.markers_tcp[0]) @ R.T
+
+    def _orientation(self, R_kin: np.ndarray) -> np.ndarray:
+        return R_kin if self.rotation is None else self.rotation @ R_kin
+
+    def fix(self, capture: KinematicState, capture_time: float, marker_world: np.ndarray,
+            pose_markers: np.ndarray | None = None) -> None:
+        """Eq. (1): store dp_kin from a marker seen in the frame whose capture readings ``capture`` holds; with
+        the hand's pose markers (k - 1, 3) seen too, dR as well (on SE(3), module docstring)."""
         T_tcp = capture.T_world(self.tcp_frame)
-        p_visual = marker_world + T_tcp[:3, :3] @ self.marker_to_tcp
         p_kin = T_tcp[:3, 3].copy()
-        here = [(p, o) for p, o in self._recent if np.linalg.norm(p - p_kin) <= self.settings.average_radius]
-        self._recent = (here + [(p_kin, p_kin - p_visual)])[-self.settings.average_fixes :]
-        self.offset = freeze(np.mean([o for _, o in self._recent], axis=0))
+        turn = None
+        if pose_markers is not None:
+            R_visual, p_fit, rms = fit_rigid(self.markers_tcp, np.vstack([marker_world, pose_markers]))
+            self.fit_rms = rms
+            if rms <= self.settings.pose_fit_rms:
+                turn, p_visual = R_visual @ T_tcp[:3, :3].T, p_fit
+        if turn is None:
+            p_visual = marker_world + self._orientation(T_tcp[:3, :3]) @ self.marker_to_tcp
+        here = [f for f in self._recent if np.linalg.norm(f[0] - p_kin) <= self.settings.average_radius]
+        self._recent = (here + [(p_kin, p_kin - p_visual, turn)])[-self.settings.average_fixes :]
+        self.offset = freeze(np.mean([o for _, o, _ in self._recent], axis=0))
+        turns = [r for _, _, r in self._recent if r is not None]
+        if turns:
+            self.rotation = freeze(Rotation.from_matrix(np.array(turns)).mean().as_matrix())
         self.fix_time = capture_time
         self._p_kin_at_fix = p_kin
 
@@ -98,6 +146,20 @@ class HandEstimator:
         T_kin = freeze(now.T_world(self.tcp_frame))
         T = T_kin.copy()
         T[:3, 3] -= self.offset
+        if self.rotation is not None:
+            T[:3, :3] = self.rotation @ T_kin[:3, :3]
         travel = distance(T_kin[:3, 3], self._p_kin_at_fix) if self.fix_time is not None else np.inf
         sigma = self.settings.visual_sigma + self.settings.travel_sigma * travel
-        return HandEstimate(freeze(T), T_kin, self.offset, self.fix_time, travel, sigma, seen_now)
+        return HandEstimate(freeze(T), T_kin, self.offset, self.fix_time, travel, sigma, seen_now,
+                            self.rotation is not None)
+
+
+def fit_rigid(points_body: np.ndarray, points_world: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+    """(R (3, 3), p (3,), RMS residual [m]) of the rigid motion that carries ``points_body`` (k, 3) onto
+    ``points_world`` (k, 3) in the least-squares sense: points_world = points_body @ R.T + p."""
+    centre_body, centre_world = points_body.mean(axis=0), points_world.mean(axis=0)
+    rotation, _ = Rotation.align_vectors(points_world - centre_world, points_body - centre_body)
+    R = rotation.as_matrix()
+    p = centre_world - R @ centre_body
+    residual = points_world - (points_body @ R.T + p)
+    return R, p, float(np.sqrt(np.mean(np.sum(residual**2, axis=1))))

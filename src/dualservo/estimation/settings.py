@@ -24,9 +24,14 @@ class EstimationSettings:
     outlier_distance: float = 0.04  # [m] an observation this far from the prediction is an outlier
     outlier_yaw_deg: float = 15.0
     outlier_run: int = 15  # this many agreeing outliers in a row restart the track
+    # the orientation from vision (perception.hand_orientation = "vision", estimation/hand.py): a pose marker
+    # farther than this from where the marker just seen and the hand's orientation estimate put it is not the hand's
+    pose_marker_radius: float = 0.02  # [m]
+    pose_fit_rms: float = 0.002  # [m] the balls fitted as a rigid body with a larger RMS residual give no orientation
 
     def __post_init__(self) -> None:
-        for name in ("allocation_radius", "visual_sigma", "object_window_s", "max_prediction_s"):
+        for name in ("allocation_radius", "visual_sigma", "object_window_s", "max_prediction_s", "pose_marker_radius",
+                     "pose_fit_rms"):
             if getattr(self, name) <= 0:
                 raise ValueError(f"{name} must be positive")
         if self.velocity_min_observations < 3 or self.velocity_min_span_s <= 0:

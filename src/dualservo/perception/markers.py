@@ -19,7 +19,7 @@ import numpy as np
 
 from dualservo.perception.camera import StereoPair
 from dualservo.perception.segmentation import Blob, Segmentation
-from dualservo.perception.settings import PerceptionSettings
+from dualservo.perception.settings import ColourClass, PerceptionSettings
 from dualservo.robot.profile import Side
 
 
@@ -32,6 +32,7 @@ class MarkerCandidate:
     radius_px: dict[Side, float]
     reprojection_px: float
     epipolar_px: float
+    colour: int = 0  # 0: the wrist marker's colour; k: the k-th pose marker's (perception.pose_markers)
 
 
 def circle_centre(blob: Blob) -> np.ndarray:
@@ -61,15 +62,32 @@ class MarkerDetector:
         # pixels above the tolerance, it says the eyes' model is off: calibrate the head.
         self.unmatched_epipolar_px: float | None = None
 
-    def blobs(self, segmentation: Segmentation) -> list[Blob]:
+    def colours(self) -> tuple[ColourClass, ...]:
+        """The marker colours looked for: the wrist marker's, then the pose markers' if the hands' orientation
+        comes from vision."""
         s = self.settings
-        return [b for b in segmentation.blobs(s.marker, s.min_blob_area_px)
+        return (s.marker, *s.pose_markers) if s.orientation_from_vision else (s.marker,)
+
+    def blobs(self, segmentation: Segmentation, colour: ColourClass | None = None) -> list[Blob]:
+        s = self.settings
+        return [b for b in segmentation.blobs(colour or s.marker, s.min_blob_area_px)
                 if b.circularity >= s.min_marker_circularity and not b.touches_border]
 
-    def detect(self, left: Segmentation, right: Segmentation, stereo: StereoPair) -> list[MarkerCandidate]:
+    def detect_all(self, left: Segmentation, right: Segmentation, stereo: StereoPair) -> list[MarkerCandidate]:
+        """Balls of every marker colour looked for (:meth:`colours`), each labelled with its colour's index."""
+        found = []
+        for k, colour in enumerate(self.colours()):
+            mismatch = self.unmatched_epipolar_px
+            found += self.detect(left, right, stereo, colour, k)
+            if k:  # the diagnosis is the wrist marker's
+                self.unmatched_epipolar_px = mismatch
+        return found
+
+    def detect(self, left: Segmentation, right: Segmentation, stereo: StereoPair, colour: ColourClass | None = None,
+               label: int = 0) -> list[MarkerCandidate]:
         s = self.settings
         self.unmatched_epipolar_px = None
-        blobs_left, blobs_right = self.blobs(left), self.blobs(right)
+        blobs_left, blobs_right = self.blobs(left, colour), self.blobs(right, colour)
         if not blobs_left or not blobs_right:
             return []
         pairs = []
@@ -103,7 +121,8 @@ class MarkerDetector:
             used_right.add(j)
             bl, br = blobs_left[i], blobs_right[j]
             candidates.append(MarkerCandidate(point, {"left": bl.centroid, "right": br.centroid},
-                                              {"left": bl.radius, "right": br.radius}, reprojection, epipolar))
+                                              {"left": bl.radius, "right": br.radius}, reprojection, epipolar,
+                                              label))
         unmatched = [nearest[i] for i in range(len(blobs_left))
                      if i not in used_left and nearest[i] > epipolar_limit]
         if unmatched:

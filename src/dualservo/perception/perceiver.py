@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from dualservo.errors import SettingsError
 from dualservo.model.nominal import KinematicState, NominalModel
 from dualservo.objects import ObjectCatalog
 from dualservo.perception.camera import StereoPair
@@ -60,6 +61,15 @@ class Perception:
         self.localizers: dict[str, ObjectLocalizer] = make_localizers(settings, catalog)
         self.table = TableEdgeDetector(settings)
         self._state = nominal.state()
+        rest = nominal.state()
+        # [m] the farthest a hand's pose marker sits from its wrist marker (their search boxes reach that far)
+        self._pose_reach = max((float(np.linalg.norm(rest.T(self.profile.arms[s].marker_frame, frame)[:3, 3]))
+                                for s in SIDES for frame in self.profile.arms[s].pose_marker_frames), default=0.0)
+        if settings.orientation_from_vision and any(
+                len(self.profile.arms[s].pose_marker_frames) != len(settings.pose_markers) for s in SIDES):
+            raise SettingsError("perception.hand_orientation = 'vision' needs every arm's pose_marker_frames "
+                                f"(robot profile) to match perception.pose_markers ({len(settings.pose_markers)} "
+                                "colours)")
 
     def _regions(self, focus: Focus | None, stereo: StereoPair) -> dict[Side, dict[ColourClass, list[Box]]]:
         if focus is None or not self.settings.focus:
@@ -70,7 +80,9 @@ class Perception:
             if extent is None:
                 return {}
             extents[name] = extent
-        return search_regions(focus, stereo, self.settings.marker, extents)
+        pose = self.settings.pose_markers if self.settings.orientation_from_vision else ()
+        return search_regions(focus, stereo, self.settings.marker, extents, pose_markers=pose,
+                              pose_reach=self._pose_reach)
 
     def usable_readings(self, frame: StereoFrame) -> bool:
         """The frame's capture readings are a finite joint vector of the robot's size."""
@@ -112,7 +124,7 @@ class Perception:
         mismatch = None
         left, right = segmentations["left"], segmentations["right"]
         if left is not None and right is not None:
-            markers = self.markers.detect(left, right, stereo)
+            markers = self.markers.detect_all(left, right, stereo)
             mismatch = self.markers.unmatched_epipolar_px
         carried = dict(held or {})
         views = {}

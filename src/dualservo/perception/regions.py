@@ -59,16 +59,26 @@ def box_of(camera: PinholeCamera, points_world: np.ndarray, margin_m: float, pad
 
 
 def search_regions(focus: Focus, stereo: StereoPair, marker: ColourClass, extents: Mapping[str, Extent],
-                   pad_px: int = 8) -> dict[Side, dict[ColourClass, list[Box]]]:
-    """Per image, the boxes to search for each colour class (a class not listed: the whole image)."""
+                   pad_px: int = 8, pose_markers: Sequence[ColourClass] = (), pose_reach: float = 0.0,
+                   ) -> dict[Side, dict[ColourClass, list[Box]]]:
+    """Per image, the boxes to search for each colour class (a class not listed: the whole image).
+
+    ``pose_markers``: colours of a hand's further balls, searched ``pose_reach`` [m] farther round its marker."""
     out: dict[Side, dict[ColourClass, list[Box]]] = {}
     for side in SIDES:
         camera = stereo.camera(side)
         regions: dict[ColourClass, list[Box]] = {marker: []}
+        for colour in pose_markers:
+            regions[colour] = []
         for centre in focus.markers:
             box = box_of(camera, np.atleast_2d(centre), focus.marker_radius, pad_px)
             if box is not None:
                 regions[marker].append(box)
+            wider = box_of(camera, np.atleast_2d(centre), focus.marker_radius + pose_reach, pad_px) \
+                if pose_markers else None
+            for colour in pose_markers:
+                if wider is not None:
+                    regions[colour].append(wider)
         for name, (T, margin) in focus.objects.items():
             extent = extents[name]
             points = extent.points_O @ T[:3, :3].T + T[:3, 3]

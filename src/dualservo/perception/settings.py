@@ -43,7 +43,21 @@ def _orange() -> ColourClass:
     return ColourClass(hue=((9, 24),), min_saturation=150)
 
 
+def _cyan() -> ColourClass:
+    return ColourClass(hue=((82, 97),))
+
+
+def _magenta() -> ColourClass:
+    return ColourClass(hue=((140, 162),))
+
+
+def _pose_markers() -> tuple[ColourClass, ...]:
+    return (_cyan(), _magenta())
+
+
 PERCEPTION_WORKERS = ("process", "inline")  # where frames are perceived (perception/pipeline.py)
+# where a hand's orientation comes from: its kinematics (the paper, III-B), or also its balls seen in the images
+HAND_ORIENTATIONS = ("kinematics", "vision")
 
 
 @dataclass(frozen=True, slots=True)
@@ -55,6 +69,11 @@ class PerceptionSettings:
     cup: ColourClass = field(default_factory=_blue)
     carton: ColourClass = field(default_factory=_orange)
     counter: ColourClass = field(default_factory=_counter)  # the work top, for its front edge
+    # the colours of the balls of a hand's pose_marker_frames (robot profile), in that order
+    pose_markers: tuple[ColourClass, ...] = field(default_factory=_pose_markers)
+    # "vision": the pose markers are found too and the hands' orientations fused with what they show
+    # (estimation/hand.py); "kinematics": the red marker only, the orientation from forward kinematics (the paper)
+    hand_orientation: str = "kinematics"
     min_blob_area_px: int = 12  # smaller blobs are noise
     min_marker_circularity: float = 0.65  # 4 pi area / perimeter^2 (1 for a disc)
     epipolar_tolerance_px: float = 3.0  # stereo correspondence of markers
@@ -85,6 +104,8 @@ class PerceptionSettings:
     reply_timeout_s: float = 1.0
 
     def __post_init__(self) -> None:
+        if self.hand_orientation not in HAND_ORIENTATIONS:
+            raise ValueError(f"hand_orientation must be 'kinematics' or 'vision', got {self.hand_orientation!r}")
         if self.worker not in PERCEPTION_WORKERS:
             raise ValueError(f"worker must be 'process' or 'inline', got {self.worker!r}")
         if not isinstance(self.delay_ticks, int) or self.delay_ticks < 0:
@@ -98,6 +119,10 @@ class PerceptionSettings:
                 raise ValueError(f"{name} must be positive")
         if not 0.0 <= self.stereo_error_px < 50.0:
             raise ValueError("stereo_error_px must be in [0, 50) px")
+
+    @property
+    def orientation_from_vision(self) -> bool:
+        return self.hand_orientation == "vision"
 
     @property
     def epipolar_limit_px(self) -> float:

@@ -79,10 +79,21 @@ class ArmProfile:
     hand_closed_deg: tuple[float, ...]
     marker_radius: float = 0.01  # [m] of the ball on the wrist (the description's geom of the marker's name)
     max_velocity_deg: float = 60.0  # [deg/s]
+    # More balls on the hand, each of its own colour (perception.pose_markers, in this order) and of the same size,
+    # so that vision measures the hand's orientation too (perception.hand_orientation = "vision"); none: the
+    # orientation comes from kinematics only, as in the paper
+    pose_marker_frames: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         if self.marker_radius <= 0:
             raise ValueError("marker_radius must be positive")
+        if len(self.pose_marker_frames) == 1:
+            raise ValueError("pose_marker_frames needs at least two frames (with the marker: three points)")
+
+    @property
+    def marker_frames(self) -> tuple[str, ...]:
+        """The wrist marker, then the pose markers."""
+        return (self.marker_frame, *self.pose_marker_frames)
         n = len(self.hand_joints)
         if len(self.hand_open_deg) != n or len(self.hand_closed_deg) != n:
             raise ValueError("hand_open_deg and hand_closed_deg need one value per hand joint")

@@ -147,6 +147,9 @@ def draw_gap(parameters: GapParameters, model: mujoco.MjModel, profile: RobotPro
             rng.normal(0.0, np.radians(p.eye_rotation_deg), 3),
         )
     slip = rng.normal(0.0, p.platform_slip, 3)
+    for side in SIDES:  # drawn last, so that a seed names the same robot as before the hands had them
+        for frame in profile.arms[side].pose_marker_frames:
+            marker_offsets[frame] = rng.normal(0.0, p.marker_offset_mm * 1e-3, 3)
     return GapSample(p, joint_offsets, body_offsets, marker_offsets, eye_offsets, slip)
 
 
@@ -156,10 +159,10 @@ def apply_gap(sample: GapSample, model: mujoco.MjModel, profile: RobotProfile) -
         model.body(body).pos += offset
     for side in SIDES:
         arm = profile.arms[side]
-        # The marker frame is a site; the visible ball is the geom of the same name.
-        offset = sample.marker_offsets[arm.marker_frame]
-        model.site(arm.marker_frame).pos += offset
-        model.geom(arm.marker_frame).pos += offset
+        for frame in arm.marker_frames:  # a marker frame is a site; the visible ball is the geom of its name
+            offset = sample.marker_offsets[frame]
+            model.site(frame).pos += offset
+            model.geom(frame).pos += offset
         for joint in arm.joints:
             body = model.joint(joint).bodyid[0]
             model.body_gravcomp[body] = sample.parameters.arm_gravity_compensation

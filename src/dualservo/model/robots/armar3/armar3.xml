@@ -105,6 +105,12 @@
                           <geom name="palm_r" type="box" pos="0.055 0 0" size="0.04 0.038 0.028" mass="0.5"/>
                           <geom class="visual" type="cylinder" fromto="0.085 0 0.028 0.085 0 0.048" size="0.004" rgba="0.2 0.2 0.2 1"/>
                           <geom name="marker_r" class="marker" type="sphere" pos="0.085 0 0.057" size="0.01"/>
+                          <site name="marker_b_r" pos="0.015 0.04 0.057" size="0.004" rgba="1 1 1 0"/>
+                          <geom class="visual" type="cylinder" fromto="0.015 0.04 0.028 0.015 0.04 0.048" size="0.004" rgba="0.2 0.2 0.2 1"/>
+                          <geom name="marker_b_r" class="marker" type="sphere" pos="0.015 0.04 0.057" size="0.01" rgba="0 0.85 0.85 1"/>
+                          <site name="marker_c_r" pos="0.015 -0.04 0.057" size="0.004" rgba="1 1 1 0"/>
+                          <geom class="visual" type="cylinder" fromto="0.015 -0.04 0.028 0.015 -0.04 0.048" size="0.004" rgba="0.2 0.2 0.2 1"/>
+                          <geom name="marker_c_r" class="marker" type="sphere" pos="0.015 -0.04 0.057" size="0.01" rgba="0.85 0 0.85 1"/>
                           <body name="finger_a_r" pos="0.095 0.02 0.03">
                             <joint name="finger_a1_r" class="finger" axis="0 1 0" range="-35 95"/>
                             <geom class="finger" type="box" pos="0.025 0 0" size="0.025 0.011 0.008" mass="0.03"/>
@@ -164,6 +170,12 @@
                           <geom name="palm_l" type="box" pos="0.055 0 0" size="0.04 0.038 0.028" mass="0.5"/>
                           <geom class="visual" type="cylinder" fromto="0.085 0 0.028 0.085 0 0.048" size="0.004" rgba="0.2 0.2 0.2 1"/>
                           <geom name="marker_l" class="marker" type="sphere" pos="0.085 0 0.057" size="0.01"/>
+                          <site name="marker_b_l" pos="0.015 0.04 0.057" size="0.004" rgba="1 1 1 0"/>
+                          <geom class="visual" type="cylinder" fromto="0.015 0.04 0.028 0.015 0.04 0.048" size="0.004" rgba="0.2 0.2 0.2 1"/>
+                          <geom name="marker_b_l" class="marker" type="sphere" pos="0.015 0.04 0.057" size="0.01" rgba="0 0.85 0.85 1"/>
+                          <site name="marker_c_l" pos="0.015 -0.04 0.057" size="0.004" rgba="1 1 1 0"/>
+                          <geom class="visual" type="cylinder" fromto="0.015 -0.04 0.028 0.015 -0.04 0.048" size="0.004" rgba="0.2 0.2 0.2 1"/>
+                          <geom name="marker_c_l" class="marker" type="sphere" pos="0.015 -0.04 0.057" size="0.01" rgba="0.85 0 0.85 1"/>
                           <body name="finger_a_l" pos="0.095 -0.02 0.03">
                             <joint name="finger_a1_l" class="finger" axis="0 1 0" range="-35 95"/>
                             <geom class="finger" type="box" pos="0.025 0 0" size="0.025 0.011 0.008" mass="0.03"/>
