@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from dualservo.estimation import EstimationSettings, ObjectTracker, allocate
+from dualservo.geometry import rotation_angle
 from dualservo.model import NominalModel
 from dualservo.perception import ObjectObservation
 from dualservo.robot import SIDES, Command, RobotProfile, Side
@@ -51,30 +53,42 @@ def test_a_hand_never_seen_takes_its_first_marker_from_farther_away(profile: Rob
     assert allocations[0.0] == frozenset() and allocations[0.10] == frozenset({"left"})
 
 
-def _record(rig: Rig, truth: SimTruth, side: Side, estimated: list[float], kinematic: list[float]) -> None:
-    """True TCP errors [mm] of the fused estimate and of nominal FK alone."""
+def _record(rig: Rig, truth: SimTruth, side: Side, estimated: list[float], kinematic: list[float],
+            turned: list[float] | None = None) -> None:
+    """True TCP errors [mm] of the fused estimate and of nominal FK alone (and of the estimate's orientation, deg)."""
     estimate = rig.estimator.estimate(rig.nominal.state(rig.backend.read().q), rig.backend.time).hands[side]
     T_K_W = truth.T_kitchen_platform()  # the platform has not moved: W is its frame
-    true_tcp = np.linalg.solve(T_K_W, np.r_[truth.T_kitchen_tcp(side)[:3, 3], 1])[:3]
-    estimated.append(float(np.linalg.norm(estimate.position - true_tcp)) * 1e3)
-    kinematic.append(float(np.linalg.norm(estimate.T_world_tcp_kinematic[:3, 3] - true_tcp)) * 1e3)
+    T_W_tcp = np.linalg.solve(T_K_W, truth.T_kitchen_tcp(side))
+    estimated.append(float(np.linalg.norm(estimate.position - T_W_tcp[:3, 3])) * 1e3)
+    kinematic.append(float(np.linalg.norm(estimate.T_world_tcp_kinematic[:3, 3] - T_W_tcp[:3, 3])) * 1e3)
+    if turned is not None:
+        turned.append(float(np.degrees(rotation_angle(estimate.T_world_tcp[:3, :3], T_W_tcp[:3, :3]))))
 
 
-def test_a_hand_out_of_view_is_estimated_from_its_last_offset(profile: RobotProfile, nominal: NominalModel) -> None:
-    """Both markers seen, then the gaze turns away and each hand moves 5 and then 10 cm (eq. 1-2)."""
+@pytest.mark.parametrize("orientation", ["kinematics", "vision"])
+def test_a_hand_out_of_view_is_estimated_from_its_last_offset(profile: RobotProfile, nominal: NominalModel,
+                                                              orientation: str) -> None:
+    """Both hands seen, then the gaze turns away and each hand moves 5 and then 10 cm (eq. 1-2). With the
+    orientation from kinematics (the paper) FK's orientation error turns the marker-to-TCP offset; with the
+    hand's balls fitted (perception.hand_orientation = "vision") it does not."""
     rows: dict[int, list[float]] = {0: [], 5: [], 10: []}
     raw: dict[int, list[float]] = {0: [], 5: [], 10: []}
+    turned: dict[int, list[float]] = {0: [], 5: [], 10: []}
     for seed in range(5):
-        backend = SimBackend(settings(seed=seed), profile)
+        backend = SimBackend(settings(seed=seed, **{"perception.hand_orientation": orientation}), profile)
         truth = SimTruth(backend)
         rig = Rig(backend, nominal)
+        for side in SIDES:  # 4 cm inwards, so that the eyes see the outer balls too
+            rig.move_tcp(side, np.array([0.0, -0.04 if side == "left" else 0.04, 0.0]))
         state = nominal.state(backend.read().q)
         markers = [state.T_world(profile.arms[s].marker_frame)[:3, 3] for s in SIDES]
         rig.look_at(np.mean(markers, axis=0) + [0.1, 0.0, -0.05])  # both hands well inside the view
         rig.run(1.2)
         assert all(rig.estimator.hands[s].fix_time is not None for s in SIDES)
+        if orientation == "vision":
+            assert all(rig.estimator.hands[s].rotation is not None for s in SIDES)
         for side in SIDES:
-            _record(rig, truth, side, rows[0], raw[0])
+            _record(rig, truth, side, rows[0], raw[0], turned[0])
         rig.look_at(np.array([0.9, 0.0, 0.95]))  # far end of the counter: hands out of view
         rig.run(0.8)
         fixes_before = len([u for u in rig.updates if u[1]])
@@ -85,17 +99,21 @@ def test_a_hand_out_of_view_is_estimated_from_its_last_offset(profile: RobotProf
                 rig.move_tcp(side, direction / np.linalg.norm(direction) * (total - moved) / 100)
                 moved = total
                 rig.run(0.5)  # the servos settle under gravity
-                _record(rig, truth, side, rows[total], raw[total])
+                _record(rig, truth, side, rows[total], raw[total], turned[total])
         assert len([u for u in rig.updates if u[1]]) == fixes_before  # no marker seen while out of view
         backend.close()
-    print("\nhand out of view, moved   estimate error [mm]          nominal FK error [mm]  (5 seeds x 2 hands)")
+    print(f"\nhand out of view, orientation from {orientation}   estimate error [mm]   orientation [deg]"
+          "   nominal FK error [mm]  (5 seeds x 2 hands)")
     for total in (0, 5, 10):
-        e, r = np.array(rows[total]), np.array(raw[total])
-        print(f"  {total:>2} cm                   median {np.median(e):5.2f}  max {e.max():5.2f}"
-              f"     median {np.median(r):5.1f}  max {r.max():5.1f}")
+        e, r, a = np.array(rows[total]), np.array(raw[total]), np.array(turned[total])
+        print(f"  {total:>2} cm   median {np.median(e):5.2f}  max {e.max():5.2f}   median {np.median(a):4.2f}"
+              f"  max {a.max():4.2f}     median {np.median(r):5.1f}  max {r.max():5.1f}")
     assert np.median(rows[5]) <= 3.0
     assert np.median(rows[10]) <= 6.0
     assert np.median(raw[5]) > 3 * np.median(rows[5])  # the fix matters: raw kinematics are far worse
+    if orientation == "vision":  # issue 14's bounds
+        assert max(rows[10]) <= 3.0
+        assert np.median(turned[0] + turned[5] + turned[10]) <= 1.0
 
 
 def test_no_marker_goes_to_the_wrong_hand(profile: RobotProfile, nominal: NominalModel) -> None:

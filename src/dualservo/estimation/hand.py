@@ -30,17 +30,21 @@ The orientation from vision (the paper's future work, VI). A hand whose further
 balls (``pose_marker_frames``) are seen with its marker is fitted as a rigid
 body: the rotation and translation that carry the balls' nominal centres in the
 TCP frame onto the triangulated ones (Kabsch, SciPy's ``align_vectors``) give
-the visual TCP pose. Eq. (1)-(2) then hold on SE(3), with the translation kept
-apart from the rotation so that the rotation offset does not swing the position
-about the world's origin:
+the visual TCP pose T_vis(t). Eq. (1)-(2) then hold on SE(3): the offset is the
+rigid motion that takes the kinematic pose at the fix onto the visual one, and
+it is applied to the kinematic pose of the readings now,
 
-    dp_kin(t) = p_kin(q(t)) - p_vis(t),     dR(t) = R_vis(t) R_kin(q(t))^T
-    p_est = p_kin(q) - dp_kin,              R_est = dR R_kin(q)
+    dT(t) = T_vis(t) T_kin(q(t))^-1,        T_est = dT(t) T_kin(q)
 
-Recent rotation offsets are averaged like the positions (``Rotation.mean``).
-A fix of the marker alone, once the orientation was seen, turns the
-marker-to-TCP offset by R_est rather than by FK's R_kin. Until the balls are
-seen, and with ``perception.hand_orientation = "kinematics"``, R_est = R_kin.
+that is R_est = dR R_kin(q) with dR = R_vis R_kin(q(t))^T, and
+p_est = p_vis(t) + dR (p_kin(q) - p_kin(q(t))): the kinematic motion since the
+fix is turned by the rotation offset too, which removes the part of the arm's
+error that turns everything beyond a joint (an offset in the shoulder turns the
+hand and its path alike). Recent fixes are averaged as above, their rotations
+with ``Rotation.mean``. A fix of the marker alone, once the orientation was
+seen, turns the marker-to-TCP offset by R_est rather than by FK's R_kin. Until
+the balls are seen, and with ``perception.hand_orientation = "kinematics"``,
+dR = I and this is the paper's eq. (1)-(2).
 """
 
 from __future__ import annotations
@@ -99,6 +103,7 @@ class HandEstimator:
         self.fix_time: float | None = None
         self.fit_rms: float | None = None  # [m] of the last rigid fit of the balls
         self._p_kin_at_fix = np.zeros(3)
+        self._p_kin_fixed = np.zeros(3)  # the mean kinematic TCP of the averaged fixes
         # (p_kin, offset, rotation offset or None) of the fixes at this place
         self._recent: list[tuple[np.ndarray, np.ndarray, np.ndarray | None]] = []
 
@@ -138,6 +143,8 @@ class HandEstimator:
         turns = [r for _, _, r in self._recent if r is not None]
         if turns:
             self.rotation = freeze(Rotation.from_matrix(np.array(turns)).mean().as_matrix())
+        if self.rotation is not None:  # where the offset was taken: the motion since is turned by dR
+            self._p_kin_fixed = np.mean([p for p, _, _ in self._recent], axis=0)
         self.fix_time = capture_time
         self._p_kin_at_fix = p_kin
 
@@ -146,8 +153,9 @@ class HandEstimator:
         T_kin = freeze(now.T_world(self.tcp_frame))
         T = T_kin.copy()
         T[:3, 3] -= self.offset
-        if self.rotation is not None:
+        if self.rotation is not None:  # dT T_kin on SE(3) (module docstring)
             T[:3, :3] = self.rotation @ T_kin[:3, :3]
+            T[:3, 3] += (self.rotation - np.eye(3)) @ (T_kin[:3, 3] - self._p_kin_fixed)
         travel = distance(T_kin[:3, 3], self._p_kin_at_fix) if self.fix_time is not None else np.inf
         sigma = self.settings.visual_sigma + self.settings.travel_sigma * travel
         return HandEstimate(freeze(T), T_kin, self.offset, self.fix_time, travel, sigma, seen_now,
