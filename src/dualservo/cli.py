@@ -217,9 +217,10 @@ def teach(experiment: str, out: Path | None, settings_path: Path | None, seed: i
 @click.argument("experiment")
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), required=True,
               help="Folder for metrics.json, the plots and the video.")
-@click.option("--mode", type=click.Choice(["servo", "kinematic-hands", "objects-once"]), default="servo",
-              show_default=True, help="Visual servoing, or a baseline: hands from kinematics only, or also the "
-                                      "objects located only once (the open loop).")
+@click.option("--mode", type=click.Choice(["servo", "servo-pose", "kinematic-hands", "objects-once"]),
+              default="servo", show_default=True,
+              help="Visual servoing, with the hands' orientation from vision too (servo-pose), or a baseline: hands "
+                   "from kinematics only, or also the objects located only once (the open loop).")
 @click.option("--calibrate", is_flag=True, help="Calibrate this robot's head first (as `calibrate head`).")
 @click.option("--teach", is_flag=True, help="Teach the poses on this robot first (as `teach`) instead of using "
                                             "the shipped task file.")
@@ -260,7 +261,8 @@ def run(experiment: str, out: Path, mode: str, calibrate: bool, teach: bool, no_
         out.mkdir(parents=True, exist_ok=True)
         calibration = settings.perception.calibration
         taught = teach_robot(scenario.name, settings.seed, settings.sim.gap.preset, out,
-                             str(settings_path) if settings_path else None, Path(calibration) if calibration else None)
+                             str(settings_path) if settings_path else None, Path(calibration) if calibration else None,
+                             mode)
         click.echo(f"taught the poses on this robot: {taught}")
         task_file = str(taught)
     metrics, written = run_and_report(scenario, settings, out, mode=mode, video=not no_video, task_file=task_file,

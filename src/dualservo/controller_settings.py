@@ -8,6 +8,7 @@ controller this part alone.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 
 from dualservo.control.settings import ControlSettings
@@ -29,3 +30,9 @@ class ControllerSettings:
     control: ControlSettings = field(default_factory=ControlSettings)
     tasks: TaskSettings = field(default_factory=TaskSettings)
     safety: SafetySettings = field(default_factory=SafetySettings)
+
+    def with_hand_orientation(self) -> ControllerSettings:
+        """These settings with the hands' orientation from vision (``perception.hand_orientation``)."""
+        if self.perception.orientation_from_vision:
+            return self
+        return dataclasses.replace(self, perception=dataclasses.replace(self.perception, hand_orientation="vision"))

@@ -45,10 +45,9 @@ _STILL = freeze(np.zeros(3))  # the platform's twist when it does not move
 class Controller:
     def __init__(self, nominal: NominalModel, settings: ControllerSettings, task: Task,
                  head_eye: HeadEyeModel | None = None, mode: str = "servo", ik: FixationIK | None = None) -> None:
-        self.nominal = nominal
-        self.profile = nominal.profile
-        self.task = task
+        self.nominal, self.profile, self.task = nominal, nominal.profile, task
         self.mode = vision_mode(mode)
+        settings = settings.with_hand_orientation() if self.mode.hand_orientation else settings  # servo-pose
         self.head_eye = head_eye if head_eye is not None else HeadEyeModel(nominal)
         self.perception = Perception(nominal, settings.perception, settings.objects, self.head_eye)
         self.estimator = StateEstimator(nominal, settings.estimation, task.objects, self.mode)

@@ -102,6 +102,7 @@ class HandEstimator:
         self.rotation: np.ndarray | None = None  # (3, 3) dR, world axes; None: the orientation is FK's
         self.fix_time: float | None = None
         self.fit_rms: float | None = None  # [m] of the last rigid fit of the balls
+        self.pose_fixes = 0  # fixes that measured the orientation too
         self._p_kin_at_fix = np.zeros(3)
         self._p_kin_fixed = np.zeros(3)  # the mean kinematic TCP of the averaged fixes
         # (p_kin, offset, rotation offset or None) of the fixes at this place
@@ -135,6 +136,7 @@ class HandEstimator:
             self.fit_rms = rms
             if rms <= self.settings.pose_fit_rms:
                 turn, p_visual = R_visual @ T_tcp[:3, :3].T, p_fit
+                self.pose_fixes += 1
         if turn is None:
             p_visual = marker_world + self._orientation(T_tcp[:3, :3]) @ self.marker_to_tcp
         here = [f for f in self._recent if np.linalg.norm(f[0] - p_kin) <= self.settings.average_radius]

@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from dualservo import __version__, config
+from dualservo.estimation.modes import VISION_MODES
 from dualservo.evaluation.spec import TrialSpec
 from dualservo.settings import Settings, load_settings
 
@@ -48,10 +49,11 @@ def calibrate_robot(seed: int, gap: str, folder: Path, settings_file: str | None
 
 
 def teach_robot(scenario_name: str, seed: int, gap: str, folder: Path, settings_file: str | None = None,
-                calibration: Path | None = None) -> Path:
+                calibration: Path | None = None, mode: str = "servo") -> Path:
     """Teach the scenario's poses on the robot a seed stands for (IV-C), as `dualservo teach` does it: the
     paper's protocol, where the person teaches on the robot that will grasp. The teaching layout wins over the
-    settings file's scene (a file that draws the wok anywhere still teaches it where the scenario teaches it)."""
+    settings file's scene (a file that draws the wok anywhere still teaches it where the scenario teaches it).
+    A ``mode`` that takes the hands' orientation from vision measures the taught poses with it too."""
     from dualservo.experiments.scenarios import SCENARIOS
     from dualservo.experiments.teaching import teach_scenario
 
@@ -60,6 +62,8 @@ def teach_robot(scenario_name: str, seed: int, gap: str, folder: Path, settings_
                                  "perception.worker": "inline"}  # one trial per core (see trial_settings)
     if calibration is not None:
         overrides["perception.calibration"] = str(calibration)
+    if VISION_MODES[mode].hand_orientation:
+        overrides["perception.hand_orientation"] = "vision"
     own = config.load_toml(Path(settings_file)) if settings_file is not None else {}
     own.pop("scene", None)  # the file's scene is for the run; the rest of it (perception, control) teaches too
     _, path, _ = teach_scenario(scenario, load_settings(overrides=overrides, defaults=own),
@@ -79,8 +83,8 @@ def run_trial(spec: TrialSpec) -> dict[str, Any]:
         try:
             calibration = calibrate_robot(spec.seed, spec.gap, Path(tmp), spec.settings_file) if spec.calibrate \
                 else None
-            taught = teach_robot(spec.scenario, spec.seed, spec.gap, Path(tmp), spec.settings_file, calibration) \
-                if spec.teach else None
+            taught = teach_robot(spec.scenario, spec.seed, spec.gap, Path(tmp), spec.settings_file, calibration,
+                                 spec.mode) if spec.teach else None
             run = prepare(SCENARIOS[spec.scenario], trial_settings(spec, calibration), mode=spec.mode,
                           task_file=str(taught) if taught is not None else None)
             metrics = execute(run, time_limit_s=spec.time_limit_s)

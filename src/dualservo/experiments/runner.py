@@ -286,6 +286,8 @@ class Run:
             "position_clips": self.backend.stats.position_clips,  # physics steps a motor was stopped at a limit
             "visual_updates": {"used": self.controller.gaze.gate.passed, "blocked": self.controller.gaze.gate.blocked},
             "hand_fixes": {s: int(sum(self.trace.fixed[s])) for s in SIDES},  # ticks with a marker fix (eq. 1)
+            # of those, fixes that saw the hand's orientation too (perception.hand_orientation = "vision")
+            "hand_pose_fixes": {s: self.controller.estimator.hands[s].pose_fixes for s in SIDES},
             "stereo_mismatch_frames": self.controller.stereo_health.marker_mismatch,
             "rejected_fit_frames": len(self.controller.stereo_health.rejected),  # whole views fitted too loosely
             "max_force_n": {s: round(max(self.trace.force[s] or [0.0]), 2) for s in SIDES},  # as the robot sensed
