@@ -27,6 +27,8 @@ BAD_FILES = {
     "[scene.objects.wok]\nposition = [nan, 0.0]\n": "scene.objects.wok.position[0]: expected a finite number",
     "[safety]\nframe_timeout_s = -1\n": "safety.frame_timeout_s: must be a positive finite number",
     '[[sim.faults]]\nkind = "drop"\nstart_s = 1\n': "sim.faults[0].kind: unknown fault kind 'drop'; valid choices:",
+    '[perception]\nhand_orientation = "magic"\n': "perception: hand_orientation must be 'kinematics' or 'vision'",
+    "[estimation]\npose_fit_rms = 0\n": "estimation: pose_fit_rms must be positive",
 }
 
 
@@ -94,3 +96,21 @@ def test_a_fault_after_the_run_s_end_is_named_before_the_run(tmp_path: Path, com
     assert result.returncode == 2
     assert "sim.faults[0].start_s: 8 s is after the run's end (5 s)" in result.stderr
     assert not out.exists()
+
+
+def test_the_orientation_from_vision_on_a_robot_without_pose_markers_is_one_clear_error() -> None:
+    import dataclasses
+
+    from dualservo.model import NominalModel
+    from dualservo.objects import ObjectCatalog
+    from dualservo.perception import Perception
+    from dualservo.perception.settings import PerceptionSettings
+    from dualservo.robot import load_profile
+
+    profile = load_profile("armar3")
+    bare = dataclasses.replace(profile, arms={side: dataclasses.replace(arm, pose_marker_frames=())
+                                              for side, arm in profile.arms.items()})
+    nominal = NominalModel(bare)
+    Perception(nominal, PerceptionSettings(), ObjectCatalog())  # the paper's way needs no pose markers
+    with pytest.raises(SettingsError, match="needs every arm's pose_marker_frames"):
+        Perception(nominal, PerceptionSettings(hand_orientation="vision"), ObjectCatalog())

@@ -26,18 +26,26 @@ WOK = SCENARIOS["wok"]
 
 @pytest.mark.slow
 def test_visual_servoing_beats_kinematic_hands_on_the_same_draws(tmp_path: Path) -> None:
-    """Every tick of every run also asserts joint and velocity limits (a violation fails the trial)."""
-    plan = EvaluationPlan("wok", TRIALS, first_seed=0, modes=("servo", "kinematic-hands"))
+    """Every tick of every run also asserts joint and velocity limits (a violation fails the trial). The hands'
+    orientation from vision (servo-pose) brings the true hand orientation closer to the taught one than FK's."""
+    plan = EvaluationPlan("wok", TRIALS, first_seed=0, modes=("servo", "servo-pose", "kinematic-hands"))
     summary = evaluate(plan, tmp_path, workers=2, progress=False).summary
     print("\n" + (tmp_path / "report.md").read_text())
-    servo = summary["modes"]["servo"]
+    servo, pose = summary["modes"]["servo"], summary["modes"]["servo-pose"]
     assert servo["successes"] == TRIALS, servo["failures"]
+    assert pose["successes"] == TRIALS, pose["failures"]
     for side in ("left", "right"):
         assert servo["grasp_error"][side]["taught_mm"]["median"] <= 6.0
+        assert pose["grasp_error"][side]["taught_mm"]["median"] <= 6.0
+    turned = {mode: [summary["modes"][mode]["grasp_error"][s]["taught_deg"]["median"] for s in ("left", "right")]
+              for mode in ("servo", "servo-pose")}
+    assert np.mean(turned["servo-pose"]) < np.mean(turned["servo"]), turned
     for path in (tmp_path / "trials").glob("*.json"):  # the baseline never used a marker, servo did
         result = json.loads(path.read_text())
         fixes = sum(result["metrics"]["hand_fixes"].values())
         assert fixes == 0 if result["spec"]["mode"] == "kinematic-hands" else fixes > 100, path.name
+        pose_fixes = sum(result["metrics"]["hand_pose_fixes"].values())
+        assert pose_fixes > 100 if result["spec"]["mode"] == "servo-pose" else pose_fixes == 0, path.name
     results = [json.loads(p.read_text()) for p in (tmp_path / "trials").glob("*kinematic-hands.json")]
     errors = [r["metrics"]["grasp_error"][s]["taught_mm"] for r in results if r["metrics"]["grasp_error"]
               for s in ("left", "right")]

@@ -2,7 +2,8 @@
 
 The position of a hand's TCP is the triangulated marker plus the fixed
 marker-to-TCP offset, expressed in the hand frame; its orientation comes from
-the nominal forward kinematics, which vision does not measure (III-B).
+the nominal forward kinematics, which the paper's one marker does not measure
+(III-B; the hand's further balls do, below).
 
 When the marker is seen in the frame captured at time t, with joint readings
 q(t), the offset between kinematic and visual TCP is stored (eq. 1):
@@ -65,7 +66,7 @@ from dualservo.robot.types import freeze, frozen_array
 class HandEstimate:
     """One hand at one instant."""
 
-    T_world_tcp: np.ndarray  # (4, 4) position fused with vision, orientation from FK
+    T_world_tcp: np.ndarray  # (4, 4) position fused with vision, orientation from FK (or fused too: oriented)
     T_world_tcp_kinematic: np.ndarray  # (4, 4) nominal FK alone
     offset: np.ndarray  # (3,) dp_kin of eq. (1) [m], world axes; zero before the first fix
     fix_time: float | None  # capture time of the last visual fix [s]; None if never seen
