@@ -25,9 +25,9 @@ HEAD_CONFIGURATIONS = [
 ]
 
 
-def _magenta_centroids(image: np.ndarray) -> np.ndarray:
+def _probe_centroids(image: np.ndarray) -> np.ndarray:
     r, g, b = (image[..., k].astype(int) for k in range(3))
-    mask = ((r > 150) & (b > 150) & (g < 90)).astype(np.uint8)
+    mask = ((r > 150) & (g > 150) & (b < 90)).astype(np.uint8)  # the self-lit yellow probes
     count, _, stats, centroids = cv2.connectedComponentsWithStats(mask)
     keep = [k for k in range(1, count) if stats[k, cv2.CC_STAT_AREA] >= 4]
     return centroids[keep]
@@ -50,7 +50,7 @@ def test_projection_hits_the_rendered_probe(head: tuple[float, ...], profile: Ro
     cameras = stereo_from_state(nominal.state(frame.q_capture), profile.cameras)
     worst, matched = 0.0, 0
     for side in SIDES:
-        detected = _magenta_centroids(frame.image(side))
+        detected = _probe_centroids(frame.image(side))
         camera = cameras.camera(side)
         predicted = camera.project(np.array(PROBES))[camera.in_view(np.array(PROBES), margin=8)]
         # Probes whose images overlap another's merge into one blob; check only isolated ones.

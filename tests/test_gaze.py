@@ -21,7 +21,7 @@ FAR = [(0.5, 0.55, 1.0), (0.35, -0.45, 0.95)]  # the eyes alone cannot reach the
 
 def _probe_pixels(image: np.ndarray) -> np.ndarray:
     r, g, b = (image[..., k].astype(int) for k in range(3))
-    mask = ((r > 150) & (b > 150) & (g < 90)).astype(np.uint8)
+    mask = ((r > 150) & (g > 150) & (b < 90)).astype(np.uint8)  # the self-lit yellow probes
     count, _, stats, centroids = cv2.connectedComponentsWithStats(mask)
     return np.array([centroids[k] for k in range(1, count) if stats[k, cv2.CC_STAT_AREA] >= 4])
 

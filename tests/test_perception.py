@@ -16,8 +16,10 @@ from tests.conftest import next_frame, settings
 
 
 def test_accuracy_over_30_seeded_scenes() -> None:
-    """Random head (verged, tilted, neck turned), arms and object poses; default gap (image noise)."""
-    errors = evaluate(settings(), trials_per_seed=5, seeds=range(6))
+    """Random head (verged, tilted, neck turned), arms and object poses; default gap (image noise). The hands'
+    further balls are looked for too (perception.hand_orientation = "vision"): the red marker's figures are the
+    same with or without them."""
+    errors = evaluate(settings(**{"perception.hand_orientation": "vision"}), trials_per_seed=5, seeds=range(6))
     print("\n" + errors.table())
     assert errors.trials == 30
     markers = np.array(errors.marker_mm)
@@ -28,6 +30,8 @@ def test_accuracy_over_30_seeded_scenes() -> None:
     assert len(errors.carton_position_mm) >= 6 and max(errors.carton_position_mm) <= 5.0
     assert max(np.abs(errors.carton_yaw_deg)) <= 3.0
     assert errors.false_markers == 0 and errors.false_objects == 0
+    if errors.hand_orientation_deg:  # the issue's bounds for the orientation from vision
+        assert np.median(errors.hand_orientation_deg) <= 0.5 and max(errors.hand_orientation_deg) <= 1.5
 
 
 def _perceive_after(backend: SimBackend, perception: Perception) -> object:

@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from dualservo.geometry import planar_pose, wrap_angle, yaw
+from dualservo.geometry import planar_pose, rotation_angle, wrap_angle, yaw
 from dualservo.model import NominalModel
 from dualservo.perception import HeadEyeModel, Perception, PinholeCamera
 from dualservo.robot import SIDES, Command
@@ -29,6 +29,9 @@ class PerceptionErrors:
 
     marker_mm: list[float] = field(default_factory=list)
     marker_depth_m: list[float] = field(default_factory=list)
+    pose_marker_mm: list[float] = field(default_factory=list)  # the hands' further balls (hand_orientation vision)
+    # a hand's three balls fitted as a rigid body, against the same fit to their true centres (perception alone)
+    hand_orientation_deg: list[float] = field(default_factory=list)
     wok_position_mm: list[float] = field(default_factory=list)
     wok_yaw_deg: list[float] = field(default_factory=list)
     cup_position_mm: list[float] = field(default_factory=list)
@@ -40,7 +43,8 @@ class PerceptionErrors:
     seconds: list[float] = field(default_factory=list)
 
     def table(self) -> str:
-        rows = [("marker position [mm]", self.marker_mm), ("wok position [mm]", self.wok_position_mm),
+        rows = [("marker position [mm]", self.marker_mm), ("pose marker position [mm]", self.pose_marker_mm),
+                ("hand orientation [deg]", self.hand_orientation_deg), ("wok position [mm]", self.wok_position_mm),
                 ("wok yaw [deg]", self.wok_yaw_deg), ("cup position [mm]", self.cup_position_mm),
                 ("carton position [mm]", self.carton_position_mm), ("carton yaw [deg]", self.carton_yaw_deg),
                 ("perception time [ms]", [s * 1e3 for s in self.seconds])]
@@ -117,8 +121,40 @@ def evaluate(settings: Settings, trials_per_seed: int, seeds: range, head_eye: d
             errors.trials += 1
             errors.seconds.append(percept.seconds)
             _score(percept, truth, backend, errors)
+            if settings.perception.orientation_from_vision:
+                _score_hands(percept, truth, nominal, errors)
         backend.close()
     return errors
+
+
+def _score_hands(percept: object, truth: SimTruth, nominal: NominalModel, errors: PerceptionErrors) -> None:
+    """The pose markers (colours 1, 2, ...): their positions, and each hand's orientation from all its balls."""
+    from dualservo.estimation.hand import fit_rigid
+    from dualservo.perception import Percept
+
+    assert isinstance(percept, Percept) and percept.stereo is not None
+    T_W_K = np.linalg.inv(truth.T_kitchen_platform())  # the platform has not moved: W is the platform frame
+    rest = nominal.state()
+    balls = {(side, k): (T_W_K @ np.r_[truth.site_position(frame), 1])[:3]  # every ball's true centre in W
+             for side in SIDES for k, frame in enumerate(nominal.profile.arms[side].marker_frames)}
+    seen: dict[tuple[str, int], np.ndarray] = {}
+    for candidate in percept.markers:
+        distance, owner = min((float(np.linalg.norm(candidate.position - p)), key) for key, p in balls.items()
+                              if key[1] == candidate.colour)
+        if distance > MATCH_RADIUS:
+            errors.false_markers += int(candidate.colour > 0)  # the red ones are counted by _score
+            continue
+        seen[owner] = candidate.position
+        if candidate.colour and 0.4 <= float(percept.stereo.left.to_camera(balls[owner])[0, 2]) <= 1.0:
+            errors.pose_marker_mm.append(distance * 1e3)
+    for side in SIDES:
+        arm = nominal.profile.arms[side]
+        keys = [(side, k) for k in range(len(arm.marker_frames))]
+        if all(key in seen for key in keys):
+            balls_tcp = np.array([rest.T(arm.tcp_frame, frame)[:3, 3] for frame in arm.marker_frames])
+            R_seen = fit_rigid(balls_tcp, np.array([seen[key] for key in keys]))[0]
+            R_true = fit_rigid(balls_tcp, np.array([balls[key] for key in keys]))[0]
+            errors.hand_orientation_deg.append(float(np.degrees(rotation_angle(R_seen, R_true))))
 
 
 def _score(percept: object, truth: SimTruth, backend: SimBackend, errors: PerceptionErrors) -> None:
@@ -129,7 +165,7 @@ def _score(percept: object, truth: SimTruth, backend: SimBackend, errors: Percep
     stereo = percept.stereo
     true_markers = [truth.marker_position(side) for side in SIDES]
     true_markers_W = [np.linalg.solve(T_K_W, np.r_[p, 1])[:3] for p in true_markers]
-    for candidate in percept.markers:
+    for candidate in (m for m in percept.markers if m.colour == 0):
         distances = [np.linalg.norm(candidate.position - p) for p in true_markers_W]
         k = int(np.argmin(distances))
         if distances[k] > MATCH_RADIUS:

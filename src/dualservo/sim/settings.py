@@ -233,7 +233,7 @@ class SceneSettings:
     counter: CounterSettings = field(default_factory=CounterSettings)
     robot: RobotStart = field(default_factory=RobotStart)
     objects: dict[str, Placement] = field(default_factory=_default_objects)
-    # Small magenta spheres at fixed kitchen points [m] (camera tests).
+    # Small self-lit yellow spheres at fixed kitchen points [m] (camera tests).
     probes: tuple[tuple[float, float, float], ...] = ()
     board: BoardPlacement | None = None  # a calibration board, for `dualservo calibrate head`
     juice: JuiceSettings | None = None  # juice in the carton (the pour)

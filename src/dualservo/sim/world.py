@@ -72,10 +72,10 @@ def build_world(settings: Settings, profile: RobotProfile, rng: np.random.Genera
             raise SettingsError(f"scene.juice: {e}") from None
     if settings.scene.probes:
         # Self-lit, so that shading does not pull a probe's image centroid off its centre.
-        spec.add_material(name="probe", emission=1.0, specular=0.0, shininess=0.0, rgba=[1, 0, 1, 1])
+        spec.add_material(name="probe", emission=1.0, specular=0.0, shininess=0.0, rgba=[1, 1, 0, 1])
     for k, point in enumerate(settings.scene.probes):
         spec.worldbody.add_geom(name=f"probe{k}", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[0.004, 0, 0],
-                                pos=list(point), material="probe", rgba=[1, 0, 1, 1], contype=0, conaffinity=0)
+                                pos=list(point), material="probe", rgba=[1, 1, 0, 1], contype=0, conaffinity=0)
     T_kitchen_board = None
     if settings.scene.board is not None:
         placement = settings.scene.board
