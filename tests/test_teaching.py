@@ -84,8 +84,8 @@ def test_a_taught_trial_teaches_with_its_calibration_and_grasps_with_what_it_tau
         return folder / f"head{seed}.toml"
 
     def teach(scenario: str, seed: int, gap: str, folder: Path, settings_file: str | None = None,
-              calibration: Path | None = None) -> Path:
-        calls["teach"] = (scenario, seed, gap, calibration)
+              calibration: Path | None = None, mode: str = "servo") -> Path:
+        calls["teach"] = (scenario, seed, gap, calibration, mode)
         return folder / f"taught{seed}.toml"
 
     def prepare(scenario: object, settings: object, mode: str = "servo", task_file: str | None = None) -> None:
@@ -97,8 +97,8 @@ def test_a_taught_trial_teaches_with_its_calibration_and_grasps_with_what_it_tau
     monkeypatch.setattr(runner, "prepare", prepare)
     result = trial.run_trial(TrialSpec("wok", 11, gap="large", calibrate=True, teach=True))
     assert "recorded" in result["metrics"]["failure"]
-    scenario, seed, gap, calibration = calls["teach"]  # type: ignore[misc]
-    assert (scenario, seed, gap) == ("wok", 11, "large") and Path(calibration).name == "head11.toml"
+    scenario, seed, gap, calibration, mode = calls["teach"]  # type: ignore[misc]
+    assert (scenario, seed, gap, mode) == ("wok", 11, "large", "servo") and Path(calibration).name == "head11.toml"
     head, task_file = calls["prepare"]  # type: ignore[misc]
     assert Path(head).name == "head11.toml" and Path(task_file).name == "taught11.toml"
     result = trial.run_trial(TrialSpec("wok", 12))
