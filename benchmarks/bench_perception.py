@@ -28,8 +28,10 @@ def main(scenes: int = 20, repeats: int = 20) -> None:
     nominal = NominalModel(backend.profile)
     perception = Perception(nominal, settings.perception, settings.objects)
     focused = Perception(nominal, dataclasses.replace(settings.perception, focus=True), settings.objects)
+    posed = Perception(nominal, dataclasses.replace(settings.perception, focus=True, hand_orientation="vision"),
+                       settings.objects)  # the hands' cyan and magenta balls looked for too
     rng = np.random.default_rng(0)
-    times, parts, focus_times = [], {"markers": 0, "objects": 0}, []
+    times, parts, focus_times, pose_times = [], {"markers": 0, "objects": 0}, [], []
     fitted_times, held_times = [], []  # the cup and the carton fitted on the table, or checked as held
     for _ in range(scenes):
         random_scene(backend, nominal, rng)
@@ -45,10 +47,13 @@ def main(scenes: int = 20, repeats: int = 20) -> None:
         # Predictions where the whole-image percept found things, as a fresh track would give them.
         objects = {name: (o.T_world_object, 0.03 + 0.002) for name, o in percept.objects.items() if o.complete}
         focus = Focus(tuple(m.position for m in percept.markers), 0.05 + 0.015, objects)
-        for _ in range(repeats):
+        for _ in range(repeats):  # interleaved: the paper's marker alone, then the hands' orientation too
             start = time.perf_counter()
             focused.perceive(frame, list(objects), focus=focus)
             focus_times.append(time.perf_counter() - start)
+            start = time.perf_counter()
+            posed.perceive(frame, list(objects), focus=focus)
+            pose_times.append(time.perf_counter() - start)
         carried = {name: objects[name][0] for name in ("cup", "carton") if name in objects}
         for _ in range(repeats if carried else 0):  # interleaved: the same frame, the same objects
             start = time.perf_counter()
@@ -65,6 +70,9 @@ def main(scenes: int = 20, repeats: int = 20) -> None:
     ms = np.array(focus_times) * 1e3
     print(f"  searching only around fresh predictions (perception.focus): median {np.median(ms):.2f} ms, "
           f"p90 {np.percentile(ms, 90):.2f} ms (goal 3 ms)")
+    ms = np.array(pose_times) * 1e3
+    print(f"  the same, the hands' cyan and magenta balls looked for too (perception.hand_orientation = vision): "
+          f"median {np.median(ms):.2f} ms, p90 {np.percentile(ms, 90):.2f} ms")
     fitted, held = np.array(fitted_times) * 1e3, np.array(held_times) * 1e3
     print(f"  the cup and the carton, in the {len(fitted) // repeats} scenes that showed them, whole image, "
           f"interleaved: fitted as objects on the table median {np.median(fitted):.2f} ms; checked as held "

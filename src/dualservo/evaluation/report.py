@@ -70,7 +70,8 @@ def _markdown(summary: dict[str, Any], header: dict[str, Any], plots: list[str])
               "both relative to the platform): the gap visual servoing has to remove. Median / p90 / max over "
               "the trials that reached the grasp."
               + (" Taught on each robot: *design* is where the person put this robot's hand, *taught* this "
-                 "robot's own measurement of it (with its kinematic orientation error)." if e.get("teach") else ""),
+                 "robot's own measurement of it (with its kinematic orientation error; in servo-pose with the "
+                 "orientation its balls show)." if e.get("teach") else ""),
               "",
               "| mode | hand | n | taught [mm] | taught [°] | design [mm] | design [°] | FK [mm] | FK [°] |",
               "|---|---|---|---|---|---|---|---|---|"]
