@@ -1,4 +1,5 @@
-"""Hand markers: red balls on the wrists, found in both images and triangulated (paper II, IV-B).
+"""Hand markers: red balls on the wrists, found in both images and triangulated (paper II, IV-B); with the
+hands' orientation from vision, their cyan and magenta balls the same way, each labelled with its colour.
 
 Detection returns every 3D candidate that passes the checks; assigning
 candidates to hands is estimation's business (marker allocation, IV-B).
