@@ -314,10 +314,9 @@ def test_the_hands_orientation_from_its_balls_against_truth(profile: RobotProfil
             for _ in range(3):
                 frame = next_frame(backend)
                 percept = rig.perception.perceive(frame)
-                T_K_W = truth.T_kitchen_platform()
                 for side in SIDES:
                     hand = rig.estimator.hands[side]
-                    true_balls = [np.linalg.solve(T_K_W, np.r_[truth.site_position(f), 1])[:3]
+                    true_balls = [truth.T_platform(f)[:3, 3]
                                   for f in profile.arms[side].marker_frames]
                     seen = [min((m.position for m in percept.markers if m.colour == k),
                                 key=lambda p, t=ball: float(np.linalg.norm(p - t)), default=None)
@@ -325,7 +324,7 @@ def test_the_hands_orientation_from_its_balls_against_truth(profile: RobotProfil
                     assert all(s is not None and np.linalg.norm(s - t) < 0.01
                                for s, t in zip(seen, true_balls, strict=True))
                     R_visual = fit_rigid(hand.markers_tcp, np.array(seen))[0]
-                    R_true = np.linalg.solve(T_K_W, truth.T_kitchen_tcp(side))[:3, :3]
+                    R_true = truth.T_platform(profile.arms[side].tcp_frame)[:3, :3]  # W: the platform at start
                     errors.append(np.degrees(rotation_angle(R_visual, R_true)))
                     depths.append(float(percept.stereo.left.to_camera(true_balls[0])[0, 2]))
         backend.close()

@@ -114,3 +114,15 @@ def test_the_orientation_from_vision_on_a_robot_without_pose_markers_is_one_clea
     Perception(nominal, PerceptionSettings(), ObjectCatalog())  # the paper's way needs no pose markers
     with pytest.raises(SettingsError, match="needs every arm's pose_marker_frames"):
         Perception(nominal, PerceptionSettings(hand_orientation="vision"), ObjectCatalog())
+
+
+def test_an_arm_profile_with_a_hand_posture_of_the_wrong_size_is_refused() -> None:
+    import dataclasses
+
+    from dualservo.robot import load_profile
+
+    arm = load_profile("armar3").arms["left"]
+    with pytest.raises(ValueError, match="one value per hand joint"):
+        dataclasses.replace(arm, hand_open_deg=arm.hand_open_deg[:-1])
+    with pytest.raises(ValueError, match="at least two frames"):
+        dataclasses.replace(arm, pose_marker_frames=arm.pose_marker_frames[:1])

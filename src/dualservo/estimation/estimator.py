@@ -66,8 +66,7 @@ class StateEstimator:
         ``capture`` is the kinematic state of the frame's capture readings.
         """
         predicted = {side: hand.predicted_marker(capture) for side, hand in self.hands.items()}
-        wrist = [m for m in percept.markers if m.colour == 0]
-        detections = [m.position for m in wrist] if self.mode.hand_fixes else []
+        detections = [m.position for m in percept.markers if m.colour == 0] if self.mode.hand_fixes else []
         s = self.settings
         radius = {side: max(s.first_fix_radius, s.allocation_radius) if hand.fix_time is None else s.allocation_radius
                   for side, hand in self.hands.items()}
@@ -88,9 +87,9 @@ class StateEstimator:
                       percept: Percept) -> np.ndarray | None:
         """(k - 1, 3) the hand's pose markers in this frame, each the ball of its colour nearest where it should be
         (within ``pose_marker_radius``); None unless all were seen."""
-        expected = hand.predicted_pose_markers(capture, marker)
-        if not expected.size or not any(m.colour for m in percept.markers):
+        if not any(m.colour for m in percept.markers):  # the wrist markers only (the paper's way)
             return None
+        expected = hand.predicted_pose_markers(capture, marker)
         found = []
         for k, where in enumerate(expected, start=1):
             near = [(float(np.linalg.norm(m.position - where)), m.position) for m in percept.markers if m.colour == k]

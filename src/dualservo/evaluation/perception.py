@@ -133,9 +133,8 @@ def _score_hands(percept: object, truth: SimTruth, nominal: NominalModel, errors
     from dualservo.perception import Percept
 
     assert isinstance(percept, Percept) and percept.stereo is not None
-    T_W_K = np.linalg.inv(truth.T_kitchen_platform())  # the platform has not moved: W is the platform frame
     rest = nominal.state()
-    balls = {(side, k): (T_W_K @ np.r_[truth.site_position(frame), 1])[:3]  # every ball's true centre in W
+    balls = {(side, k): truth.T_platform(frame)[:3, 3]  # every ball's true centre in W (the platform has not moved)
              for side in SIDES for k, frame in enumerate(nominal.profile.arms[side].marker_frames)}
     seen: dict[tuple[str, int], np.ndarray] = {}
     for candidate in percept.markers:

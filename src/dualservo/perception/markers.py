@@ -76,12 +76,11 @@ class MarkerDetector:
 
     def detect_all(self, left: Segmentation, right: Segmentation, stereo: StereoPair) -> list[MarkerCandidate]:
         """Balls of every marker colour looked for (:meth:`colours`), each labelled with its colour's index."""
-        found = []
-        for k, colour in enumerate(self.colours()):
-            mismatch = self.unmatched_epipolar_px
+        found = self.detect(left, right, stereo)
+        mismatch = self.unmatched_epipolar_px  # the diagnosis is the wrist marker's
+        for k, colour in enumerate(self.colours()[1:], start=1):
             found += self.detect(left, right, stereo, colour, k)
-            if k:  # the diagnosis is the wrist marker's
-                self.unmatched_epipolar_px = mismatch
+        self.unmatched_epipolar_px = mismatch
         return found
 
     def detect(self, left: Segmentation, right: Segmentation, stereo: StereoPair, colour: ColourClass | None = None,

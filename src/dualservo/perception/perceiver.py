@@ -60,10 +60,9 @@ class Perception:
         self.markers = MarkerDetector(settings, max(radius))
         self.localizers: dict[str, ObjectLocalizer] = make_localizers(settings, catalog)
         self.table = TableEdgeDetector(settings)
-        self._state = nominal.state()
-        rest = nominal.state()
+        self._state = nominal.state()  # at rest until the first frame
         # [m] the farthest a hand's pose marker sits from its wrist marker (their search boxes reach that far)
-        self._pose_reach = max((float(np.linalg.norm(rest.T(self.profile.arms[s].marker_frame, frame)[:3, 3]))
+        self._pose_reach = max((float(np.linalg.norm(self._state.T(self.profile.arms[s].marker_frame, frame)[:3, 3]))
                                 for s in SIDES for frame in self.profile.arms[s].pose_marker_frames), default=0.0)
         if settings.orientation_from_vision and any(
                 len(self.profile.arms[s].pose_marker_frames) != len(settings.pose_markers) for s in SIDES):

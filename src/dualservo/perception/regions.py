@@ -67,17 +67,15 @@ def search_regions(focus: Focus, stereo: StereoPair, marker: ColourClass, extent
     out: dict[Side, dict[ColourClass, list[Box]]] = {}
     for side in SIDES:
         camera = stereo.camera(side)
-        regions: dict[ColourClass, list[Box]] = {marker: []}
-        for colour in pose_markers:
-            regions[colour] = []
+        regions: dict[ColourClass, list[Box]] = {colour: [] for colour in (marker, *pose_markers)}
         for centre in focus.markers:
             box = box_of(camera, np.atleast_2d(centre), focus.marker_radius, pad_px)
             if box is not None:
                 regions[marker].append(box)
             wider = box_of(camera, np.atleast_2d(centre), focus.marker_radius + pose_reach, pad_px) \
                 if pose_markers else None
-            for colour in pose_markers:
-                if wider is not None:
+            if wider is not None:
+                for colour in pose_markers:
                     regions[colour].append(wider)
         for name, (T, margin) in focus.objects.items():
             extent = extents[name]

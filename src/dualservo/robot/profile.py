@@ -89,14 +89,14 @@ class ArmProfile:
             raise ValueError("marker_radius must be positive")
         if len(self.pose_marker_frames) == 1:
             raise ValueError("pose_marker_frames needs at least two frames (with the marker: three points)")
+        n = len(self.hand_joints)
+        if len(self.hand_open_deg) != n or len(self.hand_closed_deg) != n:
+            raise ValueError("hand_open_deg and hand_closed_deg need one value per hand joint")
 
     @property
     def marker_frames(self) -> tuple[str, ...]:
         """The wrist marker, then the pose markers."""
         return (self.marker_frame, *self.pose_marker_frames)
-        n = len(self.hand_joints)
-        if len(self.hand_open_deg) != n or len(self.hand_closed_deg) != n:
-            raise ValueError("hand_open_deg and hand_closed_deg need one value per hand joint")
 
 
 @dataclass(frozen=True, slots=True)

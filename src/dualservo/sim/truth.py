@@ -87,10 +87,6 @@ class SimTruth:
     def T_kitchen_tcp(self, side: Side) -> np.ndarray:
         return self.T_kitchen_site(self._backend.profile.arms[side].tcp_frame)
 
-    def site_position(self, site: str) -> np.ndarray:
-        """(3,) where a site of the true robot is, in the kitchen frame (a hand's pose marker, say)."""
-        return np.array(self._data.site(site).xpos)
-
     def marker_position(self, side: Side) -> np.ndarray:
         """(3,) centre of the hand marker ball in K [m]."""
         return np.array(self._data.site(self._backend.profile.arms[side].marker_frame).xpos)
