@@ -65,3 +65,33 @@ def test_calibration_brings_marker_error_back(tmp_path: object, profile: RobotPr
     assert len(calibrated.marker_mm) >= 0.8 * len(baseline.marker_mm)
     assert np.median(calibrated.marker_mm) <= 1.5 * reference
     assert len(broken.marker_mm) < len(baseline.marker_mm) or np.median(broken.marker_mm) > 1.5 * reference
+
+
+def test_lens_calibration_finds_the_true_lens(profile: RobotProfile, nominal: NominalModel) -> None:
+    """With the board held in several places (``held_boards``), Zhang's method finds each eye's true focal
+    length, principal point and distortion (the simulator's lens, ``sim.lens``)."""
+    import contextlib
+
+    from dualservo.calibration.head_eye import calibrate_lenses
+    from dualservo.calibration.run import look_at_board
+    from dualservo.evaluation.trial import held_boards
+
+    scene = settings(seed=60001, **{"sim.gap.preset": "imperfect-eyes", **BOARD_SCENE})
+    rng = np.random.default_rng(0)
+    with SimBackend(scene, profile) as backend, contextlib.ExitStack() as stack:
+        held = [stack.enter_context(SimBackend(s, profile)) for s in held_boards(scene)]
+        board = scene.objects.board
+        views = look_at_board(backend, nominal, board, 12, rng)
+        views += [v for other in held for v in look_at_board(other, nominal, board, 8, rng)]
+        lenses = calibrate_lenses(views, nominal, board)
+        for side in SIDES:
+            lens = backend.gap.lenses[profile.cameras[side].device]
+            fx, fy, cx, cy, k1, k2 = lenses[side]
+            # the radial factor over the image's half-diagonal, against the true one
+            r2 = np.linspace(0.0, (400 / fx) ** 2, 20)
+            radial_error = np.abs((k1 * r2 + k2 * r2**2) - lens.k1 * r2).max() * 400
+            print(f"\n{side}: f {fx:.1f}/{fy:.1f} (true {lens.K[0, 0]:.1f}), c ({cx:.1f}, {cy:.1f}) "
+                  f"(true ({lens.K[0, 2]:.1f}, {lens.K[1, 2]:.1f})), radial error at the corner {radial_error:.2f} px")
+            assert abs(fx - lens.K[0, 0]) < 3.0 and abs(fy - lens.K[1, 1]) < 3.0
+            assert np.hypot(cx - lens.K[0, 2], cy - lens.K[1, 2]) < 3.0
+            assert radial_error < 1.0

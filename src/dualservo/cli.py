@@ -11,11 +11,12 @@ import click
 
 from dualservo.errors import DualservoError
 from dualservo.settings import Settings, load_settings
+from dualservo.sim.settings import GAP_PRESETS
 
 
 def _settings_options(command: Callable[..., Any]) -> Callable[..., Any]:
     """--settings, --seed and --gap, shared by every command that builds a run."""
-    command = click.option("--gap", type=click.Choice(["off", "default", "large"]), default=None,
+    command = click.option("--gap", type=click.Choice(GAP_PRESETS), default=None,
                            help="Reality gap preset (overrides the settings file).")(command)
     command = click.option("--seed", type=click.IntRange(min=0), default=None,
                            help="Seed of every random draw (overrides the settings file).")(command)
@@ -135,13 +136,19 @@ def calibrate() -> None:
               help="Calibration file to write (TOML); point perception.calibration at it.")
 @click.option("--views", type=click.IntRange(min=6), default=24, show_default=True,
               help="Head configurations to look at the board from.")
+@click.option("--lenses", is_flag=True,
+              help="Calibrate the lenses first (board held in several places), then the head's encoder offsets too.")
 @_settings_options
-def calibrate_head_command(out: Path, views: int, settings_path: Path | None, seed: int | None,
+def calibrate_head_command(out: Path, views: int, lenses: bool, settings_path: Path | None, seed: int | None,
                            gap: str | None) -> None:
-    """Head-eye calibration (paper II-C): look at a board from many gazes, fit the eyes' mountings."""
+    """Head-eye calibration (paper II-C): look at a board from many gazes, fit the eyes' mountings (with
+    --lenses: the lenses first, from the board held in several places, and the head's encoder offsets too)."""
+    import contextlib
+
     import numpy as np
 
     from dualservo.calibration.run import calibrate_head
+    from dualservo.evaluation.trial import held_boards
     from dualservo.model import NominalModel
     from dualservo.perception import HeadEyeModel
     from dualservo.sim import SimBackend, SimTruth
@@ -150,14 +157,18 @@ def calibrate_head_command(out: Path, views: int, settings_path: Path | None, se
     if settings.scene.board is None:  # the calibration scene: a board in view, nothing else on the counter
         overrides: dict[str, Any] = {"scene.board": {}, "scene.objects": {}}
         settings = load_settings(settings_path, {**overrides, **_overrides(seed, gap)})
-    with SimBackend(settings) as backend:
+    with SimBackend(settings) as backend, contextlib.ExitStack() as stack:
+        held = [stack.enter_context(SimBackend(s, backend.profile)) for s in held_boards(settings)] if lenses else []
         nominal = NominalModel(backend.profile)
-        run = calibrate_head(backend, nominal, settings.objects.board, views, np.random.default_rng(settings.seed))
+        run = calibrate_head(backend, nominal, settings.objects.board, views, np.random.default_rng(settings.seed),
+                             held)
         truth = SimTruth(backend)
         report = _mounting_errors(truth, backend, HeadEyeModel(nominal), HeadEyeModel(nominal, run.result.calibration))
+        report += "\n" + _lens_errors(backend, run.result.calibration)
     result = run.result
     result.calibration.save(out)
-    click.echo(f"{result.views} views in {run.seconds_simulated:.1f} s of robot time")
+    click.echo(f"{result.views} views of the head's board and {run.lens_views} of the board held elsewhere, "
+               f"in {run.seconds_simulated:.1f} s of robot time")
     click.echo(f"reprojection RMS: nominal model {result.rms_before_px:.3f} px, "
                f"calibrated {result.rms_after_px:.3f} px")
     click.echo(report)
@@ -180,6 +191,18 @@ def _mounting_errors(truth: Any, backend: Any, nominal_model: Any, calibrated: A
             position, rotation = pose_distance_mm_deg(T, T_true)
             cells.append(f"{label} {position:.2f} / {rotation:.3f}")
         lines.append(f"  {side}: " + ", ".join(cells))
+    return "\n".join(lines)
+
+
+def _lens_errors(backend: Any, calibration: Any) -> str:
+    """Simulator truth (evaluation only): the calibrated lenses against the true ones."""
+    lines = ["lens against simulator truth (focal length px, principal point px, k1):"]
+    for side in ("left", "right"):
+        eye, lens = calibration.eye(side), backend.gap.lenses.get(backend.profile.cameras[side].device)
+        K = lens.K if lens is not None else backend.profile.cameras[side].K
+        k1 = lens.k1 if lens is not None else 0.0
+        lines.append(f"  {side}: fx {eye.fx:.1f} (true {K[0, 0]:.1f}), c ({eye.cx:.1f}, {eye.cy:.1f}) "
+                     f"(true ({K[0, 2]:.1f}, {K[1, 2]:.1f})), k1 {eye.k1:.4f} (true {k1:.4f})")
     return "\n".join(lines)
 
 
@@ -281,7 +304,7 @@ def run(experiment: str, out: Path, mode: str, calibrate: bool, teach: bool, no_
 @click.argument("experiment")
 @click.option("--trials", type=int, default=20, show_default=True, help="Robot draws (seeds), each run in every mode.")
 @click.option("--first-seed", type=click.IntRange(min=0), default=0, show_default=True)
-@click.option("--gap", type=click.Choice(["off", "default", "large"]), default="default", show_default=True)
+@click.option("--gap", type=click.Choice(GAP_PRESETS), default="default", show_default=True)
 @click.option("--calibrate", is_flag=True, help="Calibrate each robot's head first (II-C).")
 @click.option("--teach", is_flag=True, help="Teach the poses on each robot first (IV-C, the paper's protocol) "
                                             "instead of using the shipped task file.")

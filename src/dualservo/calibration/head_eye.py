@@ -2,8 +2,9 @@
 
 The robot looks at a fixed checkerboard from many eye and neck configurations.
 Each view gives the board's corners in both images and the joint readings at
-capture. From them we estimate, for each eye, the intrinsics and the camera's
-pose on its eye link, plus the board's (unknown, fixed) pose in the world:
+capture. From them we estimate, for each eye, the intrinsics (focal lengths,
+principal point, radial distortion k1, k2) and the camera's pose on its eye
+link, plus the board's (unknown, fixed) pose in the world:
 
 1. intrinsics and per-view board poses per camera: ``cv2.calibrateCamera``;
 2. camera-on-link poses: ``cv2.calibrateHandEye`` (eye-in-hand: the eye link
@@ -50,57 +51,123 @@ class CalibrationResult:
 
 
 class _Problem:
-    """Reprojection residuals of all corners for eyes (pose on link, intrinsics) and a board pose."""
+    """Reprojection residuals of all corners for eyes (pose on link, intrinsics), a board pose and the offsets
+    (encoder - true angle) of the head joints at ``offset_index`` (configuration indices)."""
 
     def __init__(self, views: list[BoardView], nominal: NominalModel, board: CalibrationBoard,
-                 links: dict[Side, str]) -> None:
-        state = nominal.state()
+                 links: dict[Side, str], offset_index: np.ndarray | None = None) -> None:
+        self.state = nominal.state()
+        self.views = views
+        self.links = links
         self.corners_B = board.corners_B
-        self.observations: dict[Side, list[tuple[np.ndarray, np.ndarray]]] = {s: [] for s in SIDES}
-        for view in views:
-            state.update(view.q)
-            for side in SIDES:
-                if side in view.corners:
-                    self.observations[side].append((state.T_world(links[side]), view.corners[side]))
+        self.offset_index = np.zeros(0, int) if offset_index is None else np.asarray(offset_index, int)
+        self._readings = self._link_poses(np.zeros(len(self.offset_index)))  # the eye links as read
 
-    def residuals(self, eyes: dict[Side, tuple[np.ndarray, np.ndarray]], T_world_board: np.ndarray) -> np.ndarray:
-        """``eyes``: per side (T_link_camera (4, 4), (fx, fy, cx, cy))."""
+    def _link_poses(self, offsets: np.ndarray) -> list[dict[Side, np.ndarray]]:
+        poses = []
+        for view in self.views:
+            q = np.array(view.q, float)
+            q[self.offset_index] -= offsets  # the true angle is the reading less the offset
+            self.state.update(q)
+            poses.append({side: self.state.T_world(self.links[side]) for side in SIDES})
+        return poses
+
+    def residuals(self, eyes: dict[Side, tuple[np.ndarray, np.ndarray]], T_world_board: np.ndarray,
+                  offsets: np.ndarray | None = None) -> np.ndarray:
+        """``eyes``: per side (T_link_camera (4, 4), (fx, fy, cx, cy, k1, k2)); ``offsets`` [rad]."""
         points_W = self.corners_B @ T_world_board[:3, :3].T + T_world_board[:3, 3]
+        poses = self._readings if offsets is None else self._link_poses(offsets)
         out = []
         for side in SIDES:
-            T_link_camera, (fx, fy, cx, cy) = eyes[side]
-            for T_world_link, corners in self.observations[side]:
+            T_link_camera, (fx, fy, cx, cy, k1, k2) = eyes[side]
+            for view, links in zip(self.views, poses, strict=True):
+                if side not in view.corners:
+                    continue
+                T_world_link, corners = links[side], view.corners[side]
                 T_camera_world = np.linalg.inv(T_world_link @ T_link_camera)
                 x = points_W @ T_camera_world[:3, :3].T + T_camera_world[:3, 3]
-                uv = np.c_[fx * x[:, 0] / x[:, 2] + cx, fy * x[:, 1] / x[:, 2] + cy]
+                a, b = x[:, 0] / x[:, 2], x[:, 1] / x[:, 2]
+                r2 = a * a + b * b
+                radial = 1.0 + k1 * r2 + k2 * r2 * r2  # OpenCV's model without the tangential terms
+                uv = np.c_[fx * a * radial + cx, fy * b * radial + cy]
                 out.append((uv - corners).ravel())
         return np.concatenate(out)
 
 
-Eyes = dict[Side, tuple[np.ndarray, np.ndarray]]  # per side (T_link_camera (4, 4), (fx, fy, cx, cy))
+Eyes = dict[Side, tuple[np.ndarray, np.ndarray]]  # per side (T_link_camera (4, 4), (fx, fy, cx, cy, k1, k2))
+INTRINSICS = 6  # fx, fy, cx, cy, k1, k2
+
+
+Lenses = dict[Side, np.ndarray]  # per side (fx, fy, cx, cy, k1, k2)
+
+
+def calibrate_lenses(views: list[BoardView], nominal: NominalModel, board: CalibrationBoard) -> Lenses:
+    """Each eye's intrinsics and radial distortion (k1, k2) from board views (Zhang's method,
+    ``cv2.calibrateCamera``). The views need not share a board pose, and should not: a board held at several
+    distances and turned against the eye is what tells the focal length from the distance and shows the
+    distortion across the image."""
+    lenses: Lenses = {}
+    for side in SIDES:
+        camera = nominal.profile.cameras[side]
+        seen = [v.corners[side].astype(np.float32).reshape(-1, 1, 2) for v in views if side in v.corners]
+        if len(seen) < 6:
+            raise DualservoError(f"lens calibration needs at least 6 views of the board in the {side} eye, "
+                                 f"got {len(seen)}")
+        flags = cv2.CALIB_USE_INTRINSIC_GUESS | cv2.CALIB_ZERO_TANGENT_DIST | cv2.CALIB_FIX_K3
+        _, K, distortion, _, _ = cv2.calibrateCamera([board.corners_B.astype(np.float32)] * len(seen), seen,
+                                                     (camera.width, camera.height), camera.K.copy(), np.zeros(5),
+                                                     flags=flags)
+        k1, k2 = np.ravel(distortion)[:2]
+        lenses[side] = np.array([K[0, 0], K[1, 1], K[0, 2], K[1, 2], k1, k2])
+    return lenses
 
 
 def calibrate_head_eye(views: list[BoardView], nominal: NominalModel, board: CalibrationBoard,
-                       fit_intrinsics: bool = False) -> CalibrationResult:
-    """Estimate both eyes' mountings (and, if asked, intrinsics) from board views (see the module docstring).
+                       fit_intrinsics: bool = False, fit_head_offsets: bool = False,
+                       lenses: Lenses | None = None) -> CalibrationResult:
+    """Estimate both eyes' mountings (and, with ``fit_intrinsics``, the intrinsics and radial distortion) from
+    board views (see the module docstring). Without it the intrinsics stay as the profile gives them, an ideal
+    pinhole. The board must then be seen from gazes that turn it against the eyes and put its corners far out
+    in the image (``gaze_configurations``): a board that always faces the eye at one distance cannot tell the
+    focal length from the camera's position along its axis, nor show the distortion.
 
-    From one board at one distance, the focal length and the camera's position
-    along its axis are hard to tell apart, so by default the intrinsics stay as
-    the profile gives them (a lab calibrates them separately, with the board at
-    many distances).
-    """
+    With ``fit_head_offsets`` the encoder offsets of the head joints are estimated too: of every head joint but
+    the eye links' own (a constant offset there is a turn of the camera on its link) and those nearest the
+    root (a turn of everything the eyes see: the board's pose takes it). Weakly held to zero (1 px per degree),
+    so that a joint the views do not turn stays put.
+
+    ``lenses`` (from :func:`calibrate_lenses`) fix the intrinsics and distortion instead of the profile's."""
     profile = nominal.profile
     usable = _usable_views(views)
     nominal_model = HeadEyeModel(nominal)
     links = {side: nominal_model.eyes[side].link_frame for side in SIDES}
-    problem = _Problem(usable, nominal, board, links)
-    initial, T_board0 = _initial_guess(usable, nominal, board, links, fit_intrinsics)
+    joints = offset_joints(nominal, links) if fit_head_offsets else []
+    problem = _Problem(usable, nominal, board, links, profile.index(joints) if joints else None)
+    initial, T_board0 = _initial_guess(usable, nominal, board, links, fit_intrinsics, lenses)
     rms_before = _rms_nominal(problem, nominal_model, T_board0)
-    eyes, T_world_board, rms_after = _refine(problem, initial, T_board0, fit_intrinsics)
+    eyes, T_world_board, offsets, rms_after = _refine(problem, initial, T_board0, fit_intrinsics)
     calibrated = _eye_calibrations(eyes, links)
     calibration = HeadEyeCalibration(profile.name, calibrated["left"], calibrated["right"], len(usable),
-                                     rms_before, rms_after)
+                                     rms_before, rms_after,
+                                     {j: float(np.degrees(d)) for j, d in zip(joints, offsets, strict=True)})
     return CalibrationResult(calibration, rms_before, rms_after, len(usable), T_world_board)
+
+
+def offset_joints(nominal: NominalModel, links: dict[Side, str]) -> list[str]:
+    """The head joints whose encoder offsets the board views can tell (see :func:`calibrate_head_eye`)."""
+    model = nominal.model
+    head = {model.getJointId(name): name for name in nominal.profile.head.joints}
+    own = {model.frames[nominal.frame_id(link)].parentJoint for link in links.values()}
+
+    def below_another(joint: int) -> bool:
+        parent = model.parents[joint]
+        while parent > 0:
+            if parent in head:
+                return True
+            parent = model.parents[parent]
+        return False
+
+    return [name for joint, name in head.items() if joint not in own and below_another(joint)]
 
 
 def _usable_views(views: list[BoardView]) -> list[BoardView]:
@@ -113,7 +180,8 @@ def _usable_views(views: list[BoardView]) -> list[BoardView]:
 
 
 def _initial_guess(usable: list[BoardView], nominal: NominalModel, board: CalibrationBoard,
-                   links: dict[Side, str], fit_intrinsics: bool) -> tuple[Eyes, np.ndarray]:
+                   links: dict[Side, str], fit_intrinsics: bool,
+                   lenses: Lenses | None = None) -> tuple[Eyes, np.ndarray]:
     """Per-eye start values from OpenCV, and a first board pose (from the first eye's first view)."""
     state = nominal.state()
     object_points = [board.corners_B.astype(np.float32)] * len(usable)
@@ -122,14 +190,19 @@ def _initial_guess(usable: list[BoardView], nominal: NominalModel, board: Calibr
     for side in SIDES:
         camera = nominal.profile.cameras[side]
         image_points = [v.corners[side].astype(np.float32).reshape(-1, 1, 2) for v in usable]
-        flags = (cv2.CALIB_USE_INTRINSIC_GUESS | cv2.CALIB_ZERO_TANGENT_DIST | cv2.CALIB_FIX_K1
-                 | cv2.CALIB_FIX_K2 | cv2.CALIB_FIX_K3)
+        flags = cv2.CALIB_USE_INTRINSIC_GUESS | cv2.CALIB_ZERO_TANGENT_DIST | cv2.CALIB_FIX_K3
+        K0, distortion0 = camera.K.copy(), np.zeros(5)
+        if lenses is not None:
+            fx, fy, cx, cy, k1, k2 = lenses[side]
+            K0, distortion0 = np.array([[fx, 0, cx], [0, fy, cy], [0, 0, 1.0]]), np.array([k1, k2, 0, 0, 0])
         if not fit_intrinsics:
-            flags |= cv2.CALIB_FIX_FOCAL_LENGTH | cv2.CALIB_FIX_PRINCIPAL_POINT
-        _, K, _, rvecs, tvecs = cv2.calibrateCamera(object_points, image_points, (camera.width, camera.height),
-                                                    camera.K.copy(), np.zeros(5), flags=flags)
+            flags |= (cv2.CALIB_FIX_FOCAL_LENGTH | cv2.CALIB_FIX_PRINCIPAL_POINT | cv2.CALIB_FIX_K1
+                      | cv2.CALIB_FIX_K2)
+        _, K, distortion, rvecs, tvecs = cv2.calibrateCamera(
+            object_points, image_points, (camera.width, camera.height), K0, distortion0, flags=flags)
         T_link_camera = _hand_eye(usable, state, links[side], rvecs, tvecs)
-        initial[side] = (T_link_camera, np.array([K[0, 0], K[1, 1], K[0, 2], K[1, 2]]))
+        k1, k2 = np.ravel(distortion)[:2]
+        initial[side] = (T_link_camera, np.array([K[0, 0], K[1, 1], K[0, 2], K[1, 2], k1, k2]))
         for view, r, t in zip(usable, rvecs, tvecs, strict=True):
             state.update(view.q)
             T_camera_board = transform(cv2.Rodrigues(r)[0], np.ravel(t))
@@ -155,34 +228,43 @@ def _rms_nominal(problem: _Problem, nominal_model: HeadEyeModel, T_board0: np.nd
     """RMS reprojection error of the nominal model, with only the board pose fitted to it."""
     nominal_eyes = {side: (nominal_model.eyes[side].T_link_camera,
                            np.array([nominal_model.eyes[side].fx, nominal_model.eyes[side].fy,
-                                     nominal_model.eyes[side].cx, nominal_model.eyes[side].cy])) for side in SIDES}
+                                     nominal_model.eyes[side].cx, nominal_model.eyes[side].cy, 0.0, 0.0]))
+                    for side in SIDES}
     before = least_squares(lambda b: problem.residuals(nominal_eyes, pose_from_vector(b)), pose_vector(T_board0),
                            method="lm")
     return float(np.sqrt(np.mean(before.fun**2)))
 
 
 def _refine(problem: _Problem, initial: Eyes, T_board0: np.ndarray,
-            fit_intrinsics: bool) -> tuple[Eyes, np.ndarray, float]:
-    """Both eyes (and the board pose) refined together; returns them and the RMS reprojection error."""
-    n = 10 if fit_intrinsics else 6  # parameters per eye
+            fit_intrinsics: bool) -> tuple[Eyes, np.ndarray, np.ndarray, float]:
+    """Both eyes, the board pose and the problem's head offsets refined together; returns them and the RMS
+    reprojection error (the offsets' prior left out)."""
+    n = 6 + INTRINSICS if fit_intrinsics else 6  # parameters per eye
+    m = len(problem.offset_index)
+    prior = 1.0 / np.radians(1.0)  # [px per rad] of an offset's pull towards zero
 
-    def unpack(x: np.ndarray) -> tuple[Eyes, np.ndarray]:
+    def unpack(x: np.ndarray) -> tuple[Eyes, np.ndarray, np.ndarray]:
         eyes = {side: (pose_from_vector(x[n * k : n * k + 6]),
-                       x[n * k + 6 : n * k + 10] if fit_intrinsics else initial[side][1])
+                       x[n * k + 6 : n * k + n] if fit_intrinsics else initial[side][1])
                 for k, side in enumerate(SIDES)}
-        return eyes, pose_from_vector(x[2 * n : 2 * n + 6])
+        return eyes, pose_from_vector(x[2 * n : 2 * n + 6]), x[2 * n + 6 :]
+
+    def residuals(x: np.ndarray) -> np.ndarray:
+        eyes, T_world_board, offsets = unpack(x)
+        return np.r_[problem.residuals(eyes, T_world_board, offsets if m else None), prior * offsets]
 
     x0 = np.concatenate([np.r_[pose_vector(initial[s][0]), initial[s][1]][:n] for s in SIDES]
-                        + [pose_vector(T_board0)])
-    after = least_squares(lambda x: problem.residuals(*unpack(x)), x0, method="lm", x_scale="jac")
-    eyes, T_world_board = unpack(after.x)
-    return eyes, T_world_board, float(np.sqrt(np.mean(after.fun**2)))
+                        + [pose_vector(T_board0), np.zeros(m)])
+    after = least_squares(residuals, x0, method="lm", x_scale="jac")
+    eyes, T_world_board, offsets = unpack(after.x)
+    corners = after.fun[: len(after.fun) - m]
+    return eyes, T_world_board, offsets, float(np.sqrt(np.mean(corners**2)))
 
 
 def _eye_calibrations(eyes: Eyes, links: dict[Side, str]) -> dict[Side, EyeCalibration]:
     calibrated = {}
     for side in SIDES:
-        T_link_camera, (fx, fy, cx, cy) = eyes[side]
+        T_link_camera, (fx, fy, cx, cy, k1, k2) = eyes[side]
         K = np.array([[fx, 0, cx], [0, fy, cy], [0, 0, 1.0]])
-        calibrated[side] = EyeCalibration.from_pose(links[side], T_link_camera, K)
+        calibrated[side] = EyeCalibration.from_pose(links[side], T_link_camera, K, np.array([k1, k2]))
     return calibrated

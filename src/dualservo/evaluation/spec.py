@@ -12,7 +12,7 @@ import shlex
 from dataclasses import asdict, dataclass
 from typing import Any
 
-GAPS = ("off", "default", "large")
+from dualservo.sim.settings import GAP_PRESETS as GAPS
 
 
 @dataclass(frozen=True, slots=True)

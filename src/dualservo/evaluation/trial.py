@@ -8,6 +8,8 @@ reason, so one bad draw does not lose an evaluation.
 
 from __future__ import annotations
 
+import contextlib
+import dataclasses
 import tempfile
 import time as wallclock
 import traceback
@@ -34,17 +36,49 @@ def trial_settings(spec: TrialSpec, calibration: Path | None = None) -> Settings
     return load_settings(spec.settings_file, overrides, defaults=scenario.scene())
 
 
-def calibrate_robot(seed: int, gap: str, folder: Path, settings_file: str | None = None, views: int = 24) -> Path:
-    """Head-eye calibration (II-C) of the robot a seed stands for, as `dualservo calibrate head` does it."""
+# Where a person holds the board for the lenses, from where it stands for the head: a shift (kitchen frame [m]),
+# a turn about the vertical and a tilt [deg]; nearer and farther, turned and tilted, so that Zhang's method sees
+# it at several distances and angles. The eyes find it from the ready gaze in each.
+LENS_BOARD_MOVES = (
+    ((-0.08, 0.04, 0.0), 30.0, 0.0),
+    ((0.12, -0.05, 0.03), -30.0, 0.0),
+    ((0.04, 0.0, -0.03), 0.0, 25.0),
+    ((0.0, 0.06, 0.02), 15.0, -20.0),
+)
+
+
+def held_boards(settings: Settings) -> list[Settings]:
+    """The calibration scene with the board held elsewhere (``LENS_BOARD_MOVES``), the same robot."""
+    from scipy.spatial.transform import Rotation
+
+    from dualservo.sim.settings import BoardPlacement
+
+    placement = settings.scene.board
+    if placement is None:
+        return []
+    out = []
+    for shift, turn, tilt in LENS_BOARD_MOVES:
+        facing = Rotation.from_euler("yz", [tilt, turn], degrees=True).apply(placement.facing)
+        held = BoardPlacement(tuple(float(v) for v in np.add(placement.centre, shift)),  # type: ignore[arg-type]
+                              tuple(float(v) for v in facing))  # type: ignore[arg-type]
+        out.append(dataclasses.replace(settings, scene=dataclasses.replace(settings.scene, board=held)))
+    return out
+
+
+def calibrate_robot(seed: int, gap: str, folder: Path, settings_file: str | None = None, views: int = 24,
+                    lenses: bool = False) -> Path:
+    """Head-eye calibration (II-C) of the robot a seed stands for, as `dualservo calibrate head` does it; with
+    ``lenses`` (``--lenses``) the lenses first, from the board held in several places."""
     from dualservo.calibration.run import calibrate_head
     from dualservo.model import NominalModel
     from dualservo.sim import SimBackend
 
     overrides: dict[str, Any] = {"seed": seed, "sim.gap.preset": gap, "scene.board": {}, "scene.objects": {}}
     settings = load_settings(settings_file, overrides)
-    with SimBackend(settings) as backend:
+    with SimBackend(settings) as backend, contextlib.ExitStack() as stack:
+        held = [stack.enter_context(SimBackend(s, backend.profile)) for s in held_boards(settings)] if lenses else []
         run = calibrate_head(backend, NominalModel(backend.profile), settings.objects.board, views,
-                             np.random.default_rng(seed))
+                             np.random.default_rng(seed), held)
     return run.result.calibration.save(folder / f"head_seed{seed}.toml")
 
 

@@ -3,6 +3,12 @@
 Camera frames use OpenCV axes: x right, y down, z forward. A
 :class:`PinholeCamera` is one eye at one instant: its intrinsics from the
 profile (or a calibration) and its pose from the encoder readings at capture.
+
+A calibrated eye may have lens distortion (OpenCV's model). Perception then
+takes what it finds in an image to the ideal pinhole image first
+(:meth:`PinholeCamera.undistort`), and everything after that (epipolar
+checks, triangulation, model fits) works on ideal pixels; search boxes are
+taken the other way (:meth:`PinholeCamera.distort`).
 """
 
 from __future__ import annotations
@@ -17,6 +23,8 @@ from dualservo.model.nominal import KinematicState
 from dualservo.robot.profile import CameraProfile, Side
 from dualservo.robot.types import freeze, frozen_array
 
+_ITERATE = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 20, 1e-9)  # undistortion to convergence
+
 
 @dataclass(frozen=True, slots=True)
 class PinholeCamera:
@@ -24,12 +32,15 @@ class PinholeCamera:
     width: int  # [px]
     height: int  # [px]
     T_world_camera: np.ndarray  # (4, 4) pose in the world W
+    distortion: np.ndarray | None = None  # (5,) OpenCV's (k1, k2, p1, p2, k3); None: an ideal pinhole
     T_camera_world: np.ndarray = field(init=False, repr=False)  # (4, 4) inverse pose, kept for speed
     P: np.ndarray = field(init=False, repr=False)  # (3, 4) projection K [R | t] from world points to pixels
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "K", frozen_array(self.K, (3, 3), "K"))
         object.__setattr__(self, "T_world_camera", frozen_array(self.T_world_camera, (4, 4), "T_world_camera"))
+        if self.distortion is not None:
+            object.__setattr__(self, "distortion", frozen_array(self.distortion, (5,), "distortion"))
         R, t = self.T_world_camera[:3, :3], self.T_world_camera[:3, 3]
         T = transform(R.T, -R.T @ t)
         object.__setattr__(self, "T_camera_world", freeze(T))
@@ -47,6 +58,21 @@ class PinholeCamera:
         uv *= (self.K[0, 0], self.K[1, 1])
         uv += (self.K[0, 2], self.K[1, 2])
         return uv
+
+    def undistort(self, uv: np.ndarray) -> np.ndarray:
+        """(N, 2) ideal pinhole pixels of the image's pixels ``uv`` (N, 2) (as they are without distortion)."""
+        if self.distortion is None:
+            return np.asarray(uv, float)
+        return cv2.undistortPoints(np.asarray(uv, np.float64).reshape(-1, 1, 2), self.K, self.distortion, R=None,
+                                   P=self.K, criteria=_ITERATE).reshape(-1, 2)
+
+    def distort(self, uv: np.ndarray) -> np.ndarray:
+        """(N, 2) image pixels of ideal pinhole pixels ``uv`` (N, 2): the inverse of :meth:`undistort`."""
+        if self.distortion is None:
+            return np.asarray(uv, float)
+        x = np.c_[(np.atleast_2d(uv) - self.K[:2, 2]) / (self.K[0, 0], self.K[1, 1]), np.ones(len(np.atleast_2d(uv)))]
+        raw, _ = cv2.projectPoints(x.reshape(-1, 1, 3), np.zeros(3), np.zeros(3), self.K, self.distortion)
+        return raw.reshape(-1, 2)
 
     def in_view(self, points_world: np.ndarray, margin: float = 0.0) -> np.ndarray:
         """(N,) whether each point lies in front of the camera and inside the image."""

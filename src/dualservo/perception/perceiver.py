@@ -117,7 +117,10 @@ class Perception:
         for side in SIDES:
             camera = self.profile.cameras[side]
             image = valid_image(images[side], (camera.height, camera.width))
-            segmentations[side] = Segmentation(image, regions=regions.get(side)) if image is not None else None
+            lens = stereo.camera(side)
+            undistort = lens.undistort if lens.distortion is not None else None
+            segmentations[side] = (Segmentation(image, regions=regions.get(side), undistort=undistort)
+                                   if image is not None else None)
         usable = {side: segmentations[side] is not None for side in SIDES}
         markers: list[MarkerCandidate] = []
         mismatch = None

@@ -49,7 +49,7 @@ def box_of(camera: PinholeCamera, points_world: np.ndarray, margin_m: float, pad
     depth = camera.to_camera(points_world)[:, 2]
     if np.any(depth <= 0.01):
         return None
-    uv = camera.project(points_world)
+    uv = camera.distort(camera.project(points_world))  # the box is in the image, lens and all
     widen = margin_m * camera.K[0, 0] / float(depth.min()) + pad_px
     x0, y0 = np.floor(uv.min(axis=0) - widen)
     x1, y1 = np.ceil(uv.max(axis=0) + widen)

@@ -8,7 +8,7 @@ A colour class may be searched only inside given boxes (``perception/regions.py`
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 
 import cv2
@@ -69,8 +69,10 @@ class Segmentation:
     """
 
     def __init__(self, rgb: np.ndarray, scale: int = 2, regions: Mapping[ColourClass, Sequence[Box]] | None = None,
-                 ) -> None:
+                 undistort: Callable[[np.ndarray], np.ndarray] | None = None) -> None:
+        """``undistort``: the lens's map from image pixels to ideal pinhole pixels (blobs are given in those)."""
         self.shape = rgb.shape[:2]
+        self._undistort = undistort
         self._rgb = rgb
         self._scale = scale
         self._regions = {colour: within(boxes, self.shape, scale) for colour, boxes in (regions or {}).items()}
@@ -125,6 +127,10 @@ class Segmentation:
         assert mask is not None
         return mask
 
+    def ideal(self, uv: np.ndarray) -> np.ndarray:
+        """(N, 2) ideal pinhole pixels of this image's pixels ``uv`` (the same without lens distortion)."""
+        return np.asarray(uv, float) if self._undistort is None else self._undistort(uv)
+
     def mask(self, colour: ColourClass) -> np.ndarray:
         """Full-resolution mask of ``colour`` (for pictures and tests; blobs do not need it)."""
         return self._threshold(cv2.cvtColor(self._rgb, cv2.COLOR_RGB2HSV), colour)
@@ -150,7 +156,7 @@ class Segmentation:
             roi = cv2.cvtColor(np.ascontiguousarray(self._rgb[y0:y1, x0:x1]), cv2.COLOR_RGB2HSV)
             fine, _ = cv2.findContours(self._threshold(roi, colour), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
             for part in fine:
-                blob = _measure(part + (x0, y0), min_area, width, height)
+                blob = _measure(part + (x0, y0), min_area, width, height, self._undistort)
                 if blob is not None and not any(_same_place(blob.centroid, b.centroid) for b in blobs):
                     blobs.append(blob)
         blobs.sort(key=lambda b: -b.area)
@@ -164,8 +170,11 @@ def _same_place(a: np.ndarray, b: np.ndarray) -> bool:
     return abs(ax - bx) <= 1e-8 + 1e-5 * abs(bx) and abs(ay - by) <= 1e-8 + 1e-5 * abs(by)
 
 
-def _measure(contour: np.ndarray, min_area: float, width: int, height: int) -> Blob | None:
-    """The blob of an outer contour (image coordinates), holes filled; None if too small."""
+def _measure(contour: np.ndarray, min_area: float, width: int, height: int,
+             undistort: Callable[[np.ndarray], np.ndarray] | None = None) -> Blob | None:
+    """The blob of an outer contour (image coordinates), holes filled; None if too small. With ``undistort``
+    its centroid and contour are ideal pinhole pixels (the contour rounded to whole pixels, as found); its area,
+    moments and box stay the image's."""
     x, y, w, h = cv2.boundingRect(contour)
     if w * h < min_area:
         return None
@@ -178,5 +187,9 @@ def _measure(contour: np.ndarray, min_area: float, width: int, height: int) -> B
     centroid = np.array([m["m10"] / area + x, m["m01"] / area + y])
     covariance = np.array([[m["mu20"], m["mu11"]], [m["mu11"], m["mu02"]]]) / area
     border = x == 0 or y == 0 or x + w == width or y + h == height
-    return Blob(centroid, float(area), covariance, contour.reshape(-1, 2), (x, y, w, h),
+    outline = contour.reshape(-1, 2)
+    if undistort is not None:
+        ideal = undistort(np.vstack([centroid, outline]))
+        centroid, outline = ideal[0], np.rint(ideal[1:]).astype(outline.dtype)
+    return Blob(centroid, float(area), covariance, outline, (x, y, w, h),
                 float(cv2.arcLength(contour, True)), bool(border))

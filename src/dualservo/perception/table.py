@@ -89,8 +89,9 @@ class TableEdgeDetector:
         for side in SIDES:
             segmentation = segmentations.get(side)
             pixels = self.edge_pixels(segmentation) if segmentation is not None else None
-            if pixels is None:
+            if pixels is None or segmentation is None:
                 continue
+            pixels = segmentation.ideal(pixels)
             vx, vy, x0, y0 = cv2.fitLine(pixels.astype(np.float32), cv2.DIST_HUBER, 0, 0.01, 0.01).ravel()
             along = (pixels - [x0, y0]) @ [vx, vy]
             ends = [np.array([x0, y0]) + t * np.array([vx, vy]) for t in (along.min(), along.max())]

@@ -40,6 +40,7 @@ class _Setup:
     noise: tuple[np.ndarray, np.ndarray] | None  # (plus, minus) windows of the image noise field
     memory: str  # the shared memory's name
     cull: bool  # leave out geoms outside the view (Renderer)
+    lenses: dict[str, Any]  # per camera, its true lens (sim.lens.Lens)
 
 
 def _serve(requests: Connection, replies: Connection) -> None:
@@ -54,7 +55,7 @@ def _serve(requests: Connection, replies: Connection) -> None:
     setup: _Setup = receive(requests)
     model = pickle.loads(setup.model)
     data = mujoco.MjData(model)
-    renderer = Renderer(model, setup.width, setup.height, eyes=True, cull=setup.cull)
+    renderer = Renderer(model, setup.width, setup.height, eyes=True, cull=setup.cull, lenses=setup.lenses)
     memory = SharedMemory(name=setup.memory)
     from multiprocessing import resource_tracker
 
@@ -90,10 +91,11 @@ class AheadRenderer:
     """The looking process's side: sends scenes to draw, hands out the images when asked."""
 
     def __init__(self, model: Any, cameras: tuple[str, str], width: int, height: int,
-                 noise: tuple[np.ndarray, np.ndarray] | None, cull: bool = True) -> None:
+                 noise: tuple[np.ndarray, np.ndarray] | None, cull: bool = True,
+                 lenses: dict[str, Any] | None = None) -> None:
         self._memory = SharedMemory(create=True, size=SLOTS * 2 * height * width * 3)
         self._images = np.ndarray((SLOTS, 2, height, width, 3), np.uint8, self._memory.buf)
-        setup = _Setup(pickle.dumps(model), cameras, width, height, noise, self._memory.name, cull)
+        setup = _Setup(pickle.dumps(model), cameras, width, height, noise, self._memory.name, cull, dict(lenses or {}))
         self._helper = Helper("dualservo.sim.ahead", setup, "the eye-drawing process (sim.frames = 'ahead')")
         self._drawn = -1  # newest sequence the drawing process has finished
         self._submitted = 0  # frames sent to be drawn

@@ -378,7 +378,7 @@ class SimBackend:
             camera = self._profile.cameras["left"]
             noise = self._noise.fields
             self._ahead = AheadRenderer(self.model, (camera.device, self._profile.cameras["right"].device),
-                                        camera.width, camera.height, noise, self.settings.sim.cull)
+                                        camera.width, camera.height, noise, self.settings.sim.cull, self.gap.lenses)
         return self._ahead
 
     def _images_drawn(self, sequence: int, qpos: np.ndarray,
@@ -405,7 +405,7 @@ class SimBackend:
         if self._renderer is None:
             camera = self._profile.cameras["left"]
             self._renderer = Renderer(self.model, camera.width, camera.height, eyes=True,
-                                      cull=self.settings.sim.cull)
+                                      cull=self.settings.sim.cull, lenses=self.gap.lenses)
         left, right = (self._noise.apply(self._renderer.render(data, self._profile.cameras[side].device, hidden),
                                          offset)
                        for side, offset in zip(SIDES, offsets, strict=True))

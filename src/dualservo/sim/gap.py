@@ -7,6 +7,10 @@ therefore builds the true robot from the description and then, seeded,
 * moves each arm link's origin (link-length and mounting errors),
 * moves each hand marker on its hand,
 * moves and turns each eye camera on its eye (head-eye calibration, II-C),
+* offsets each head joint's true angle from its encoder reading,
+* gives each eye its own focal length, principal point and radial lens
+  distortion (:class:`~dualservo.sim.lens.Lens`: the pinhole image is drawn
+  and then bent through the true lens),
 * softens the arm servos (gravity sag the encoders do not see),
 * and adds encoder, image and force noise, camera latency and platform slip.
 
@@ -24,6 +28,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from dualservo.robot.profile import SIDES, RobotProfile
+from dualservo.sim.lens import Lens, make_lenses
 from dualservo.sim.settings import GapSettings
 
 
@@ -43,6 +48,15 @@ class GapParameters:
     eye_offset_mm: float
     eye_rotation_deg: float
     ft_noise_n: float
+    head_joint_offset_deg: float = 0.0  # encoder vs true head angle
+    focal_error_pct: float = 0.0  # per eye, relative focal-length error (fx and fy alike) [%]
+    principal_point_px: float = 0.0  # per eye and axis, principal point vs the profile's [px]
+    radial_distortion: float = 0.0  # per eye, the lens's k1 (Brown-Conrady, OpenCV's convention)
+
+    @property
+    def perfect_eyes(self) -> bool:
+        """The eyes' lenses are the profile's pinholes (no focal, principal point or distortion error)."""
+        return self.focal_error_pct == self.principal_point_px == self.radial_distortion == 0.0
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
@@ -98,6 +112,12 @@ PRESETS: dict[str, GapParameters] = {
         ft_noise_n=0.5,
     ),
 }
+# The default robot with eyes as imperfect as its arms: the camera mountings, the head's encoders, each lens's
+# focal length, principal point and radial distortion. A head-eye calibration (`dualservo calibrate head`,
+# `--calibrate`) measures them all; without one the eyes' errors are the robot's.
+PRESETS["imperfect-eyes"] = dataclasses.replace(PRESETS["default"], eye_offset_mm=1.0, eye_rotation_deg=0.3,
+                                                head_joint_offset_deg=0.3, focal_error_pct=1.0,
+                                                principal_point_px=3.0, radial_distortion=0.02)
 
 
 def gap_parameters(settings: GapSettings) -> GapParameters:
@@ -115,11 +135,12 @@ class GapSample:
     """One drawn robot: the values by which it differs from its description."""
 
     parameters: GapParameters
-    joint_offsets: dict[str, float]  # encoder - true angle, per arm joint [rad]
+    joint_offsets: dict[str, float]  # encoder - true angle, per arm and head joint [rad]
     body_offsets: dict[str, np.ndarray]  # per arm body, added to its origin (3,) [m]
     marker_offsets: dict[str, np.ndarray]  # per marker frame (3,) [m], in the hand frame
     eye_offsets: dict[str, tuple[np.ndarray, np.ndarray]]  # per camera: (3,) [m], (3,) rotation vector [rad]
     platform_slip: np.ndarray  # (3,) relative scale errors of vx, vy, wz
+    lenses: dict[str, Lens] = dataclasses.field(default_factory=dict)  # per camera; none: the profile's pinholes
 
 
 def draw_gap(parameters: GapParameters, model: mujoco.MjModel, profile: RobotProfile,
@@ -150,7 +171,17 @@ def draw_gap(parameters: GapParameters, model: mujoco.MjModel, profile: RobotPro
     for side in SIDES:  # drawn last, so that a seed names the same robot as before the hands had them
         for frame in profile.arms[side].pose_marker_frames:
             marker_offsets[frame] = rng.normal(0.0, p.marker_offset_mm * 1e-3, 3)
-    return GapSample(p, joint_offsets, body_offsets, marker_offsets, eye_offsets, slip)
+    # The head's and the lenses' errors after those, for the same reason.
+    for joint in profile.head.joints:
+        joint_offsets[joint] = float(rng.normal(0.0, np.radians(p.head_joint_offset_deg)))
+    scale, principal, k1 = {}, {}, {}
+    for side in SIDES:
+        device = profile.cameras[side].device
+        scale[device] = 1.0 + rng.normal(0.0, p.focal_error_pct / 100)
+        principal[device] = rng.normal(0.0, p.principal_point_px, 2)
+        k1[device] = float(rng.normal(0.0, p.radial_distortion))
+    lenses = {} if p.perfect_eyes else make_lenses(dict(profile.cameras), scale, principal, k1)
+    return GapSample(p, joint_offsets, body_offsets, marker_offsets, eye_offsets, slip, lenses)
 
 
 def apply_gap(sample: GapSample, model: mujoco.MjModel, profile: RobotProfile) -> None:
@@ -181,3 +212,5 @@ def apply_gap(sample: GapSample, model: mujoco.MjModel, profile: RobotProfile) -
             quat_wxyz = element.quat
             turned = turn * Rotation.from_quat(quat_wxyz, scalar_first=True)
             element.quat[:] = turned.as_quat(scalar_first=True)
+        if camera.device in sample.lenses:  # drawn into the lens's larger buffer, with the profile's focal length
+            model.camera(camera.device).fovy[0] = sample.lenses[camera.device].fovy_deg

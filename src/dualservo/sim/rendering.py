@@ -7,6 +7,7 @@ images are what the controller gets; the overview is for people (videos).
 from __future__ import annotations
 
 import os
+from collections.abc import Mapping
 
 import cv2
 import mujoco
@@ -14,19 +15,27 @@ import numpy as np
 
 from dualservo.errors import DualservoError
 from dualservo.sim.gl import has_display
+from dualservo.sim.lens import Lens
 
 EYE_HIDDEN_GROUP = 2  # geoms the eye cameras do not draw (the juice: people see it in the overview)
 
 
 class Renderer:
     """Renders named MuJoCo cameras at one image size; ``eyes``: as the robot's cameras (``EYE_HIDDEN_GROUP``
-    left out); ``cull``: geoms wholly outside the camera's view are left out of the drawing (the same pixels)."""
+    left out); ``cull``: geoms wholly outside the camera's view are left out of the drawing (the same pixels);
+    ``lenses``: per camera, the true lens its pinhole image is bent through (drawn larger by their margin)."""
 
     def __init__(self, model: mujoco.MjModel, width: int, height: int, eyes: bool = False,
-                 cull: bool = True) -> None:
+                 cull: bool = True, lenses: Mapping[str, Lens] | None = None) -> None:
         _ensure_offscreen_platform()
         self._model = model
         self._cull = cull
+        self._lenses = dict(lenses or {})
+        margin = max((lens.margin for lens in self._lenses.values()), default=0)
+        self.width = width
+        self.height = height
+        width, height = width + 2 * margin, height + 2 * margin  # the drawing buffer's size from here on
+        self._drawn_size = (width, height)
         self.geoms = self.left_out = 0  # of the last image: the scene's geoms, and those left out (``cull``)
         self._option = mujoco.MjvOption()
         if eyes:
@@ -49,8 +58,6 @@ class Renderer:
         # Haze blends a band at the horizon of a skybox; the kitchen has none, so it drew the same pixels at a cost
         # (4-12 % of an eye image of the wok scene, timed interleaved; tests/test_backend.py: the same pixels)
         self._renderer.scene.flags[mujoco.mjtRndFlag.mjRND_HAZE] = 0
-        self.width = width
-        self.height = height
 
     def render(self, data: mujoco.MjData, camera: str, hidden: frozenset[int] = frozenset()) -> np.ndarray:
         """(H, W, 3) uint8 RGB image of ``camera``; ``hidden``: geom ids not drawn (an injected occlusion)."""
@@ -64,7 +71,9 @@ class Renderer:
             for drawn in scene.geoms[: scene.ngeom]:
                 if drawn.objtype == geom and drawn.objid in hidden:
                     drawn.type = none
-        return self._renderer.render()
+        image = self._renderer.render()
+        lens = self._lenses.get(camera)
+        return lens.apply(image) if lens is not None else image
 
     def _leave_out_unseen(self, data: mujoco.MjData) -> None:
         """Marks as drawing nothing each geom whose bounding sphere is wholly outside the view's frustum.
@@ -80,7 +89,8 @@ class Renderer:
         rx, ry, rz = fy * uz - fz * uy, fz * ux - fx * uz, fx * uy - fy * ux  # right = forward x up
         near, bottom, top = view.frustum_near, view.frustum_bottom, view.frustum_top
         centre = (view.frustum_center + other.frustum_center) / 2
-        half = view.frustum_width or 0.5 * (top - bottom) * self.width / self.height  # 0: from the image's aspect
+        width, height = self._drawn_size
+        half = view.frustum_width or 0.5 * (top - bottom) * width / height  # 0: from the image's aspect
         left, right = centre - half, centre + half
         normals = np.array([  # inward: the four sides, and in front of the eye (scalars: a tenth of NumPy's cost)
             [near * rx - left * fx, near * ry - left * fy, near * rz - left * fz],

@@ -8,13 +8,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Literal, get_args
 
 from dualservo.config import InvalidFieldError
 from dualservo.errors import unknown_choice
 from dualservo.objects import ObjectCatalog
 
-GapPreset = Literal["off", "default", "large"]
+GapPreset = Literal["off", "default", "large", "imperfect-eyes"]
+GAP_PRESETS: tuple[str, ...] = get_args(GapPreset)
 
 
 @dataclass(frozen=True, slots=True)
@@ -37,6 +38,10 @@ class GapSettings:
     eye_offset_mm: float | None = None  # per axis, true camera centre vs description
     eye_rotation_deg: float | None = None  # per axis, true camera orientation vs description
     ft_noise_n: float | None = None  # wrist force noise [N] (torque: x 0.05 m)
+    head_joint_offset_deg: float | None = None  # encoder vs true head angle
+    focal_error_pct: float | None = None  # per eye, relative focal-length error [%]
+    principal_point_px: float | None = None  # per eye and axis, principal point error [px]
+    radial_distortion: float | None = None  # per eye, the lens's k1 (OpenCV's radial distortion)
 
 
 FAULT_KINDS = {  # kind: what it does (for `dualservo faults` and error messages)
