@@ -73,7 +73,7 @@ def test_lens_calibration_finds_the_true_lens(profile: RobotProfile, nominal: No
     import contextlib
 
     from dualservo.calibration.head_eye import calibrate_lenses
-    from dualservo.calibration.run import look_at_board
+    from dualservo.calibration.run import LENS_OFF_CENTRE_PX, look_at_board
     from dualservo.evaluation.trial import held_boards
 
     scene = settings(seed=60001, **{"sim.gap.preset": "imperfect-eyes", **BOARD_SCENE})
@@ -82,7 +82,7 @@ def test_lens_calibration_finds_the_true_lens(profile: RobotProfile, nominal: No
         held = [stack.enter_context(SimBackend(s, profile)) for s in held_boards(scene)]
         board = scene.objects.board
         views = look_at_board(backend, nominal, board, 12, rng)
-        views += [v for other in held for v in look_at_board(other, nominal, board, 8, rng)]
+        views += [v for other in held for v in look_at_board(other, nominal, board, 8, rng, LENS_OFF_CENTRE_PX)]
         lenses = calibrate_lenses(views, nominal, board)
         for side in SIDES:
             lens = backend.gap.lenses[profile.cameras[side].device]

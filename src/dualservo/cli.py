@@ -136,13 +136,13 @@ def calibrate() -> None:
               help="Calibration file to write (TOML); point perception.calibration at it.")
 @click.option("--views", type=click.IntRange(min=6), default=24, show_default=True,
               help="Head configurations to look at the board from.")
-@click.option("--lenses", is_flag=True,
-              help="Calibrate the lenses first (board held in several places), then the head's encoder offsets too.")
+@click.option("--head-only", is_flag=True,
+              help="Only the eyes' mountings: keep the profile's lenses and trust the head's encoders.")
 @_settings_options
-def calibrate_head_command(out: Path, views: int, lenses: bool, settings_path: Path | None, seed: int | None,
+def calibrate_head_command(out: Path, views: int, head_only: bool, settings_path: Path | None, seed: int | None,
                            gap: str | None) -> None:
-    """Head-eye calibration (paper II-C): look at a board from many gazes, fit the eyes' mountings (with
-    --lenses: the lenses first, from the board held in several places, and the head's encoder offsets too)."""
+    """Head-eye calibration (paper II-C): the lenses from a board held in several places, then the eyes'
+    mountings and the head's encoder offsets from many gazes at it (--head-only: the mountings alone)."""
     import contextlib
 
     import numpy as np
@@ -158,7 +158,8 @@ def calibrate_head_command(out: Path, views: int, lenses: bool, settings_path: P
         overrides: dict[str, Any] = {"scene.board": {}, "scene.objects": {}}
         settings = load_settings(settings_path, {**overrides, **_overrides(seed, gap)})
     with SimBackend(settings) as backend, contextlib.ExitStack() as stack:
-        held = [stack.enter_context(SimBackend(s, backend.profile)) for s in held_boards(settings)] if lenses else []
+        boards = [] if head_only else held_boards(settings)
+        held = [stack.enter_context(SimBackend(s, backend.profile)) for s in boards]
         nominal = NominalModel(backend.profile)
         run = calibrate_head(backend, nominal, settings.objects.board, views, np.random.default_rng(settings.seed),
                              held)

@@ -65,12 +65,14 @@ def still_frame(backend: RobotBackend, settle_s: float = 0.2, average_s: float =
 
 
 def gaze_configurations(backend: RobotBackend, nominal: NominalModel, target_world: np.ndarray, count: int,
-                        rng: np.random.Generator) -> list[np.ndarray]:
+                        rng: np.random.Generator, off_centre_px: float = OFF_CENTRE_PX) -> list[np.ndarray]:
     """``count`` head configurations looking at ``target_world`` from varied neck poses.
 
     The neck turns by up to ``SPREAD_DEG``; the eyes then fixate the target, off
-    centre by a random amount, so the eye links turn about every head axis while
-    the board stays in view. That is what makes the cameras' mountings observable.
+    centre by up to ``off_centre_px``, so the eye links turn about every head axis
+    while the board stays in view. That is what makes the cameras' mountings
+    observable; a larger ``off_centre_px`` takes the board out to the image's
+    corners, where the lens shows its distortion (views that lose it are dropped).
     """
     profile = backend.profile
     head = profile.head
@@ -82,7 +84,7 @@ def gaze_configurations(backend: RobotBackend, nominal: NominalModel, target_wor
         q = start.copy()
         q[pitch] += np.radians(rng.uniform(-1, 1) * SPREAD_DEG[0])
         q[yaw] += np.radians(rng.uniform(-1, 1) * SPREAD_DEG[1])
-        offsets = rng.uniform(-1, 1, (2, 2)) * OFF_CENTRE_PX
+        offsets = rng.uniform(-1, 1, (2, 2)) * off_centre_px
         fixation = ik.solve(nominal.clip(q), target_world, offsets, allow_neck=False)
         configurations.append(fixation.q[profile.index(head.joints)])
     return configurations

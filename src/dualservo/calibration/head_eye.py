@@ -102,7 +102,7 @@ Lenses = dict[Side, np.ndarray]  # per side (fx, fy, cx, cy, k1, k2)
 
 
 def calibrate_lenses(views: list[BoardView], nominal: NominalModel, board: CalibrationBoard) -> Lenses:
-    """Each eye's intrinsics and radial distortion (k1, k2) from board views (Zhang's method,
+    """Each eye's intrinsics and radial distortion (k1; k2 stays 0) from board views (Zhang's method,
     ``cv2.calibrateCamera``). The views need not share a board pose, and should not: a board held at several
     distances and turned against the eye is what tells the focal length from the distance and shows the
     distortion across the image."""
@@ -113,7 +113,9 @@ def calibrate_lenses(views: list[BoardView], nominal: NominalModel, board: Calib
         if len(seen) < 6:
             raise DualservoError(f"lens calibration needs at least 6 views of the board in the {side} eye, "
                                  f"got {len(seen)}")
-        flags = cv2.CALIB_USE_INTRINSIC_GUESS | cv2.CALIB_ZERO_TANGENT_DIST | cv2.CALIB_FIX_K3
+        # k1 alone: the board's corners reach about two thirds of the way to the image's corners, and a k2 fitted
+        # there bends the corners by a pixel or more (with k1 alone the radial error at the corners is tenths)
+        flags = cv2.CALIB_USE_INTRINSIC_GUESS | cv2.CALIB_ZERO_TANGENT_DIST | cv2.CALIB_FIX_K2 | cv2.CALIB_FIX_K3
         _, K, distortion, _, _ = cv2.calibrateCamera([board.corners_B.astype(np.float32)] * len(seen), seen,
                                                      (camera.width, camera.height), camera.K.copy(), np.zeros(5),
                                                      flags=flags)

@@ -7,7 +7,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dualservo.calibration.collect import board_centre, collect_views, gaze_configurations, still_frame
+from dualservo.calibration.collect import (
+    OFF_CENTRE_PX,
+    board_centre,
+    collect_views,
+    gaze_configurations,
+    still_frame,
+)
 from dualservo.calibration.head_eye import BoardView, CalibrationResult, calibrate_head_eye, calibrate_lenses
 from dualservo.errors import DualservoError
 from dualservo.model.nominal import NominalModel
@@ -22,16 +28,19 @@ class HeadCalibrationRun:
     lens_views: int = 0  # views of the board held elsewhere, for the lenses
 
 
+LENS_OFF_CENTRE_PX = 150.0  # how far off the image centre the board held for the lenses may land [px]
+
+
 def look_at_board(backend: RobotBackend, nominal: NominalModel, board: CalibrationBoard, views: int,
-                  rng: np.random.Generator) -> list[BoardView]:
-    """Find the board from the current gaze and look at it from ``views`` gazes."""
+                  rng: np.random.Generator, off_centre_px: float = OFF_CENTRE_PX) -> list[BoardView]:
+    """Find the board from the current gaze and look at it from ``views`` gazes (``gaze_configurations``)."""
     frame, _ = still_frame(backend)
     centre = board_centre(frame, nominal, board)
     if centre is None:
         raise DualservoError("the calibration board is not seen by both eyes from the starting gaze; "
                              "place it in front of the head")
     head = nominal.profile.index(nominal.profile.head.joints)
-    return collect_views(backend, board, gaze_configurations(backend, nominal, centre, views, rng),
+    return collect_views(backend, board, gaze_configurations(backend, nominal, centre, views, rng, off_centre_px),
                          nominal.lower[head], nominal.upper[head])
 
 
@@ -45,7 +54,8 @@ def calibrate_head(backend: RobotBackend, nominal: NominalModel, board: Calibrat
     the focal length from the distance well enough) and the head's encoders are trusted, as before."""
     start = backend.read().time
     seen = look_at_board(backend, nominal, board, views, rng)
-    held = [view for other in lens_backends for view in look_at_board(other, nominal, board, views // 2, rng)]
+    held = [view for other in lens_backends
+            for view in look_at_board(other, nominal, board, views // 2, rng, LENS_OFF_CENTRE_PX)]
     if held:
         lenses = calibrate_lenses(seen + held, nominal, board)
         result = calibrate_head_eye(seen, nominal, board, fit_head_offsets=True, lenses=lenses)

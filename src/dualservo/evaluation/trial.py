@@ -66,9 +66,9 @@ def held_boards(settings: Settings) -> list[Settings]:
 
 
 def calibrate_robot(seed: int, gap: str, folder: Path, settings_file: str | None = None, views: int = 24,
-                    lenses: bool = False) -> Path:
-    """Head-eye calibration (II-C) of the robot a seed stands for, as `dualservo calibrate head` does it; with
-    ``lenses`` (``--lenses``) the lenses first, from the board held in several places."""
+                    lenses: bool = True) -> Path:
+    """Head-eye calibration (II-C) of the robot a seed stands for, as `dualservo calibrate head` does it: the
+    lenses first, from the board held in several places (unless not ``lenses``), then the head."""
     from dualservo.calibration.run import calibrate_head
     from dualservo.model import NominalModel
     from dualservo.sim import SimBackend

@@ -25,7 +25,7 @@ class Blob:
     centroid: np.ndarray  # (2,) [px], pixel centres at integers
     area: float  # [px^2]
     covariance: np.ndarray  # (2, 2) second central moments / area [px^2]
-    contour: np.ndarray  # (N, 2) outer boundary [px]
+    contour: np.ndarray  # (N, 2) outer boundary [px]: whole pixels, or ideal (float) ones behind a lens
     bbox: tuple[int, int, int, int]  # x, y, width, height [px]
     perimeter: float  # [px]
     touches_border: bool
@@ -173,8 +173,8 @@ def _same_place(a: np.ndarray, b: np.ndarray) -> bool:
 def _measure(contour: np.ndarray, min_area: float, width: int, height: int,
              undistort: Callable[[np.ndarray], np.ndarray] | None = None) -> Blob | None:
     """The blob of an outer contour (image coordinates), holes filled; None if too small. With ``undistort``
-    its centroid and contour are ideal pinhole pixels (the contour rounded to whole pixels, as found); its area,
-    moments and box stay the image's."""
+    its centroid and contour are ideal pinhole pixels (the contour no longer whole pixels); its area, moments
+    and box stay the image's."""
     x, y, w, h = cv2.boundingRect(contour)
     if w * h < min_area:
         return None
@@ -190,6 +190,6 @@ def _measure(contour: np.ndarray, min_area: float, width: int, height: int,
     outline = contour.reshape(-1, 2)
     if undistort is not None:
         ideal = undistort(np.vstack([centroid, outline]))
-        centroid, outline = ideal[0], np.rint(ideal[1:]).astype(outline.dtype)
+        centroid, outline = ideal[0], ideal[1:]
     return Blob(centroid, float(area), covariance, outline, (x, y, w, h),
                 float(cv2.arcLength(contour, True)), bool(border))

@@ -203,6 +203,10 @@ def apply_gap(sample: GapSample, model: mujoco.MjModel, profile: RobotProfile) -
             actuator.biasprm[2] *= np.sqrt(sample.parameters.stiffness_scale)
         for joint in arm.hand_joints:
             model.body_gravcomp[model.joint(joint).bodyid[0]] = sample.parameters.arm_gravity_compensation
+    for joint in profile.head.joints:
+        # The head's stops are where its encoders read the description's limits: the true range moves with the
+        # offset (the encoders read the drives, so a stop inside the soft limits would hold a joint they see move).
+        model.joint(joint).range -= sample.joint_offsets.get(joint, 0.0)
     for side in SIDES:
         camera = profile.cameras[side]
         d_pos, d_rot = sample.eye_offsets[camera.device]

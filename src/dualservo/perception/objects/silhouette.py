@@ -39,12 +39,13 @@ def silhouette_overlap(camera: PinholeCamera, points_world: np.ndarray, blob: Bl
     """
     uv = camera.project(points_world)
     hull = cv2.convexHull(np.rint(uv * 16).astype(np.int32))  # 4 fractional bits: sub-pixel outline
-    x0, y0, w, h = cv2.boundingRect(np.vstack([np.floor(uv).astype(np.int32), blob.contour]))
+    outline = np.rint(blob.contour).astype(np.int32)  # whole pixels (an undistorted outline is not)
+    x0, y0, w, h = cv2.boundingRect(np.vstack([np.floor(uv).astype(np.int32), outline]))
     w, h = w + 2, h + 2
     predicted = np.zeros((h, w), np.uint8)
     observed = np.zeros((h, w), np.uint8)
     cv2.fillConvexPoly(predicted, hull - (x0 * 16, y0 * 16), 1, lineType=cv2.LINE_8, shift=4)
-    cv2.drawContours(observed, [blob.contour.reshape(-1, 1, 2) - (x0, y0)], -1, 1, thickness=cv2.FILLED)
+    cv2.drawContours(observed, [outline.reshape(-1, 1, 2) - (x0, y0)], -1, 1, thickness=cv2.FILLED)
     union = cv2.countNonZero(predicted | observed)
     return cv2.countNonZero(predicted & observed) / max(union, 1)
 
