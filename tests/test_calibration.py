@@ -95,3 +95,65 @@ def test_lens_calibration_finds_the_true_lens(profile: RobotProfile, nominal: No
             assert abs(fx - lens.K[0, 0]) < 3.0 and abs(fy - lens.K[1, 1]) < 3.0
             assert np.hypot(cx - lens.K[0, 2], cy - lens.K[1, 2]) < 3.0
             assert radial_error < 1.0
+
+
+def _oracle_head_eye(seed: int, nominal: NominalModel, root: bool) -> HeadEyeModel:
+    """The head-eye model from simulator truth: true mountings, lenses and head encoder offsets (``root``: the
+    offset of the head's root joint too, which no board of unknown pose can show)."""
+    from dualservo.calibration.head_eye import offset_joints
+    from dualservo.perception.head_eye import EyeCalibration
+    from dualservo.sim import SimTruth
+
+    backend = SimBackend(settings(seed=seed, **{"sim.gap.preset": "imperfect-eyes"}))
+    truth, profile = SimTruth(backend), backend.profile
+    eyes = {}
+    for side in SIDES:
+        link = HeadEyeModel(nominal).eyes[side].link_frame
+        lens = backend.gap.lenses[profile.cameras[side].device]
+        T_link_camera = np.linalg.inv(truth.T_kitchen_body(link)) @ truth.T_kitchen_camera(side)
+        eyes[side] = EyeCalibration.from_pose(link, T_link_camera, lens.K, np.array([lens.k1, 0.0]))
+    links = {side: eyes[side].link_frame for side in SIDES}
+    seen = set(offset_joints(nominal, links)) | {j for j in profile.head.joints if root} | {
+        j for j in profile.head.joints if j in (profile.head.eye_pan_left, profile.head.eye_pan_right)}
+    offsets = {j: float(np.degrees(backend.gap.joint_offsets[j])) for j in profile.head.joints if j in seen}
+    backend.close()
+    return HeadEyeModel(nominal, HeadEyeCalibration(profile.name, eyes["left"], eyes["right"],
+                                                    head_joint_offsets_deg=offsets))
+
+
+@pytest.mark.slow
+def test_calibrated_imperfect_eyes_see_as_well_as_the_truth_allows(tmp_path: object, profile: RobotProfile,
+                                                                     nominal: NominalModel) -> None:
+    """The `imperfect-eyes` gap (lenses, mountings, head encoders). Uncalibrated, the stereo checks reject the
+    markers. After the whole calibration (`calibrate_robot`: the lenses from the board held in several places,
+    then the head) the marker error is that of the head-eye model made from simulator truth for all a board can
+    show; the head's root joint offset (up to ~0.4 deg here) it cannot show, and it costs millimetres in the
+    world frame (not between a hand and an object seen together)."""
+    from pathlib import Path
+
+    from dualservo.evaluation.trial import calibrate_robot
+
+    seeds = range(2)
+    imperfect = settings(**{"sim.gap.preset": "imperfect-eyes"})
+    results = {"perfect eyes (default gap)": evaluate(settings(), trials_per_seed=20, seeds=seeds),
+               "imperfect, nominal model": evaluate(imperfect, trials_per_seed=20, seeds=seeds)}
+    calibrated = {seed: HeadEyeModel(nominal, HeadEyeCalibration.load(calibrate_robot(seed, "imperfect-eyes",
+                                                                                       Path(str(tmp_path)))))
+                  for seed in seeds}
+    results["imperfect, calibrated"] = evaluate(imperfect, trials_per_seed=20, seeds=seeds, head_eye=calibrated)
+    for root in (False, True):
+        oracle = {seed: _oracle_head_eye(seed, nominal, root) for seed in seeds}
+        label = "truth, root offset too" if root else "truth, what a board shows"
+        results[label] = evaluate(imperfect, trials_per_seed=20, seeds=seeds, head_eye=oracle)
+    rows = []
+    for label, errors in results.items():
+        m = np.array(errors.marker_mm)
+        rows.append(f"{label:<28} markers {m.size:>3}  median {np.median(m) if m.size else np.nan:6.2f} mm  "
+                    f"p90 {np.percentile(m, 90) if m.size else np.nan:6.2f} mm")
+    print("\n" + "\n".join(rows))
+    perfect = results["perfect eyes (default gap)"].marker_mm
+    board = np.median(results["truth, what a board shows"].marker_mm)
+    assert len(results["imperfect, nominal model"].marker_mm) < 0.5 * len(perfect)
+    assert len(results["imperfect, calibrated"].marker_mm) >= 0.8 * len(perfect)
+    assert np.median(results["imperfect, calibrated"].marker_mm) <= 1.2 * board + 0.3
+    assert np.median(results["truth, root offset too"].marker_mm) <= 1.5 * np.median(perfect)

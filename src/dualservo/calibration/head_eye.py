@@ -2,18 +2,20 @@
 
 The robot looks at a fixed checkerboard from many eye and neck configurations.
 Each view gives the board's corners in both images and the joint readings at
-capture. From them we estimate, for each eye, the intrinsics (focal lengths,
-principal point, radial distortion k1, k2) and the camera's pose on its eye
+capture. From them we estimate, for each eye, the camera's pose on its eye
 link, plus the board's (unknown, fixed) pose in the world:
 
 1. intrinsics and per-view board poses per camera: ``cv2.calibrateCamera``;
 2. camera-on-link poses: ``cv2.calibrateHandEye`` (eye-in-hand: the eye link
    is the "gripper", the world the "base", the board the "target");
 3. all of it refined together by minimizing the reprojection error of every
-   corner in every view (``scipy.optimize.least_squares``).
+   corner in every view (``scipy.optimize.least_squares``), with the encoder
+   offsets of the head joints the views can tell (``offset_joints``) if asked.
 
-The RMS reprojection error of the nominal head-eye model (with the board pose
-fitted to it) is reported next to the calibrated one.
+The lenses (focal lengths, principal point, radial distortion) come first, from
+views of the board held in several places (:func:`calibrate_lenses`); they are
+then held fixed. The RMS reprojection error of the nominal head-eye model (with
+the board pose fitted to it) is reported next to the calibrated one.
 """
 
 from __future__ import annotations
