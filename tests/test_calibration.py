@@ -157,3 +157,21 @@ def test_calibrated_imperfect_eyes_see_as_well_as_the_truth_allows(tmp_path: obj
     assert len(results["imperfect, calibrated"].marker_mm) >= 0.8 * len(perfect)
     assert np.median(results["imperfect, calibrated"].marker_mm) <= 1.2 * board + 0.3
     assert np.median(results["truth, root offset too"].marker_mm) <= 1.5 * np.median(perfect)
+
+
+def test_a_held_board_the_eyes_cannot_find_is_left_out(profile: RobotProfile, nominal: NominalModel) -> None:
+    """One of the places the board is held is out of view: the calibration uses the others and says how many
+    views it had of them."""
+    import dataclasses
+
+    from dualservo.evaluation.trial import held_boards
+    from dualservo.sim.settings import BoardPlacement
+
+    scene = settings(seed=60001, **{"sim.gap.preset": "imperfect-eyes", **BOARD_SCENE})
+    away = dataclasses.replace(scene, scene=dataclasses.replace(
+        scene.scene, board=BoardPlacement((-1.5, 0.0, 0.98), (-1.0, 0.0, 0.0))))  # behind the robot
+    with SimBackend(scene, profile) as backend, SimBackend(away, profile) as hidden, \
+            SimBackend(held_boards(scene)[0], profile) as held:
+        run = calibrate_head(backend, nominal, scene.objects.board, 12, np.random.default_rng(0), [hidden, held])
+    assert 0 < run.lens_views <= 6
+    assert run.result.rms_after_px < 0.2

@@ -50,12 +50,17 @@ def calibrate_head(backend: RobotBackend, nominal: NominalModel, board: Calibrat
 
     ``lens_backends``: the same robot with the board held elsewhere (nearer, farther, turned). Their views and
     these calibrate the lenses first (intrinsics, distortion), and the head joints' encoder offsets are then
-    fitted with the mountings. Without them the lenses stay the profile's pinholes (one board pose cannot tell
-    the focal length from the distance well enough) and the head's encoders are trusted, as before."""
+    fitted with the mountings; a place where the eyes do not both find the board is left out. Without them the
+    lenses stay the profile's pinholes (one board pose cannot tell the focal length from the distance well
+    enough) and the head's encoders are trusted, as before."""
     start = backend.read().time
     seen = look_at_board(backend, nominal, board, views, rng)
-    held = [view for other in lens_backends
-            for view in look_at_board(other, nominal, board, views // 2, rng, LENS_OFF_CENTRE_PX)]
+    held: list[BoardView] = []
+    for other in lens_backends:
+        try:
+            held += look_at_board(other, nominal, board, views // 2, rng, LENS_OFF_CENTRE_PX)
+        except DualservoError:  # held where the eyes do not both find it: the other places may do
+            continue
     if held:
         lenses = calibrate_lenses(seen + held, nominal, board)
         result = calibrate_head_eye(seen, nominal, board, fit_head_offsets=True, lenses=lenses)
