@@ -33,19 +33,24 @@ def _probe_centroids(image: np.ndarray) -> np.ndarray:
     return centroids[keep]
 
 
-@pytest.mark.parametrize("head", HEAD_CONFIGURATIONS)
-def test_projection_hits_the_rendered_probe(head: tuple[float, ...], profile: RobotProfile,
-                                            nominal: NominalModel) -> None:
-    backend = SimBackend(settings(**{"sim.gap.preset": "off", "scene.objects": {}, "scene.probes": PROBES}),
-                         profile)
+def _look(backend: SimBackend, profile: RobotProfile, head: tuple[float, ...]) -> None:
+    """Put the head at ``head`` (see HEAD_CONFIGURATIONS), the forearms hanging down, out of every view."""
     q = backend.read().q.copy()
-    for side in SIDES:  # forearms hanging down, out of every view
+    for side in SIDES:
         q[profile.index(profile.arms[side].joints)] = np.radians([0, 0, 0, -90, 0, 0, 0])
     roles = profile.head
     for joint, angle in zip((roles.neck_pitch, roles.neck_yaw, roles.eye_tilt, roles.eye_pan_left,
                              roles.eye_pan_right), head, strict=True):
         q[profile.index([joint])[0]] = np.radians(angle)
     SimOperator(backend).place_robot(q)
+
+
+@pytest.mark.parametrize("head", HEAD_CONFIGURATIONS)
+def test_projection_hits_the_rendered_probe(head: tuple[float, ...], profile: RobotProfile,
+                                            nominal: NominalModel) -> None:
+    backend = SimBackend(settings(**{"sim.gap.preset": "off", "scene.objects": {}, "scene.probes": PROBES}),
+                         profile)
+    _look(backend, profile, head)
     frame = next_frame(backend)  # captured after the placement (the gap is off: no sag, no latency)
     cameras = stereo_from_state(nominal.state(frame.q_capture), profile.cameras)
     worst, matched = 0.0, 0
@@ -79,14 +84,7 @@ def test_true_lens_bends_the_image_as_opencv_projects(head: tuple[float, ...], p
     """With a lens error, each probe lands where ``cv2.projectPoints`` with the true K and k1 puts it, and not
     where the profile's pinhole does (the oracle is OpenCV's distortion model, not the remap that draws it)."""
     backend = SimBackend(settings(**{**LENS_GAP, "scene.objects": {}, "scene.probes": PROBES}), profile)
-    q = backend.read().q.copy()
-    for side in SIDES:
-        q[profile.index(profile.arms[side].joints)] = np.radians([0, 0, 0, -90, 0, 0, 0])
-    roles = profile.head
-    for joint, angle in zip((roles.neck_pitch, roles.neck_yaw, roles.eye_tilt, roles.eye_pan_left,
-                             roles.eye_pan_right), head, strict=True):
-        q[profile.index([joint])[0]] = np.radians(angle)
-    SimOperator(backend).place_robot(q)
+    _look(backend, profile, head)
     frame = next_frame(backend)
     cameras = stereo_from_state(nominal.state(frame.q_capture), profile.cameras)  # true poses: no other gap
     worst, pinhole_worst, matched = 0.0, 0.0, 0
