@@ -71,3 +71,31 @@ def test_a_seed_names_one_robot(profile: RobotProfile) -> None:
     np.testing.assert_array_equal(a.read().q, b.read().q)
     for backend in (a, b, c):
         backend.close()
+
+
+def test_imperfect_eyes_are_the_default_robot_with_its_eyes_drawn_after(profile: RobotProfile) -> None:
+    """A seed names the same arms with or without imperfect eyes (their draws come last); only the eyes and the
+    head's encoders differ, and the head's stops sit where its encoders read the description's limits."""
+    from dualservo.sim.gap import apply_gap, draw_gap
+    from dualservo.sim.world import build_world
+
+    scene = settings(**{"scene.objects": {}})
+    model = build_world(scene, profile, np.random.default_rng(0)).model
+    default = draw_gap(PRESETS["default"], model, profile, np.random.default_rng(7))
+    eyes = draw_gap(PRESETS["imperfect-eyes"], model, profile, np.random.default_rng(7))
+    assert default.lenses == {} and set(eyes.lenses) == {profile.cameras[s].device for s in SIDES}
+    for side in SIDES:
+        for joint in profile.arms[side].joints:
+            assert eyes.joint_offsets[joint] == default.joint_offsets[joint]
+    for body, offset in default.body_offsets.items():
+        np.testing.assert_array_equal(eyes.body_offsets[body], offset)
+    head = [eyes.joint_offsets[j] for j in profile.head.joints]
+    assert all(default.joint_offsets[j] == 0.0 for j in profile.head.joints) and np.std(head) > 0
+    true_model = build_world(scene, profile, np.random.default_rng(0)).model  # a second copy of the description
+    apply_gap(eyes, true_model, profile)
+    for joint in profile.head.joints:
+        np.testing.assert_allclose(true_model.joint(joint).range + eyes.joint_offsets[joint],
+                                   model.joint(joint).range, atol=1e-12)
+    for side in SIDES:
+        lens = eyes.lenses[profile.cameras[side].device]
+        assert abs(lens.K[0, 0] / profile.cameras[side].K[0, 0] - 1) < 0.05 and lens.margin > 0

@@ -58,9 +58,9 @@ def held_boards(settings: Settings) -> list[Settings]:
         return []
     out = []
     for shift, turn, tilt in LENS_BOARD_MOVES:
-        facing = Rotation.from_euler("yz", [tilt, turn], degrees=True).apply(placement.facing)
-        held = BoardPlacement(tuple(float(v) for v in np.add(placement.centre, shift)),  # type: ignore[arg-type]
-                              tuple(float(v) for v in facing))  # type: ignore[arg-type]
+        fx, fy, fz = (float(v) for v in Rotation.from_euler("yz", [tilt, turn], degrees=True).apply(placement.facing))
+        cx, cy, cz = (float(v) for v in np.add(placement.centre, shift))
+        held = BoardPlacement((cx, cy, cz), (fx, fy, fz))
         out.append(dataclasses.replace(settings, scene=dataclasses.replace(settings.scene, board=held)))
     return out
 

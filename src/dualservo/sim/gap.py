@@ -54,7 +54,7 @@ class GapParameters:
     radial_distortion: float = 0.0  # per eye, the lens's k1 (Brown-Conrady, OpenCV's convention)
 
     @property
-    def perfect_eyes(self) -> bool:
+    def ideal_lenses(self) -> bool:
         """The eyes' lenses are the profile's pinholes (no focal, principal point or distortion error)."""
         return self.focal_error_pct == self.principal_point_px == self.radial_distortion == 0.0
 
@@ -180,7 +180,7 @@ def draw_gap(parameters: GapParameters, model: mujoco.MjModel, profile: RobotPro
         scale[device] = 1.0 + rng.normal(0.0, p.focal_error_pct / 100)
         principal[device] = rng.normal(0.0, p.principal_point_px, 2)
         k1[device] = float(rng.normal(0.0, p.radial_distortion))
-    lenses = {} if p.perfect_eyes else make_lenses(dict(profile.cameras), scale, principal, k1)
+    lenses = {} if p.ideal_lenses else make_lenses(dict(profile.cameras), scale, principal, k1)
     return GapSample(p, joint_offsets, body_offsets, marker_offsets, eye_offsets, slip, lenses)
 
 
