@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -89,3 +90,12 @@ def test_a_calibrated_head_is_not_told_to_calibrate() -> None:
 def test_stereo_error_must_be_sensible() -> None:
     with pytest.raises(ValueError, match="stereo_error_px"):
         PerceptionSettings(stereo_error_px=-1.0)
+
+
+def test_teaching_with_eyes_that_disagree_says_to_calibrate(tmp_path: Path) -> None:
+    """An uncalibrated `imperfect-eyes` robot cannot find the wok to teach on; the error says why."""
+    from dualservo.errors import DualservoError
+    from dualservo.evaluation.trial import teach_robot
+
+    with pytest.raises(DualservoError, match="did not find wok; .*the two eyes disagree, so the head needs calib"):
+        teach_robot("wok", 60001, "imperfect-eyes", tmp_path)

@@ -83,8 +83,9 @@ class TeachingSession:
                 break
             status = search.next()
         if missing := self._missing():
+            why = self.controller.stereo_health.hint() or "put it in front of the robot"  # eyes that disagree?
             raise DualservoError(f"teaching: searched {status.total} gaze points and did not find "
-                                 f"{', '.join(missing)}; put it in front of the robot")
+                                 f"{', '.join(missing)}; {why}")
         poses = self._tracked()
         self.task.point = np.mean([T[:3, 3] for T in poses.values()], axis=0) + [0.0, 0.0, 0.05]
         self.run(seconds)
