@@ -72,7 +72,7 @@ def test_lens_calibration_finds_the_true_lens(profile: RobotProfile, nominal: No
     length, principal point and distortion (the simulator's lens, ``sim.lens``)."""
     import contextlib
 
-    from dualservo.calibration.head_eye import calibrate_lenses
+    from dualservo.calibration.lenses import calibrate_lenses
     from dualservo.calibration.run import LENS_OFF_CENTRE_PX, look_at_board
     from dualservo.evaluation.trial import held_boards
 
@@ -100,7 +100,7 @@ def test_lens_calibration_finds_the_true_lens(profile: RobotProfile, nominal: No
 def _oracle_head_eye(seed: int, nominal: NominalModel, root: bool) -> HeadEyeModel:
     """The head-eye model from simulator truth: true mountings, lenses and head encoder offsets (``root``: the
     offset of the head's root joint too, which no board of unknown pose can show)."""
-    from dualservo.calibration.head_eye import offset_joints
+    from dualservo.calibration.lenses import offset_joints
     from dualservo.perception.head_eye import EyeCalibration
     from dualservo.sim import SimTruth
 

@@ -27,6 +27,7 @@ import cv2
 import numpy as np
 from scipy.optimize import least_squares
 
+from dualservo.calibration.lenses import Lenses, offset_joints
 from dualservo.errors import DualservoError
 from dualservo.geometry import pose_from_vector, pose_vector, transform
 from dualservo.model.nominal import KinematicState, NominalModel
@@ -100,32 +101,6 @@ Eyes = dict[Side, tuple[np.ndarray, np.ndarray]]  # per side (T_link_camera (4, 
 INTRINSICS = 6  # fx, fy, cx, cy, k1, k2
 
 
-Lenses = dict[Side, np.ndarray]  # per side (fx, fy, cx, cy, k1, k2)
-
-
-def calibrate_lenses(views: list[BoardView], nominal: NominalModel, board: CalibrationBoard) -> Lenses:
-    """Each eye's intrinsics and radial distortion (k1; k2 stays 0) from board views (Zhang's method,
-    ``cv2.calibrateCamera``). The views need not share a board pose, and should not: a board held at several
-    distances and turned against the eye is what tells the focal length from the distance and shows the
-    distortion across the image."""
-    lenses: Lenses = {}
-    for side in SIDES:
-        camera = nominal.profile.cameras[side]
-        seen = [v.corners[side].astype(np.float32).reshape(-1, 1, 2) for v in views if side in v.corners]
-        if len(seen) < 6:
-            raise DualservoError(f"lens calibration needs at least 6 views of the board in the {side} eye, "
-                                 f"got {len(seen)}")
-        # k1 alone: the board's corners reach about two thirds of the way to the image's corners, and a k2 fitted
-        # there bends the corners by a pixel or more (with k1 alone the radial error at the corners is tenths)
-        flags = cv2.CALIB_USE_INTRINSIC_GUESS | cv2.CALIB_ZERO_TANGENT_DIST | cv2.CALIB_FIX_K2 | cv2.CALIB_FIX_K3
-        _, K, distortion, _, _ = cv2.calibrateCamera([board.corners_B.astype(np.float32)] * len(seen), seen,
-                                                     (camera.width, camera.height), camera.K.copy(), np.zeros(5),
-                                                     flags=flags)
-        k1, k2 = np.ravel(distortion)[:2]
-        lenses[side] = np.array([K[0, 0], K[1, 1], K[0, 2], K[1, 2], k1, k2])
-    return lenses
-
-
 def calibrate_head_eye(views: list[BoardView], nominal: NominalModel, board: CalibrationBoard,
                        fit_intrinsics: bool = False, fit_head_offsets: bool = False,
                        lenses: Lenses | None = None) -> CalibrationResult:
@@ -155,23 +130,6 @@ def calibrate_head_eye(views: list[BoardView], nominal: NominalModel, board: Cal
                                      rms_before, rms_after,
                                      {j: float(np.degrees(d)) for j, d in zip(joints, offsets, strict=True)})
     return CalibrationResult(calibration, rms_before, rms_after, len(usable), T_world_board)
-
-
-def offset_joints(nominal: NominalModel, links: dict[Side, str]) -> list[str]:
-    """The head joints whose encoder offsets the board views can tell (see :func:`calibrate_head_eye`)."""
-    model = nominal.model
-    head = {model.getJointId(name): name for name in nominal.profile.head.joints}
-    own = {model.frames[nominal.frame_id(link)].parentJoint for link in links.values()}
-
-    def below_another(joint: int) -> bool:
-        parent = model.parents[joint]
-        while parent > 0:
-            if parent in head:
-                return True
-            parent = model.parents[parent]
-        return False
-
-    return [name for joint, name in head.items() if joint not in own and below_another(joint)]
 
 
 def _usable_views(views: list[BoardView]) -> list[BoardView]:

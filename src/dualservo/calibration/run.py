@@ -14,7 +14,8 @@ from dualservo.calibration.collect import (
     gaze_configurations,
     still_frame,
 )
-from dualservo.calibration.head_eye import BoardView, CalibrationResult, calibrate_head_eye, calibrate_lenses
+from dualservo.calibration.head_eye import BoardView, CalibrationResult, calibrate_head_eye
+from dualservo.calibration.lenses import calibrate_lenses
 from dualservo.errors import DualservoError
 from dualservo.model.nominal import NominalModel
 from dualservo.objects import CalibrationBoard

@@ -112,15 +112,7 @@ class Perception:
         waiting = time.perf_counter()
         images = {side: frame.image(side) for side in SIDES}
         image_seconds = time.perf_counter() - waiting
-        regions = self._regions(focus, stereo)
-        segmentations: dict[Side, Segmentation | None] = {}
-        for side in SIDES:
-            camera = self.profile.cameras[side]
-            image = valid_image(images[side], (camera.height, camera.width))
-            lens = stereo.camera(side)
-            undistort = lens.undistort if lens.distortion is not None else None
-            segmentations[side] = (Segmentation(image, regions=regions.get(side), undistort=undistort)
-                                   if image is not None else None)
+        segmentations = self._segment(images, stereo, self._regions(focus, stereo))
         usable = {side: segmentations[side] is not None for side in SIDES}
         markers: list[MarkerCandidate] = []
         mismatch = None
@@ -139,6 +131,20 @@ class Perception:
         table = self.table.detect(segmentations, stereo, table_height) if table_height is not None else None
         return Percept(frame.capture_time, frame.sequence, stereo, tuple(markers), found, usable,
                        time.perf_counter() - start - image_seconds, mismatch, table, rejected, image_seconds, views)
+
+    def _segment(self, images: Mapping[Side, object], stereo: StereoPair,
+                 regions: Mapping[Side, dict[ColourClass, list[Box]]]) -> dict[Side, Segmentation | None]:
+        """Each usable image segmented (None for one that is not), its findings taken to the ideal pinhole image
+        if the eye has a lens distortion."""
+        segmentations: dict[Side, Segmentation | None] = {}
+        for side in SIDES:
+            camera = self.profile.cameras[side]
+            image = valid_image(images[side], (camera.height, camera.width))
+            eye = stereo.camera(side)
+            undistort = eye.undistort if eye.distortion is not None else None
+            segmentations[side] = (Segmentation(image, regions=regions.get(side), undistort=undistort)
+                                   if image is not None else None)
+        return segmentations
 
     def _localize(self, names: list[str], segmentations: dict[Side, Segmentation | None], stereo: StereoPair,
                   priors: Mapping[str, np.ndarray] | None) -> tuple[dict[str, ObjectObservation], dict[str, float]]:
