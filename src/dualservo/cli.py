@@ -192,6 +192,18 @@ def _mounting_errors(truth: Any, backend: Any, nominal_model: Any, calibrated: A
             position, rotation = pose_distance_mm_deg(T, T_true)
             cells.append(f"{label} {position:.2f} / {rotation:.3f}")
         lines.append(f"  {side}: " + ", ".join(cells))
+    # With the head's encoder offsets calibrated, a mounting also holds its eye joint's offset: the camera's pose
+    # where the head stands now is the fair comparison (in the platform's frame, the head's root offset and all).
+    lines.append("camera pose now, from the encoders, against simulator truth (position mm, rotation deg):")
+    state = nominal_model.nominal.state(backend.read().q)
+    T_platform_kitchen = np.linalg.inv(truth.T_kitchen_platform())
+    for side in ("left", "right"):
+        T_true = T_platform_kitchen @ truth.T_kitchen_camera(side)
+        cells = []
+        for label, model in (("nominal", nominal_model), ("calibrated", calibrated)):
+            position, rotation = pose_distance_mm_deg(model.camera(state, side).T_world_camera, T_true)
+            cells.append(f"{label} {position:.2f} / {rotation:.3f}")
+        lines.append(f"  {side}: " + ", ".join(cells))
     return "\n".join(lines)
 
 
