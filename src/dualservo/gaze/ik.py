@@ -73,7 +73,7 @@ class FixationIK:
         frame by -R^T (w x (p - o) + v); ViSP's point feature maps that to the image.
         """
         model, data = self.nominal.model, self._data
-        pin.computeJointJacobians(model, data, q)
+        pin.computeJointJacobians(model, data, self.head_eye.true_angles(q))  # the head as it truly stands
         errors, rows = np.empty(4), np.empty((4, joints.size))
         for k, side in enumerate(SIDES):
             link = self._links[side]
@@ -181,8 +181,10 @@ class FixationIK:
         joints = np.concatenate([self.neck, self.eyes])
         with_neck = self._solve(q, target, joints, offsets, use_neck=True)
         with_neck = self._solve(with_neck, target, self.eyes, offsets, use_neck=False)  # exact on the eyes
-        residual = float(np.max(np.abs(self._image_error(with_neck, target, offsets))))
-        return Fixation(with_neck, residual, True)
+        neck_residual = float(np.max(np.abs(self._image_error(with_neck, target, offsets))))
+        if inside and neck_residual > 0.8 * residual:  # the neck does not help: calibrated eyes that do not quite
+            return Fixation(eyes_only, residual, False)  # share a vertical (one tilt for both) miss by that much
+        return Fixation(with_neck, neck_residual, True)
 
 
 def _gauss_newton_step(J: np.ndarray, r: np.ndarray) -> np.ndarray:

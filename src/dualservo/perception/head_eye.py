@@ -119,11 +119,15 @@ class HeadEyeModel:
         T_link_camera = self.nominal.state().T(link, camera.frame)
         return EyeCalibration.from_pose(link, T_link_camera, camera.K)
 
+    def true_angles(self, q: np.ndarray) -> np.ndarray:
+        """The joint vector with the calibrated head encoder offsets taken off (``q`` itself without any)."""
+        return q if self._true is None else q - self._offsets
+
     def _head(self, state: KinematicState) -> KinematicState:
         """The state with the head joints at their true angles (the calibrated offsets taken off)."""
         if self._true is None:
             return state
-        self._true.update(state.q - self._offsets)
+        self._true.update(self.true_angles(state.q))
         return self._true
 
     def camera(self, state: KinematicState, side: Side) -> PinholeCamera:
