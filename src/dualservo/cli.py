@@ -148,7 +148,7 @@ def calibrate_head_command(out: Path, views: int, head_only: bool, settings_path
     import numpy as np
 
     from dualservo.calibration.run import calibrate_head
-    from dualservo.evaluation.trial import held_boards
+    from dualservo.evaluation.trial import held_backends
     from dualservo.model import NominalModel
     from dualservo.perception import HeadEyeModel
     from dualservo.sim import SimBackend, SimTruth
@@ -158,8 +158,7 @@ def calibrate_head_command(out: Path, views: int, head_only: bool, settings_path
         overrides: dict[str, Any] = {"scene.board": {}, "scene.objects": {}}
         settings = load_settings(settings_path, {**overrides, **_overrides(seed, gap)})
     with SimBackend(settings) as backend, contextlib.ExitStack() as stack:
-        boards = [] if head_only else held_boards(settings)
-        held = [stack.enter_context(SimBackend(s, backend.profile)) for s in boards]
+        held = [] if head_only else held_backends(stack, settings, backend.profile)
         nominal = NominalModel(backend.profile)
         run = calibrate_head(backend, nominal, settings.objects.board, views, np.random.default_rng(settings.seed),
                              held)

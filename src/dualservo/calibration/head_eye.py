@@ -5,7 +5,7 @@ Each view gives the board's corners in both images and the joint readings at
 capture. From them we estimate, for each eye, the camera's pose on its eye
 link, plus the board's (unknown, fixed) pose in the world:
 
-1. intrinsics and per-view board poses per camera: ``cv2.calibrateCamera``;
+1. per-view board poses per camera, its lens held: ``cv2.calibrateCamera``;
 2. camera-on-link poses: ``cv2.calibrateHandEye`` (eye-in-hand: the eye link
    is the "gripper", the world the "base", the board the "target");
 3. all of it refined together by minimizing the reprojection error of every
@@ -98,33 +98,28 @@ class _Problem:
 
 
 Eyes = dict[Side, tuple[np.ndarray, np.ndarray]]  # per side (T_link_camera (4, 4), (fx, fy, cx, cy, k1, k2))
-INTRINSICS = 6  # fx, fy, cx, cy, k1, k2
 
 
 def calibrate_head_eye(views: list[BoardView], nominal: NominalModel, board: CalibrationBoard,
-                       fit_intrinsics: bool = False, fit_head_offsets: bool = False,
-                       lenses: Lenses | None = None) -> CalibrationResult:
-    """Estimate both eyes' mountings (and, with ``fit_intrinsics``, the intrinsics and radial distortion) from
-    board views (see the module docstring). Without it the intrinsics stay as the profile gives them, an ideal
-    pinhole. The board must then be seen from gazes that turn it against the eyes and put its corners far out
-    in the image (``gaze_configurations``): a board that always faces the eye at one distance cannot tell the
-    focal length from the camera's position along its axis, nor show the distortion.
+                       fit_head_offsets: bool = False, lenses: Lenses | None = None) -> CalibrationResult:
+    """Estimate both eyes' mountings from board views (see the module docstring), with the intrinsics and
+    distortion of ``lenses`` (from :func:`calibrate_lenses`) held fixed, or else the profile's ideal pinholes.
+    The lenses are not fitted here: a board that stands in one place cannot tell the focal length from the
+    camera's position along its axis well enough.
 
     With ``fit_head_offsets`` the encoder offsets of the head joints are estimated too: of every head joint but
     the eye links' own (a constant offset there is a turn of the camera on its link) and those nearest the
     root (a turn of everything the eyes see: the board's pose takes it). Weakly held to zero (1 px per degree),
-    so that a joint the views do not turn stays put.
-
-    ``lenses`` (from :func:`calibrate_lenses`) fix the intrinsics and distortion instead of the profile's."""
+    so that a joint the views do not turn stays put."""
     profile = nominal.profile
     usable = _usable_views(views)
     nominal_model = HeadEyeModel(nominal)
     links = {side: nominal_model.eyes[side].link_frame for side in SIDES}
     joints = offset_joints(nominal, links) if fit_head_offsets else []
     problem = _Problem(usable, nominal, board, links, profile.index(joints) if joints else None)
-    initial, T_board0 = _initial_guess(usable, nominal, board, links, fit_intrinsics, lenses)
+    initial, T_board0 = _initial_guess(usable, nominal, board, links, lenses)
     rms_before = _rms_nominal(problem, nominal_model, T_board0)
-    eyes, T_world_board, offsets, rms_after = _refine(problem, initial, T_board0, fit_intrinsics)
+    eyes, T_world_board, offsets, rms_after = _refine(problem, initial, T_board0)
     calibrated = _eye_calibrations(eyes, links)
     calibration = HeadEyeCalibration(profile.name, calibrated["left"], calibrated["right"], len(usable),
                                      rms_before, rms_after,
@@ -142,9 +137,9 @@ def _usable_views(views: list[BoardView]) -> list[BoardView]:
 
 
 def _initial_guess(usable: list[BoardView], nominal: NominalModel, board: CalibrationBoard,
-                   links: dict[Side, str], fit_intrinsics: bool,
-                   lenses: Lenses | None = None) -> tuple[Eyes, np.ndarray]:
-    """Per-eye start values from OpenCV, and a first board pose (from the first eye's first view)."""
+                   links: dict[Side, str], lenses: Lenses | None = None) -> tuple[Eyes, np.ndarray]:
+    """Per-eye start values from OpenCV (the lenses held fixed), and a first board pose (from the first eye's
+    first view)."""
     state = nominal.state()
     object_points = [board.corners_B.astype(np.float32)] * len(usable)
     initial: Eyes = {}
@@ -152,19 +147,16 @@ def _initial_guess(usable: list[BoardView], nominal: NominalModel, board: Calibr
     for side in SIDES:
         camera = nominal.profile.cameras[side]
         image_points = [v.corners[side].astype(np.float32).reshape(-1, 1, 2) for v in usable]
-        flags = cv2.CALIB_USE_INTRINSIC_GUESS | cv2.CALIB_ZERO_TANGENT_DIST | cv2.CALIB_FIX_K3
-        K0, distortion0 = camera.K.copy(), np.zeros(5)
-        if lenses is not None:
-            fx, fy, cx, cy, k1, k2 = lenses[side]
-            K0, distortion0 = np.array([[fx, 0, cx], [0, fy, cy], [0, 0, 1.0]]), np.array([k1, k2, 0, 0, 0])
-        if not fit_intrinsics:
-            flags |= (cv2.CALIB_FIX_FOCAL_LENGTH | cv2.CALIB_FIX_PRINCIPAL_POINT | cv2.CALIB_FIX_K1
-                      | cv2.CALIB_FIX_K2)
-        _, K, distortion, rvecs, tvecs = cv2.calibrateCamera(
-            object_points, image_points, (camera.width, camera.height), K0, distortion0, flags=flags)
+        K = camera.K
+        intrinsics = lenses[side] if lenses is not None else np.array([K[0, 0], K[1, 1], K[0, 2], K[1, 2], 0, 0])
+        fx, fy, cx, cy, k1, k2 = intrinsics
+        flags = (cv2.CALIB_USE_INTRINSIC_GUESS | cv2.CALIB_ZERO_TANGENT_DIST | cv2.CALIB_FIX_FOCAL_LENGTH
+                 | cv2.CALIB_FIX_PRINCIPAL_POINT | cv2.CALIB_FIX_K1 | cv2.CALIB_FIX_K2 | cv2.CALIB_FIX_K3)
+        _, _, _, rvecs, tvecs = cv2.calibrateCamera(
+            object_points, image_points, (camera.width, camera.height),
+            np.array([[fx, 0, cx], [0, fy, cy], [0, 0, 1.0]]), np.array([k1, k2, 0, 0, 0]), flags=flags)
         T_link_camera = _hand_eye(usable, state, links[side], rvecs, tvecs)
-        k1, k2 = np.ravel(distortion)[:2]
-        initial[side] = (T_link_camera, np.array([K[0, 0], K[1, 1], K[0, 2], K[1, 2], k1, k2]))
+        initial[side] = (T_link_camera, np.asarray(intrinsics, float))
         for view, r, t in zip(usable, rvecs, tvecs, strict=True):
             state.update(view.q)
             T_camera_board = transform(cv2.Rodrigues(r)[0], np.ravel(t))
@@ -197,26 +189,22 @@ def _rms_nominal(problem: _Problem, nominal_model: HeadEyeModel, T_board0: np.nd
     return float(np.sqrt(np.mean(before.fun**2)))
 
 
-def _refine(problem: _Problem, initial: Eyes, T_board0: np.ndarray,
-            fit_intrinsics: bool) -> tuple[Eyes, np.ndarray, np.ndarray, float]:
-    """Both eyes, the board pose and the problem's head offsets refined together; returns them and the RMS
-    reprojection error (the offsets' prior left out)."""
-    n = 6 + INTRINSICS if fit_intrinsics else 6  # parameters per eye
+def _refine(problem: _Problem, initial: Eyes, T_board0: np.ndarray) -> tuple[Eyes, np.ndarray, np.ndarray, float]:
+    """Both eyes' mountings, the board pose and the problem's head offsets refined together (the lenses held);
+    returns them and the RMS reprojection error (the offsets' prior left out)."""
+    n = 6  # parameters per eye: its mounting
     m = len(problem.offset_index)
     prior = 1.0 / np.radians(1.0)  # [px per rad] of an offset's pull towards zero
 
     def unpack(x: np.ndarray) -> tuple[Eyes, np.ndarray, np.ndarray]:
-        eyes = {side: (pose_from_vector(x[n * k : n * k + 6]),
-                       x[n * k + 6 : n * k + n] if fit_intrinsics else initial[side][1])
-                for k, side in enumerate(SIDES)}
+        eyes = {side: (pose_from_vector(x[n * k : n * k + 6]), initial[side][1]) for k, side in enumerate(SIDES)}
         return eyes, pose_from_vector(x[2 * n : 2 * n + 6]), x[2 * n + 6 :]
 
     def residuals(x: np.ndarray) -> np.ndarray:
         eyes, T_world_board, offsets = unpack(x)
         return np.r_[problem.residuals(eyes, T_world_board, offsets if m else None), prior * offsets]
 
-    x0 = np.concatenate([np.r_[pose_vector(initial[s][0]), initial[s][1]][:n] for s in SIDES]
-                        + [pose_vector(T_board0), np.zeros(m)])
+    x0 = np.concatenate([pose_vector(initial[s][0]) for s in SIDES] + [pose_vector(T_board0), np.zeros(m)])
     after = least_squares(residuals, x0, method="lm", x_scale="jac")
     eyes, T_world_board, offsets = unpack(after.x)
     corners = after.fun[: len(after.fun) - m]

@@ -65,10 +65,16 @@ def held_boards(settings: Settings) -> list[Settings]:
     return out
 
 
-def calibrate_robot(seed: int, gap: str, folder: Path, settings_file: str | None = None, views: int = 24,
-                    lenses: bool = True) -> Path:
+def held_backends(stack: contextlib.ExitStack[Any], settings: Settings, profile: Any) -> list[Any]:
+    """Simulators of the same robot with the board held elsewhere (``held_boards``), closed with ``stack``."""
+    from dualservo.sim import SimBackend
+
+    return [stack.enter_context(SimBackend(s, profile)) for s in held_boards(settings)]
+
+
+def calibrate_robot(seed: int, gap: str, folder: Path, settings_file: str | None = None, views: int = 24) -> Path:
     """Head-eye calibration (II-C) of the robot a seed stands for, as `dualservo calibrate head` does it: the
-    lenses first, from the board held in several places (unless not ``lenses``), then the head."""
+    lenses first, from the board held in several places, then the head."""
     from dualservo.calibration.run import calibrate_head
     from dualservo.model import NominalModel
     from dualservo.sim import SimBackend
@@ -76,9 +82,8 @@ def calibrate_robot(seed: int, gap: str, folder: Path, settings_file: str | None
     overrides: dict[str, Any] = {"seed": seed, "sim.gap.preset": gap, "scene.board": {}, "scene.objects": {}}
     settings = load_settings(settings_file, overrides)
     with SimBackend(settings) as backend, contextlib.ExitStack() as stack:
-        held = [stack.enter_context(SimBackend(s, backend.profile)) for s in held_boards(settings)] if lenses else []
         run = calibrate_head(backend, NominalModel(backend.profile), settings.objects.board, views,
-                             np.random.default_rng(seed), held)
+                             np.random.default_rng(seed), held_backends(stack, settings, backend.profile))
     return run.result.calibration.save(folder / f"head_seed{seed}.toml")
 
 
