@@ -51,9 +51,7 @@ class Rig:
                 self.updates.append((frame.capture_time, update.hands_fixed))
         head = self.head.command(reading.q, self.fixation) if self.fixation is not None else None
         command = _command(self.profile, arm_velocities, head)
-        gaze_joints = self.profile.index([self.profile.head.neck_pitch, self.profile.head.neck_yaw,
-                                          self.profile.head.eye_tilt, self.profile.head.eye_pan_left,
-                                          self.profile.head.eye_pan_right])
+        gaze_joints = self.profile.index(self.profile.head.gaze_joints)
         velocities = np.zeros(self.profile.nq)
         velocities[self.profile.index(self.profile.head.joints)] = command.head
         self.gate.record(reading.time, velocities[gaze_joints])

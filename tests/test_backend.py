@@ -54,9 +54,10 @@ def test_frames_arrive_at_the_camera_rate_after_the_latency(profile: RobotProfil
 def test_a_frame_carries_the_encoders_of_its_capture_time(profile: RobotProfile) -> None:
     sim = SimBackend(settings(seed=2, **{"sim.gap.encoder_noise_deg": 0.0}), profile)
     command = Command.zero(profile)
-    pan = profile.index([profile.head.eye_pan_left])[0]
+    turned = profile.head.fixation[-1]  # a joint that turns a camera
+    pan = profile.index([turned])[0]
     head = np.zeros(len(profile.head.joints))
-    head[list(profile.head.joints).index(profile.head.eye_pan_left)] = 0.5  # [rad/s]
+    head[list(profile.head.joints).index(turned)] = 0.5  # [rad/s]
     moving = Command(arms=command.arms, head=head, hip=command.hip, platform_twist=command.platform_twist,
                      hands=command.hands)
     history = {}

@@ -114,7 +114,7 @@ def _oracle_head_eye(seed: int, nominal: NominalModel, root: bool) -> HeadEyeMod
         eyes[side] = EyeCalibration.from_pose(link, T_link_camera, lens.K, np.array([lens.k1, 0.0]))
     links = {side: eyes[side].link_frame for side in SIDES}
     seen = set(offset_joints(nominal, links)) | {j for j in profile.head.joints if root} | {
-        j for j in profile.head.joints if j in (profile.head.eye_pan_left, profile.head.eye_pan_right)}
+        j for j in profile.head.joints if j in profile.head.fixation[1:]}  # ARMAR-III's eye pans
     offsets = {j: float(np.degrees(backend.gap.joint_offsets[j])) for j in profile.head.joints if j in seen}
     backend.close()
     return HeadEyeModel(nominal, HeadEyeCalibration(profile.name, eyes["left"], eyes["right"],

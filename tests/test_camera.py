@@ -38,9 +38,7 @@ def _look(backend: SimBackend, profile: RobotProfile, head: tuple[float, ...]) -
     q = backend.read().q.copy()
     for side in SIDES:
         q[profile.index(profile.arms[side].joints)] = np.radians([0, 0, 0, -90, 0, 0, 0])
-    roles = profile.head
-    for joint, angle in zip((roles.neck_pitch, roles.neck_yaw, roles.eye_tilt, roles.eye_pan_left,
-                             roles.eye_pan_right), head, strict=True):
+    for joint, angle in zip(profile.head.gaze_joints, head, strict=True):
         q[profile.index([joint])[0]] = np.radians(angle)
     SimOperator(backend).place_robot(q)
 

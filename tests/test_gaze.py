@@ -32,7 +32,7 @@ def test_fixation_centres_the_target_in_both_images(target: tuple[float, float, 
     """A rendered probe at the target lands within 5 px of both image centres (the oracle is the image)."""
     backend = SimBackend(settings(seed=31, **{"scene.objects": {}, "scene.probes": [target]}), profile)
     rig = Rig(backend, nominal)
-    neck = profile.index([profile.head.neck_pitch, profile.head.neck_yaw])
+    neck = profile.index(profile.head.support)
     neck_before = backend.read().q[neck].copy()
     rig.look_at(np.array(target))  # W is the kitchen frame here: the robot starts at its origin
     rig.run(1.5)
@@ -60,8 +60,7 @@ def test_no_visual_update_while_the_gaze_turns_fast(profile: RobotProfile, nomin
     backend = SimBackend(settings(seed=32), profile)
     truth = SimTruth(backend)
     rig = Rig(backend, nominal)
-    gaze = profile.index([profile.head.neck_pitch, profile.head.neck_yaw, profile.head.eye_tilt,
-                          profile.head.eye_pan_left, profile.head.eye_pan_right])
+    gaze = profile.index(profile.head.gaze_joints)
     dofs = backend._dof[gaze]
     true_speed: dict[float, float] = {}
     used_fast = used = 0

@@ -45,7 +45,8 @@ def test_nothing_is_seen_when_the_head_looks_away(profile: RobotProfile, nominal
     perception = Perception(nominal, backend.settings.perception, backend.settings.objects)
     q = backend.read().q.copy()
     head = profile.head
-    q[profile.index([head.neck_yaw, head.eye_pan_left, head.eye_pan_right, head.neck_pitch, head.eye_tilt])] = \
+    (pitch, yaw_), (tilt, pan_l, pan_r) = head.support, head.fixation  # ARMAR-III's neck and verging eyes
+    q[profile.index([yaw_, pan_l, pan_r, pitch, tilt])] = \
         np.radians([45, -30, -30, 10, -20])  # left and up, away from the counter and the hands
     SimOperator(backend).place_robot(q)
     for _ in range(10):

@@ -14,8 +14,17 @@ from dualservo.settings import Settings, load_settings
 from dualservo.sim.settings import GAP_PRESETS
 
 
+def _remember_robot(context: click.Context, _parameter: click.Parameter, value: str | None) -> str | None:
+    if value is not None:
+        context.meta["dualservo.robot"] = value
+    return value
+
+
 def _settings_options(command: Callable[..., Any]) -> Callable[..., Any]:
-    """--settings, --seed and --gap, shared by every command that builds a run."""
+    """--settings, --seed, --gap and --robot, shared by every command that builds a run."""
+    command = click.option("--robot", default=None, metavar="NAME|PATH", expose_value=False, callback=_remember_robot,
+                           help="A robot: its name (`dualservo robots`) or a profile.toml (overrides the settings "
+                                "file).")(command)
     command = click.option("--gap", type=click.Choice(GAP_PRESETS), default=None,
                            help="Reality gap preset (overrides the settings file).")(command)
     command = click.option("--seed", type=click.IntRange(min=0), default=None,
@@ -45,6 +54,9 @@ def _overrides(seed: int | None, gap: str | None) -> dict[str, Any]:
         overrides["seed"] = seed
     if gap is not None:
         overrides["sim.gap.preset"] = gap
+    context = click.get_current_context(silent=True)
+    if context is not None and "dualservo.robot" in context.meta:
+        overrides["robot"] = context.meta["dualservo.robot"]
     return overrides
 
 
@@ -124,6 +136,27 @@ def perceive(out: Path, settings_path: Path | None, seed: int | None, gap: str |
                    f"the eyes' poses are off: calibrate the head (dualservo calibrate head)")
     click.echo(f"perception took {percept.seconds * 1e3:.1f} ms")
     click.echo(f"wrote {write_png(out / 'debug.png', debug_image(frame, percept, settings.objects))}")
+
+
+@cli.command()
+def robots() -> None:
+    """The robots dualservo knows: each one's description, joints, head and cameras."""
+    from dualservo.robot.profile import available_robots, load_profile
+
+    for name in available_robots():
+        try:
+            profile = load_profile(name)
+        except DualservoError as e:
+            click.echo(f"{name}: not available: {e}")
+            continue
+        arms = "/".join(str(len(profile.arms[side].joints)) for side in ("left", "right"))
+        hands = "/".join(str(len(profile.arms[side].hand_joints)) for side in ("left", "right"))
+        camera = profile.cameras["left"]
+        click.echo(f"{name}: {profile.nq} joints (arms {arms}, hands {hands}), head fixating with "
+                   f"{', '.join(profile.head.fixation)}"
+                   f"{' helped by ' + ', '.join(profile.head.support) if profile.head.support else ''}; "
+                   f"cameras {camera.width}x{camera.height}, f {camera.fx:.0f} px")
+        click.echo(f"  {profile.description_path}")
 
 
 @cli.group()

@@ -78,12 +78,12 @@ def gaze_configurations(backend: RobotBackend, nominal: NominalModel, target_wor
     head = profile.head
     ik = FixationIK(nominal, HeadEyeModel(nominal))
     start = np.asarray(backend.read().q)
-    pitch, yaw = profile.index([head.neck_pitch, head.neck_yaw])
+    spread = profile.index((head.support or head.fixation)[:2])  # a neck's pitch and yaw; else the pan-tilt's
     configurations = [start[profile.index(head.joints)].copy()]
     for _ in range(count - 1):
         q = start.copy()
-        q[pitch] += np.radians(rng.uniform(-1, 1) * SPREAD_DEG[0])
-        q[yaw] += np.radians(rng.uniform(-1, 1) * SPREAD_DEG[1])
+        for joint, degrees in zip(spread, SPREAD_DEG, strict=False):
+            q[joint] += np.radians(rng.uniform(-1, 1) * degrees)
         offsets = rng.uniform(-1, 1, (2, 2)) * off_centre_px
         fixation = ik.solve(nominal.clip(q), target_world, offsets, allow_neck=False)
         configurations.append(fixation.q[profile.index(head.joints)])

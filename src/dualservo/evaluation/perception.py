@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from dualservo.errors import ModelError
 from dualservo.geometry import planar_pose, rotation_angle, wrap_angle, yaw
 from dualservo.model import NominalModel
 from dualservo.perception import HeadEyeModel, Perception, PinholeCamera
@@ -82,8 +83,10 @@ def random_scene(backend: SimBackend, nominal: NominalModel, rng: np.random.Gene
         q[index] = np.clip(q[index] + np.radians(rng.uniform(-20, 20, index.size)), nominal.lower[index],
                            nominal.upper[index])
     head = profile.head
-    pitch, yaw_, tilt, pan_l, pan_r = profile.index([head.neck_pitch, head.neck_yaw, head.eye_tilt,
-                                                     head.eye_pan_left, head.eye_pan_right])
+    if len(head.support) != 2 or len(head.fixation) != 3:
+        raise ModelError("the perception accuracy scenes are drawn for a neck (pitch, yaw) and verging eyes "
+                         "(tilt, left pan, right pan): head.support and head.fixation")
+    pitch, yaw_, tilt, pan_l, pan_r = profile.index(head.gaze_joints)
     q[pitch] = np.radians(rng.uniform(-32, -18))
     q[yaw_] = np.radians(rng.uniform(-12, 12))
     q[tilt] = np.radians(rng.uniform(32, 45))

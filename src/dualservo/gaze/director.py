@@ -27,8 +27,7 @@ class GazeDirector:
         self.head = HeadVelocityController(profile, settings.gain)
         self.gate = UpdateGate(settings.update_speed_limit, settings.settle_s)
         head = profile.head
-        self._gaze = profile.index([head.neck_pitch, head.neck_yaw, head.eye_tilt, head.eye_pan_left,
-                                    head.eye_pan_right])  # the joints that turn the line of sight
+        self._gaze = profile.index(head.gaze_joints)  # the joints that turn the line of sight
         self._head = profile.index(head.joints)
         self._platform = profile.selector(profile.platform.joints)
         self._fixation_q: np.ndarray | None = None

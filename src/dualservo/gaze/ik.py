@@ -46,8 +46,8 @@ class FixationIK:
         self.jacobian = jacobian
         profile = nominal.profile
         head = profile.head
-        self.eyes = profile.index([head.eye_tilt, head.eye_pan_left, head.eye_pan_right])
-        self.neck = profile.index([head.neck_pitch, head.neck_yaw])
+        self.eyes = profile.index(head.fixation)  # "eyes" and "neck": the fixation and the support joints
+        self.neck = profile.index(head.support)
         self.margin = np.radians(eye_margin_deg)
         self._state = nominal.state()
         self._data = nominal.model.createData()
@@ -176,7 +176,7 @@ class FixationIK:
         lower, upper = self.nominal.lower[self.eyes], self.nominal.upper[self.eyes]
         eyes = eyes_only[self.eyes]
         inside = bool(np.all(eyes > lower + self.margin) and np.all(eyes < upper - self.margin))
-        if (inside and residual < 0.5) or not allow_neck:
+        if (inside and residual < 0.5) or not allow_neck or not self.neck.size:
             return Fixation(eyes_only, residual, False)
         joints = np.concatenate([self.neck, self.eyes])
         with_neck = self._solve(q, target, joints, offsets, use_neck=True)

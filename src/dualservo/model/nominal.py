@@ -15,6 +15,7 @@ import numpy as np
 import pinocchio as pin
 
 from dualservo.errors import ModelError, unknown_choice
+from dualservo.robot.description import is_urdf, urdf_text
 from dualservo.robot.profile import RobotProfile
 from dualservo.robot.types import frozen_array
 
@@ -26,7 +27,10 @@ class NominalModel:
         self.profile = profile
         path = str(profile.description_path)
         try:
-            self.model = pin.buildModelFromMJCF(path)
+            if is_urdf(profile.description_path):  # with the adapter's platform and frames (robot/description.py)
+                self.model = pin.buildModelFromXML(urdf_text(profile.description_path, profile.adapter))
+            else:
+                self.model = pin.buildModelFromMJCF(path)
         except Exception as e:  # Pinocchio raises plain RuntimeErrors
             raise ModelError(f"{path}: Pinocchio cannot load the description: {e}") from None
         if self.model.nq != profile.nq or self.model.nv != profile.nq:

@@ -10,7 +10,6 @@ own MJCF file and profile.
 
 from __future__ import annotations
 
-import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal
@@ -18,7 +17,16 @@ from typing import Literal
 import numpy as np
 
 from dualservo import config
+from dualservo.config import InvalidFieldError
 from dualservo.errors import ModelError, SettingsError, unknown_choice
+from dualservo.robot.description import (
+    PACKAGE_SCHEME,
+    Adapter,
+    description_frames,
+    description_joints,
+    load_adapter,
+    resolve_package,
+)
 
 Side = Literal["left", "right"]
 SIDES: tuple[Side, Side] = ("left", "right")
@@ -47,23 +55,36 @@ class HipProfile:
 
 @dataclass(frozen=True, slots=True)
 class HeadProfile:
-    """The head's joints, and which of them play the gaze roles of IV-A."""
+    """The head's joints, and which of them turn the line of sight (paper IV-A), as a chain, not as roles.
+
+    ``fixation`` are the joints that fixate a point: ARMAR-III's common eye tilt and its two eye pans, PR2's
+    pan and tilt that carry both cameras. ``support`` are slower joints that join in only when the fixation
+    joints would end near a limit (ARMAR-III's neck pitch and yaw); none on a pan-tilt head. The others stay
+    where they are.
+    """
 
     joints: tuple[str, ...]
-    neck_pitch: str
-    neck_yaw: str
-    eye_tilt: str
-    eye_pan_left: str
-    eye_pan_right: str
+    fixation: tuple[str, ...]
     max_velocity_deg: tuple[float, ...]  # [deg/s], one per joint
+    support: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         if len(self.max_velocity_deg) != len(self.joints):
-            raise ValueError("max_velocity_deg needs one value per head joint")
-        roles = (self.neck_pitch, self.neck_yaw, self.eye_tilt, self.eye_pan_left, self.eye_pan_right)
-        for role in roles:
-            if role not in self.joints:
-                raise ValueError(f"gaze joint {role!r} is not one of the head joints")
+            raise InvalidFieldError("max_velocity_deg", "needs one value per head joint")
+        if not self.fixation:
+            raise InvalidFieldError("fixation", "needs at least one joint")
+        for name in ("fixation", "support"):
+            for joint in getattr(self, name):
+                if joint not in self.joints:
+                    raise InvalidFieldError(name, f"joint {joint!r} is not one of the head joints")
+        both = set(self.fixation) & set(self.support)
+        if both:
+            raise InvalidFieldError("support", f"joint {sorted(both)[0]!r} is in fixation too")
+
+    @property
+    def gaze_joints(self) -> tuple[str, ...]:
+        """The joints that turn the line of sight: the support joints, then the fixation joints."""
+        return (*self.support, *self.fixation)
 
 
 @dataclass(frozen=True, slots=True)
@@ -125,7 +146,7 @@ class CameraProfile:
 @dataclass(frozen=True, slots=True)
 class RobotProfile:
     name: str
-    description: str  # MJCF file, relative to the profile
+    description: str  # MJCF or URDF file, relative to the profile, or a package://NAME/... URI
     base_frame: str
     platform: PlatformProfile
     hip: HipProfile
@@ -134,8 +155,10 @@ class RobotProfile:
     cameras: dict[str, CameraProfile]
     postures: dict[str, dict[str, float]] = field(default_factory=dict)  # [deg]
     root: str = ""  # folder of the profile file, set by load_profile
+    adapter_file: str = "adapter.toml"  # what the description lacks (robot/description.py), beside the profile
     # All joints of the description, in its order (the order of every joint vector).
     joint_names: tuple[str, ...] = field(init=False, default=())
+    adapter: Adapter = field(init=False, default=Adapter())
 
     def __post_init__(self) -> None:
         for table in ("arms", "cameras"):
@@ -143,10 +166,13 @@ class RobotProfile:
             if keys != set(SIDES):
                 raise ValueError(f"{table} needs exactly the tables 'left' and 'right', got {sorted(keys)}")
         if self.root:
-            object.__setattr__(self, "joint_names", _description_joints(self.description_path))
+            object.__setattr__(self, "adapter", load_adapter(Path(self.root) / self.adapter_file))
+            object.__setattr__(self, "joint_names", description_joints(self.description_path, self.adapter))
 
     @property
     def description_path(self) -> Path:
+        if self.description.startswith(PACKAGE_SCHEME):
+            return resolve_package(self.description)
         return Path(self.root) / self.description
 
     @property
@@ -192,39 +218,27 @@ class RobotProfile:
         return np.full(len(self.hip.joints), np.radians(self.hip.max_velocity_deg))
 
 
+def available_robots() -> list[str]:
+    """The robots shipped with dualservo: the folders under ``model/robots`` that hold a profile."""
+    return sorted(p.name for p in ROBOTS_DIR.iterdir() if (p / "profile.toml").is_file())
+
+
 def load_profile(name_or_path: str | Path) -> RobotProfile:
     """Load a profile by robot name (a folder under ``model/robots``) or by file path."""
     path = Path(name_or_path)
     if path.suffix != ".toml":
         path = ROBOTS_DIR / str(name_or_path) / "profile.toml"
         if not path.exists():
-            known = [p.name for p in ROBOTS_DIR.iterdir() if (p / "profile.toml").exists()]
-            raise SettingsError(unknown_choice("robot", str(name_or_path), known))
+            raise SettingsError(unknown_choice("robot", str(name_or_path), available_robots()))
     data = config.load_toml(path)
     data["root"] = str(path.parent)
-    description = path.parent / str(data.get("description", ""))
+    named = str(data.get("description", ""))
+    description = resolve_package(named) if named.startswith(PACKAGE_SCHEME) else path.parent / named
     if "description" in data and not description.is_file():
         raise SettingsError(f"{path}: description: no such file {description}")
     profile = config.build(RobotProfile, data, source=str(path))
     _check_names(profile, path)
     return profile
-
-
-def _description_joints(path: Path) -> tuple[str, ...]:
-    try:
-        root = ET.parse(path).getroot()
-    except (OSError, ET.ParseError) as e:
-        raise ModelError(f"{path}: cannot read the robot description: {e}") from None
-    worldbody = root.find("worldbody")
-    if worldbody is None:
-        raise ModelError(f"{path}: the robot description has no <worldbody>")
-    names = []
-    for joint in worldbody.iter("joint"):
-        name = joint.get("name")
-        if not name:
-            raise ModelError(f"{path}: every joint of the robot description needs a name")
-        names.append(name)
-    return tuple(names)
 
 
 def _check_names(profile: RobotProfile, path: Path) -> None:
@@ -240,7 +254,20 @@ def _check_names(profile: RobotProfile, path: Path) -> None:
     for posture, angles in profile.postures.items():
         groups.append((f"postures.{posture}", tuple(angles)))
     known = set(profile.joint_names)
+    owner: dict[str, str] = {}
     for where, joints in groups:
         for joint in joints:
             if joint not in known:
                 raise SettingsError(f"{path}: {where}: {unknown_choice('joint', joint, known)}")
+            if not where.startswith("postures.") and owner.setdefault(joint, where) != where:
+                raise SettingsError(f"{path}: {where}: joint {joint!r} is in {owner[joint]} too")
+    frames = description_frames(profile.description_path, profile.adapter)
+    named = [("base_frame", profile.base_frame)]
+    for side in SIDES:
+        arm = profile.arms[side]
+        named += [(f"arms.{side}.tcp_frame", arm.tcp_frame), (f"arms.{side}.marker_frame", arm.marker_frame),
+                  (f"arms.{side}.ft_frame", arm.ft_frame), (f"cameras.{side}.frame", profile.cameras[side].frame)]
+        named += [(f"arms.{side}.pose_marker_frames", frame) for frame in arm.pose_marker_frames]
+    for where, frame in named:
+        if frame not in frames:
+            raise SettingsError(f"{path}: {where}: {unknown_choice('frame', frame, frames)}")

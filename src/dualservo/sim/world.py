@@ -17,6 +17,7 @@ import numpy as np
 from dualservo.errors import SettingsError
 from dualservo.geometry import planar_pose
 from dualservo.robot.profile import RobotProfile
+from dualservo.sim.description import robot_spec
 from dualservo.sim.objects import (
     WORLD_CONAFFINITY,
     WORLD_CONTYPE,
@@ -49,10 +50,7 @@ class World:
 
 def build_world(settings: Settings, profile: RobotProfile, rng: np.random.Generator) -> World:
     """Compile the robot in its kitchen; draws placements from ``rng`` in a fixed order."""
-    try:
-        spec = mujoco.MjSpec.from_file(str(profile.description_path))
-    except Exception as e:  # MuJoCo reports parse errors as ValueError with its own text
-        raise SettingsError(f"{profile.description_path}: MuJoCo cannot load the description: {e}") from None
+    spec = robot_spec(profile)
     _configure(spec, settings)
     _add_kitchen(spec, settings)
     start = np.array(settings.scene.robot.pose, dtype=float)
