@@ -272,10 +272,12 @@ def teach(experiment: str, out: Path | None, settings_path: Path | None, seed: i
     robot then measures them visually, as it will when servoing.
     """
     from dualservo.experiments.teaching import teach_scenario
+    from dualservo.robot import load_profile
 
     scenario = _scenario(experiment)
-    overrides, scene = _overrides(seed, gap), scenario.teaching_scene()
-    settings = load_settings(settings_path, overrides, defaults=scene)
+    overrides = _overrides(seed, gap)
+    robot = load_settings(settings_path, overrides).robot
+    settings = load_settings(settings_path, overrides, defaults=scenario.teaching_scene(load_profile(robot)))
     taught, path, report = teach_scenario(scenario, settings, out)
     click.echo(report)
     click.echo(f"wrote {path}")
@@ -322,7 +324,7 @@ def run(experiment: str, out: Path, mode: str, calibrate: bool, teach: bool, no_
     if calibrate:
         out.mkdir(parents=True, exist_ok=True)
         path = calibrate_robot(settings.seed, settings.sim.gap.preset, out,
-                               str(settings_path) if settings_path else None)
+                               str(settings_path) if settings_path else None, robot=settings.robot)
         click.echo(f"calibrated the head: {path}")
         settings = load_settings(settings_path, {**overrides, "perception.calibration": str(path)}, defaults=scene)
     if teach:
@@ -330,7 +332,7 @@ def run(experiment: str, out: Path, mode: str, calibrate: bool, teach: bool, no_
         calibration = settings.perception.calibration
         taught = teach_robot(scenario.name, settings.seed, settings.sim.gap.preset, out,
                              str(settings_path) if settings_path else None, Path(calibration) if calibration else None,
-                             mode)
+                             mode, settings.robot)
         click.echo(f"taught the poses on this robot: {taught}")
         task_file = str(taught)
     metrics, written = run_and_report(scenario, settings, out, mode=mode, video=not no_video, task_file=task_file,

@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 
 from dualservo.evaluation.executors import _worker_init
-from dualservo.robot.profile import SIDES
+from dualservo.robot.profile import SIDES, load_profile
 
 FORCE_MARGIN = 1.2  # true force on a free hand allowed: threshold x this, outside pushes
 
@@ -128,7 +128,8 @@ def case_settings(case: FaultCase) -> Any:
     from dualservo.settings import load_settings
 
     scenario = SCENARIOS[case.scenario]
-    overrides: dict[str, Any] = {**scenario.teaching_scene(), "scene.robot.pose_jitter": [0.0, 0.0, 0.0],
+    teaching = scenario.teaching_scene(load_profile("armar3"))  # the suite's cases name ARMAR-III's joints
+    overrides: dict[str, Any] = {**teaching, "scene.robot.pose_jitter": [0.0, 0.0, 0.0],
                                  "seed": case.seed, "perception.worker": "inline",
                                  "sim.faults": [dict(f) for f in case.faults], **case.scene}
     return load_settings(overrides=overrides, defaults=scenario.scene())

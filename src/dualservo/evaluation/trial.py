@@ -72,7 +72,8 @@ def held_backends(stack: contextlib.ExitStack[Any], settings: Settings, profile:
     return [stack.enter_context(SimBackend(s, profile)) for s in held_boards(settings)]
 
 
-def calibrate_robot(seed: int, gap: str, folder: Path, settings_file: str | None = None, views: int = 24) -> Path:
+def calibrate_robot(seed: int, gap: str, folder: Path, settings_file: str | None = None, views: int = 24,
+                    robot: str | None = None) -> Path:
     """Head-eye calibration (II-C) of the robot a seed stands for, as `dualservo calibrate head` does it: the
     lenses first, from the board held in several places, then the head."""
     from dualservo.calibration.run import calibrate_head
@@ -80,6 +81,8 @@ def calibrate_robot(seed: int, gap: str, folder: Path, settings_file: str | None
     from dualservo.sim import SimBackend
 
     overrides: dict[str, Any] = {"seed": seed, "sim.gap.preset": gap, "scene.board": {}, "scene.objects": {}}
+    if robot is not None:
+        overrides["robot"] = robot
     settings = load_settings(settings_file, overrides)
     with SimBackend(settings) as backend, contextlib.ExitStack() as stack:
         run = calibrate_head(backend, NominalModel(backend.profile), settings.objects.board, views,
@@ -88,22 +91,26 @@ def calibrate_robot(seed: int, gap: str, folder: Path, settings_file: str | None
 
 
 def teach_robot(scenario_name: str, seed: int, gap: str, folder: Path, settings_file: str | None = None,
-                calibration: Path | None = None, mode: str = "servo") -> Path:
+                calibration: Path | None = None, mode: str = "servo", robot: str | None = None) -> Path:
     """Teach the scenario's poses on the robot a seed stands for (IV-C), as `dualservo teach` does it: the
     paper's protocol, where the person teaches on the robot that will grasp. The teaching layout wins over the
     settings file's scene (a file that draws the wok anywhere still teaches it where the scenario teaches it).
     A ``mode`` that takes the hands' orientation from vision measures the taught poses with it too."""
     from dualservo.experiments.scenarios import SCENARIOS
     from dualservo.experiments.teaching import teach_scenario
+    from dualservo.robot import load_profile
 
     scenario = SCENARIOS[scenario_name]
-    overrides: dict[str, Any] = {**scenario.teaching_scene(), "seed": seed, "sim.gap.preset": gap,
+    own = config.load_toml(Path(settings_file)) if settings_file is not None else {}
+    profile = load_profile(robot if robot is not None else load_settings(defaults=own).robot)
+    overrides: dict[str, Any] = {**scenario.teaching_scene(profile), "seed": seed, "sim.gap.preset": gap,
                                  "perception.worker": "inline"}  # one trial per core (see trial_settings)
     if calibration is not None:
         overrides["perception.calibration"] = str(calibration)
     if VISION_MODES[mode].hand_orientation:
         overrides["perception.hand_orientation"] = "vision"
-    own = config.load_toml(Path(settings_file)) if settings_file is not None else {}
+    if robot is not None:
+        overrides["robot"] = robot
     own.pop("scene", None)  # the file's scene is for the run; the rest of it (perception, control) teaches too
     _, path, _ = teach_scenario(scenario, load_settings(overrides=overrides, defaults=own),
                                 folder / f"taught_seed{seed}.toml")

@@ -27,11 +27,11 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from dualservo.controller_settings import ControllerSettings
-from dualservo.experiments.scenario import Scenario, register
+from dualservo.experiments.scenario import Scenario, register, standing_x
 from dualservo.gaze import AttentionPlanner, FixationIK, GazeSearch
 from dualservo.geometry import planar_pose, transform
 from dualservo.model import NominalModel
-from dualservo.robot.profile import Side
+from dualservo.robot.profile import RobotProfile, Side
 from dualservo.tasks.base import Task
 from dualservo.tasks.bimanual import BimanualGrasp
 from dualservo.tasks.decoupled import DecoupledPour
@@ -114,9 +114,10 @@ class PourScenario(Scenario):
             "gaze.search": {"x": [0.45, 0.7], "y": [-0.3, 0.3], "z": 0.95, "columns": 3, "rows": 2},
         }
 
-    def teaching_scene(self) -> Mapping[str, Any]:
+    def teaching_scene(self, profile: RobotProfile) -> Mapping[str, Any]:
         # the carton full, as it will be carried: its weight shapes how closing the fingers moves it in the hand
-        return {"scene.robot.pose": [*ROBOT_AT, 0.0], "scene.robot.posture": "tucked",
+        return {"scene.robot.pose": [standing_x(profile.platform.radius), ROBOT_AT[1], 0.0],
+                "scene.robot.posture": "tucked",
                 "scene.objects": {"cup": {"position": list(CUP_AT)}, "carton": {"position": list(CARTON_AT)}},
                 "scene.juice": {},
                 "gaze.search": {"x": [0.45, 0.7], "y": [-0.3, 0.3], "z": 0.95, "columns": 3, "rows": 2}}

@@ -318,6 +318,9 @@ def prepare(scenario: Scenario, settings: Settings | None = None, mode: str = "s
         settings = load_settings(overrides=overrides)
     taught = load_task(task_file or scenario.task_file)
     profile = load_profile(settings.robot)
+    if taught.robot != profile.name:
+        raise SettingsError(f"{task_file or scenario.task_file}: its poses were taught on {taught.robot}, not on "
+                            f"{profile.name}; teach them on this robot (--teach, or `dualservo teach`)")
     nominal = NominalModel(profile)
     head_eye = load_head_eye(nominal, settings.perception.calibration)
     # the controller first: its perception process starts while the simulation is built

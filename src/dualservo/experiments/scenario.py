@@ -15,9 +15,18 @@ import numpy as np
 from dualservo.controller_settings import ControllerSettings
 from dualservo.gaze import FixationIK
 from dualservo.model import NominalModel
-from dualservo.robot.profile import Side
+from dualservo.robot.profile import RobotProfile, Side
+from dualservo.sim.settings import CounterSettings
 from dualservo.tasks.base import Task
 from dualservo.tasks.poses import TaughtTask
+
+COUNTER_CLEARANCE = 0.03  # [m] from the platform's footprint to the counter's front where a robot is taught
+
+
+def standing_x(platform_radius: float) -> float:
+    """Where a robot is taught (the kitchen x of its platform's centre): its footprint just clear of the counter,
+    so that a larger robot stands farther back (ARMAR-III at 0.05 m, PR2 at -0.10 m)."""
+    return CounterSettings().front_x - COUNTER_CLEARANCE - platform_radius
 
 
 class Scenario(ABC):
@@ -32,7 +41,7 @@ class Scenario(ABC):
         """Settings overrides (dotted keys) that set up the experiment's kitchen and start."""
 
     @abstractmethod
-    def teaching_scene(self) -> Mapping[str, Any]:
+    def teaching_scene(self, profile: RobotProfile) -> Mapping[str, Any]:
         """Settings overrides for teaching: the robot already where it will grasp."""
 
     @abstractmethod

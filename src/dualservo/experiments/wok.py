@@ -15,10 +15,10 @@ from typing import Any
 import numpy as np
 
 from dualservo.controller_settings import ControllerSettings
-from dualservo.experiments.scenario import Scenario, register
+from dualservo.experiments.scenario import Scenario, register, standing_x
 from dualservo.gaze import AttentionPlanner, FixationIK, GazeSearch
 from dualservo.model import NominalModel
-from dualservo.robot.profile import SIDES, Side
+from dualservo.robot.profile import SIDES, RobotProfile, Side
 from dualservo.tasks.approach import PlatformApproach
 from dualservo.tasks.base import Task
 from dualservo.tasks.bimanual import BimanualGrasp
@@ -48,8 +48,8 @@ class WokScenario(Scenario):
             "gaze.search": {"x": [1.2, 2.2], "y": [-1.0, 0.6], "z": 0.95, "columns": 4, "rows": 2},
         }
 
-    def teaching_scene(self) -> Mapping[str, Any]:
-        return {"scene.robot.pose": [0.05, 0.0, 0.0], "scene.robot.posture": "tucked",
+    def teaching_scene(self, profile: RobotProfile) -> Mapping[str, Any]:
+        return {"scene.robot.pose": [standing_x(profile.platform.radius), 0.0, 0.0], "scene.robot.posture": "tucked",
                 "scene.objects": {"wok": {"position": list(WOK_AT)}},
                 # the wok is found by looking over the counter in front of the robot, as during servoing
                 "gaze.search": {"x": [0.5, 0.8], "y": [-0.2, 0.2], "z": 0.95, "columns": 3, "rows": 2}}

@@ -142,8 +142,9 @@ def description_frames(path: Path, adapter: Adapter) -> set[str]:
     return {str(e.get("name")) for tag in ("body", "site") for e in root.iter(tag) if e.get("name")}
 
 
-def description_joints(path: Path, adapter: Adapter) -> tuple[str, ...]:
-    """Every joint of the description, in the order of every joint vector (Pinocchio's, for a URDF)."""
+def description_joints(path: Path, adapter: Adapter) -> dict[str, bool]:
+    """Every joint of the description, in the order of every joint vector (Pinocchio's, for a URDF), and
+    whether it is prismatic."""
     if is_urdf(path):
         try:
             model = pin.buildModelFromXML(urdf_text(path, adapter))
@@ -152,7 +153,8 @@ def description_joints(path: Path, adapter: Adapter) -> tuple[str, ...]:
         if model.nq != model.nv:
             raise ModelError(f"{path}: a joint has more coordinates than velocities (a continuous joint?); "
                              "bound it in the adapter's joint_limits_deg")
-        return tuple(model.names[1:])
+        return {name: joint.shortname().startswith("JointModelP") for name, joint in
+                zip(model.names[1:], model.joints[1:], strict=True)}
     try:
         root = ET.parse(path).getroot()
     except (OSError, ET.ParseError) as e:
@@ -160,13 +162,13 @@ def description_joints(path: Path, adapter: Adapter) -> tuple[str, ...]:
     worldbody = root.find("worldbody")
     if worldbody is None:
         raise ModelError(f"{path}: the robot description has no <worldbody>")
-    names = []
+    names = {}
     for joint in worldbody.iter("joint"):
         name = joint.get("name")
         if not name:
             raise ModelError(f"{path}: every joint of the robot description needs a name")
-        names.append(name)
-    return tuple(names)
+        names[name] = joint.get("type") == "slide"
+    return names
 
 
 def urdf_text(path: Path, adapter: Adapter) -> str:

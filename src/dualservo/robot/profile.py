@@ -22,7 +22,6 @@ from dualservo.errors import ModelError, SettingsError, unknown_choice
 from dualservo.robot.description import (
     PACKAGE_SCHEME,
     Adapter,
-    description_frames,
     description_joints,
     load_adapter,
     resolve_package,
@@ -158,6 +157,7 @@ class RobotProfile:
     adapter_file: str = "adapter.toml"  # what the description lacks (robot/description.py), beside the profile
     # All joints of the description, in its order (the order of every joint vector).
     joint_names: tuple[str, ...] = field(init=False, default=())
+    prismatic: frozenset[str] = field(init=False, default=frozenset())  # joints that slide [m] rather than turn
     adapter: Adapter = field(init=False, default=Adapter())
 
     def __post_init__(self) -> None:
@@ -167,7 +167,9 @@ class RobotProfile:
                 raise ValueError(f"{table} needs exactly the tables 'left' and 'right', got {sorted(keys)}")
         if self.root:
             object.__setattr__(self, "adapter", load_adapter(Path(self.root) / self.adapter_file))
-            object.__setattr__(self, "joint_names", description_joints(self.description_path, self.adapter))
+            joints = description_joints(self.description_path, self.adapter)
+            object.__setattr__(self, "joint_names", tuple(joints))
+            object.__setattr__(self, "prismatic", frozenset(j for j, sliding in joints.items() if sliding))
 
     @property
     def description_path(self) -> Path:
@@ -196,12 +198,13 @@ class RobotProfile:
         return index
 
     def posture(self, name: str) -> np.ndarray:
-        """A named posture as a joint vector [rad]; joints it does not name are zero."""
+        """A named posture as a joint vector [rad, m] (the profile gives degrees, and metres for a prismatic
+        joint); joints it does not name are zero."""
         if name not in self.postures:
             raise SettingsError(unknown_choice("posture", name, self.postures))
         q = np.zeros(self.nq)
-        angles = self.postures[name]
-        q[self.index(list(angles))] = np.radians(list(angles.values()))
+        for joint, value in self.postures[name].items():
+            q[self.index([joint])[0]] = value if joint in self.prismatic else np.radians(value)
         return q
 
     def arm_max_velocity(self, side: Side) -> np.ndarray:
@@ -237,37 +240,7 @@ def load_profile(name_or_path: str | Path) -> RobotProfile:
     if "description" in data and not description.is_file():
         raise SettingsError(f"{path}: description: no such file {description}")
     profile = config.build(RobotProfile, data, source=str(path))
-    _check_names(profile, path)
+    from dualservo.robot.validation import check_names  # it needs this module's classes
+
+    check_names(profile, path)
     return profile
-
-
-def _check_names(profile: RobotProfile, path: Path) -> None:
-    """Every joint the profile names exists in the description."""
-    groups: list[tuple[str, tuple[str, ...]]] = [
-        ("platform.joints", profile.platform.joints),
-        ("hip.joints", profile.hip.joints),
-        ("head.joints", profile.head.joints),
-    ]
-    for side in SIDES:
-        groups.append((f"arms.{side}.joints", profile.arms[side].joints))
-        groups.append((f"arms.{side}.hand_joints", profile.arms[side].hand_joints))
-    for posture, angles in profile.postures.items():
-        groups.append((f"postures.{posture}", tuple(angles)))
-    known = set(profile.joint_names)
-    owner: dict[str, str] = {}
-    for where, joints in groups:
-        for joint in joints:
-            if joint not in known:
-                raise SettingsError(f"{path}: {where}: {unknown_choice('joint', joint, known)}")
-            if not where.startswith("postures.") and owner.setdefault(joint, where) != where:
-                raise SettingsError(f"{path}: {where}: joint {joint!r} is in {owner[joint]} too")
-    frames = description_frames(profile.description_path, profile.adapter)
-    named = [("base_frame", profile.base_frame)]
-    for side in SIDES:
-        arm = profile.arms[side]
-        named += [(f"arms.{side}.tcp_frame", arm.tcp_frame), (f"arms.{side}.marker_frame", arm.marker_frame),
-                  (f"arms.{side}.ft_frame", arm.ft_frame), (f"cameras.{side}.frame", profile.cameras[side].frame)]
-        named += [(f"arms.{side}.pose_marker_frames", frame) for frame in arm.pose_marker_frames]
-    for where, frame in named:
-        if frame not in frames:
-            raise SettingsError(f"{path}: {where}: {unknown_choice('frame', frame, frames)}")

@@ -196,13 +196,14 @@ def apply_gap(sample: GapSample, model: mujoco.MjModel, profile: RobotProfile) -
             model.geom(frame).pos += offset
         for joint in arm.joints:
             body = model.joint(joint).bodyid[0]
-            model.body_gravcomp[body] = sample.parameters.arm_gravity_compensation
+            model.body_gravcomp[body] = _compensated(model.body_gravcomp[body], sample.parameters)
             actuator = model.actuator(joint)
             actuator.gainprm[0] *= sample.parameters.stiffness_scale
             actuator.biasprm[1] *= sample.parameters.stiffness_scale
             actuator.biasprm[2] *= np.sqrt(sample.parameters.stiffness_scale)
         for joint in arm.hand_joints:
-            model.body_gravcomp[model.joint(joint).bodyid[0]] = sample.parameters.arm_gravity_compensation
+            body = model.joint(joint).bodyid[0]
+            model.body_gravcomp[body] = _compensated(model.body_gravcomp[body], sample.parameters)
     for joint in profile.head.joints:
         # The head's stops are where its encoders read the description's limits: the true range moves with the
         # offset (the encoders read the drives, so a stop inside the soft limits would hold a joint they see move).
@@ -218,3 +219,10 @@ def apply_gap(sample: GapSample, model: mujoco.MjModel, profile: RobotProfile) -
             element.quat[:] = turned.as_quat(scalar_first=True)
         if camera.device in sample.lenses:  # drawn into the lens's larger buffer, with the profile's focal length
             model.camera(camera.device).fovy[0] = sample.lenses[camera.device].fovy_deg
+
+
+def _compensated(mechanical: float, parameters: GapParameters) -> float:
+    """The share of a link's weight that does not load its drives: what the mechanism carries (a counterbalance,
+    the description's gravcomp; none on ARMAR-III's arms), and of the rest what the drives' own compensation
+    takes (``arm_gravity_compensation``)."""
+    return float(mechanical + (1.0 - mechanical) * parameters.arm_gravity_compensation)

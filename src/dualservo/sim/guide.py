@@ -16,6 +16,7 @@ from collections.abc import Iterator
 import mujoco
 import numpy as np
 
+from dualservo.errors import ModelError
 from dualservo.geometry import rotation_error
 from dualservo.robot.profile import Side
 from dualservo.sim.backend import SimBackend
@@ -34,13 +35,41 @@ class TeachingGuide:
         return self.truth.T_kitchen_object(name)
 
     def move_hand(self, side: Side, T_kitchen_tcp: np.ndarray, iterations: int = 200) -> float:
-        """Move the true arm so that the true TCP reaches ``T_kitchen_tcp``; returns the miss [m]."""
+        """Move the true arm so that the true TCP reaches ``T_kitchen_tcp``; returns the miss [m].
+
+        The person starts from where the arm is; if the arm gets stuck on the way (a joint at its limit), from
+        the profile's ``ready`` posture, as a person would lead the arm round. A pose the arm cannot reach is
+        an error that says by how much it missed.
+        """
+        b = self.backend
+        joints = b.profile.index(b.profile.arms[side].joints)
+        starts = [np.array(b.data.qpos[b._qpos[joints]])]
+        if "ready" in b.profile.postures:
+            starts.append(b.profile.posture("ready")[joints])
+        best: tuple[float, np.ndarray] | None = None
+        for start in starts:
+            miss, q = self._solve(side, T_kitchen_tcp, start, iterations)
+            if best is None or miss < best[0]:
+                best = (miss, q)
+            if miss < 1e-3:
+                break
+        assert best is not None
+        if best[0] > 5e-3:
+            raise ModelError(f"the teaching guide cannot put the {side} hand where the task wants it: "
+                             f"{best[0] * 1e3:.0f} mm short (out of the arm's reach from here)")
+        self.operator.place_robot_true(best[1], joints)
+        return best[0]
+
+    def _solve(self, side: Side, T_kitchen_tcp: np.ndarray, start: np.ndarray, iterations: int,
+               ) -> tuple[float, np.ndarray]:
+        """Damped least squares on the true arm from ``start``: (the miss [m], the arm's true angles)."""
         b = self.backend
         model, profile = b.model, b.profile
         arm = profile.arms[side]
         joints = profile.index(arm.joints)
         data = mujoco.MjData(model)
         data.qpos[:] = b.data.qpos
+        data.qpos[b._qpos[joints]] = start
         site = model.site(arm.tcp_frame).id
         dofs = b._dof[joints]
         adr = b._qpos[joints]
@@ -58,9 +87,8 @@ class TeachingGuide:
             J = np.r_[jacp[:, dofs], 0.3 * jacr[:, dofs]]
             step = J.T @ np.linalg.solve(J @ J.T + 1e-6 * np.eye(6), error)
             data.qpos[adr] = np.clip(data.qpos[adr] + np.clip(step, -0.1, 0.1), lower, upper)
-        self.operator.place_robot_true(np.array(data.qpos[adr]), joints)
         mujoco.mj_kinematics(model, data)
-        return float(np.linalg.norm(T_kitchen_tcp[:3, 3] - data.site_xpos[site]))
+        return float(np.linalg.norm(T_kitchen_tcp[:3, 3] - data.site_xpos[site])), np.array(data.qpos[adr])
 
     @contextlib.contextmanager
     def steady(self, names: tuple[str, ...]) -> Iterator[None]:

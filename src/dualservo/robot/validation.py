@@ -1,0 +1,45 @@
+"""A loaded profile checked against its description: every joint and frame it names exists, no joint is in two
+groups. Each problem is one line that names the file and the field."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from dualservo.errors import SettingsError, unknown_choice
+from dualservo.robot.description import description_frames
+
+if TYPE_CHECKING:
+    from dualservo.robot.profile import RobotProfile
+
+
+def check_names(profile: RobotProfile, path: Path) -> None:
+    """Every joint the profile names exists in the description."""
+    groups: list[tuple[str, tuple[str, ...]]] = [
+        ("platform.joints", profile.platform.joints),
+        ("hip.joints", profile.hip.joints),
+        ("head.joints", profile.head.joints),
+    ]
+    for side in sorted(profile.arms):
+        groups.append((f"arms.{side}.joints", profile.arms[side].joints))
+        groups.append((f"arms.{side}.hand_joints", profile.arms[side].hand_joints))
+    for posture, angles in profile.postures.items():
+        groups.append((f"postures.{posture}", tuple(angles)))
+    known = set(profile.joint_names)
+    owner: dict[str, str] = {}
+    for where, joints in groups:
+        for joint in joints:
+            if joint not in known:
+                raise SettingsError(f"{path}: {where}: {unknown_choice('joint', joint, known)}")
+            if not where.startswith("postures.") and owner.setdefault(joint, where) != where:
+                raise SettingsError(f"{path}: {where}: joint {joint!r} is in {owner[joint]} too")
+    frames = description_frames(profile.description_path, profile.adapter)
+    named = [("base_frame", profile.base_frame)]
+    for side in sorted(profile.arms):
+        arm = profile.arms[side]
+        named += [(f"arms.{side}.tcp_frame", arm.tcp_frame), (f"arms.{side}.marker_frame", arm.marker_frame),
+                  (f"arms.{side}.ft_frame", arm.ft_frame), (f"cameras.{side}.frame", profile.cameras[side].frame)]
+        named += [(f"arms.{side}.pose_marker_frames", frame) for frame in arm.pose_marker_frames]
+    for where, frame in named:
+        if frame not in frames:
+            raise SettingsError(f"{path}: {where}: {unknown_choice('frame', frame, frames)}")
