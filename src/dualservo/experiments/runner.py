@@ -109,15 +109,14 @@ class Run:
         model, data = self.backend.model, self.backend.data
         target = model.geom(handle).id
         fingers, thumb = False, False
-        suffix = "_r" if side == "right" else "_l"
+        finger_links, thumb_links = self.backend.profile.arms[side].jaw_links
         for k in range(data.ncon):
             g1, g2 = int(data.contact.geom1[k]), int(data.contact.geom2[k])
             if target not in (g1, g2):
                 continue
             body = model.body(model.geom_bodyid[g2 if g1 == target else g1]).name
-            if body.endswith(suffix):
-                fingers |= body.startswith("finger")
-                thumb |= body.startswith("thumb")
+            fingers |= body in finger_links
+            thumb |= body in thumb_links
         return fingers, thumb
 
     # --- metrics -------------------------------------------------------------------------

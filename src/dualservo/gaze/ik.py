@@ -30,7 +30,10 @@ LIMIT_COST = 5000.0  # [px/rad] an eye inside its limit margin costs far more
 @dataclass(frozen=True, slots=True)
 class Fixation:
     q: np.ndarray  # (nq,) the joint vector with the head turned to fixate
-    residual_px: float  # largest distance of the point from an image centre
+    # How far the gaze misses the point: its largest distance from an image centre, where the eyes verge; where
+    # they cannot (cameras fixed on one pan-tilt head), from the centre of the pair's mean image, since then the
+    # point's disparity keeps it off both centres whatever the head does
+    residual_px: float
     uses_neck: bool
 
 
@@ -56,6 +59,27 @@ class FixationIK:
                           for side in SIDES}
         self._focal = {side: (head_eye.eyes[side].fx, head_eye.eyes[side].fy) for side in SIDES}
         self._cost_jacobians: dict[bytes, np.ndarray] = {}
+        self.verges = self._verges()
+
+    def _verges(self) -> bool:
+        """Whether the fixation joints turn the cameras against each other (ARMAR-III's eye pans) or carry both
+        alike (a pan-tilt head)."""
+        q = self._state.q.copy()
+        self._state.update(q)
+        before = self._state.T(self.head_eye.eyes["left"].link_frame, self.head_eye.eyes["right"].link_frame)
+        for joint in self.eyes:
+            moved = q.copy()
+            moved[joint] += 0.1
+            self._state.update(moved)
+            after = self._state.T(self.head_eye.eyes["left"].link_frame, self.head_eye.eyes["right"].link_frame)
+            if not np.allclose(before, after, atol=1e-9):
+                return True
+        return False
+
+    def _miss(self, q: np.ndarray, target: np.ndarray, offsets: np.ndarray) -> float:
+        """:attr:`Fixation.residual_px` at ``q``."""
+        e = self._image_error(q, target, offsets)
+        return float(np.max(np.abs(e if self.verges else (e[:2] + e[2:]) / 2)))
 
     def _image_error(self, q: np.ndarray, target: np.ndarray, offsets: np.ndarray) -> np.ndarray:
         self._state.update(q)
@@ -172,7 +196,7 @@ class FixationIK:
         offsets = np.zeros((2, 2)) if offsets_px is None else np.asarray(offsets_px)
         target = np.asarray(target_world, dtype=float)
         eyes_only = self._solve(q, target, self.eyes, offsets, use_neck=False)
-        residual = float(np.max(np.abs(self._image_error(eyes_only, target, offsets))))
+        residual = self._miss(eyes_only, target, offsets)
         lower, upper = self.nominal.lower[self.eyes], self.nominal.upper[self.eyes]
         eyes = eyes_only[self.eyes]
         inside = bool(np.all(eyes > lower + self.margin) and np.all(eyes < upper - self.margin))
@@ -181,7 +205,7 @@ class FixationIK:
         joints = np.concatenate([self.neck, self.eyes])
         with_neck = self._solve(q, target, joints, offsets, use_neck=True)
         with_neck = self._solve(with_neck, target, self.eyes, offsets, use_neck=False)  # exact on the eyes
-        neck_residual = float(np.max(np.abs(self._image_error(with_neck, target, offsets))))
+        neck_residual = self._miss(with_neck, target, offsets)
         if inside and neck_residual > 0.8 * residual:  # the neck does not help: calibrated eyes that do not quite
             return Fixation(eyes_only, residual, False)  # share a vertical (one tilt for both) miss by that much
         return Fixation(with_neck, neck_residual, True)

@@ -39,11 +39,21 @@ class PlatformProfile:
     max_speed: float = 0.5  # [m/s]
     max_yaw_rate_deg: float = 30.0  # [deg/s]
     radius: float = 0.3  # [m] of the circle that holds the platform's footprint (clearance from furniture)
+    # how fast the commanded twist may change: [m/s^2] and [deg/s^2]; 0: as fast as the commands ask
+    max_acceleration: float = 0.0
+    max_yaw_acceleration_deg: float = 0.0
 
     @property
     def max_twist(self) -> np.ndarray:
         """(3,) limits of (vx [m/s], vy [m/s], wz [rad/s])."""
         return np.array([self.max_speed, self.max_speed, np.radians(self.max_yaw_rate_deg)])
+
+    @property
+    def max_twist_rate(self) -> np.ndarray:
+        """(3,) limits of the twist's change [m/s^2, m/s^2, rad/s^2]; inf where there is none."""
+        linear = self.max_acceleration if self.max_acceleration > 0 else np.inf
+        yaw = np.radians(self.max_yaw_acceleration_deg) if self.max_yaw_acceleration_deg > 0 else np.inf
+        return np.array([linear, linear, yaw])
 
 
 @dataclass(frozen=True, slots=True)
@@ -99,14 +109,22 @@ class ArmProfile:
     hand_closed_deg: tuple[float, ...]
     marker_radius: float = 0.01  # [m] of the ball on the wrist (the description's geom of the marker's name)
     max_velocity_deg: float = 60.0  # [deg/s]
+    # [deg/s^2] per joint: how fast a commanded velocity may change (a heavy hand's inertia loads its wrist
+    # sensor as a push would); 0: as fast as the commands ask
+    max_acceleration_deg: float = 0.0
     # More balls on the hand, each of its own colour (perception.pose_markers, in this order) and of the same size,
     # so that vision measures the hand's orientation too (perception.hand_orientation = "vision"); none: the
     # orientation comes from kinematics only, as in the paper
     pose_marker_frames: tuple[str, ...] = ()
+    # The hand's links on either side of what it grips, the fingers' then the thumb's (a parallel gripper: its
+    # upper and lower jaw when the TCP is level); evaluation judges a grip by them
+    jaw_links: tuple[tuple[str, ...], tuple[str, ...]] = ((), ())
 
     def __post_init__(self) -> None:
         if self.marker_radius <= 0:
             raise ValueError("marker_radius must be positive")
+        if self.max_acceleration_deg < 0:
+            raise InvalidFieldError("max_acceleration_deg", "must not be negative (0: no limit)")
         if len(self.pose_marker_frames) == 1:
             raise ValueError("pose_marker_frames needs at least two frames (with the marker: three points)")
         n = len(self.hand_joints)

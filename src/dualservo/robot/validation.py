@@ -40,6 +40,7 @@ def check_names(profile: RobotProfile, path: Path) -> None:
         named += [(f"arms.{side}.tcp_frame", arm.tcp_frame), (f"arms.{side}.marker_frame", arm.marker_frame),
                   (f"arms.{side}.ft_frame", arm.ft_frame), (f"cameras.{side}.frame", profile.cameras[side].frame)]
         named += [(f"arms.{side}.pose_marker_frames", frame) for frame in arm.pose_marker_frames]
+        named += [(f"arms.{side}.jaw_links", link) for jaw in arm.jaw_links for link in jaw]
     for where, frame in named:
         if frame not in frames:
             raise SettingsError(f"{path}: {where}: {unknown_choice('frame', frame, frames)}")

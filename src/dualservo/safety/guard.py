@@ -49,12 +49,22 @@ class CommandGuard:
         self.max_twist = np.asarray(profile.platform.max_twist, dtype=float)
         self.report = GuardReport()
         self.sent = np.zeros(self._index.size)  # the velocities that left last, in the order of ``_index``
+        accelerations = [np.radians(profile.arms[side].max_acceleration_deg) for side in SIDES]
+        per_joint = np.concatenate([np.full(sizes[k], a if a > 0 else np.inf) for k, a in enumerate(accelerations)]
+                                   + [np.full(sum(sizes[2:]), np.inf)])
+        self._acceleration = per_joint if np.isfinite(per_joint).any() else None  # (k,) [rad/s^2]
+        rate = profile.platform.max_twist_rate
+        self._twist_rate = rate if np.isfinite(rate).any() else None  # (3,)
+        self.sent_twist = np.zeros(3)
 
-    def apply(self, command: Command, q: np.ndarray, slow: float = 1.0) -> Command:
+    def apply(self, command: Command, q: np.ndarray, slow: float = 1.0, period: float | None = None) -> Command:
         """``command`` within the limits at the encoder readings ``q``; ``slow`` (0..1] scales every motion.
 
-        The velocities that leave are kept in :attr:`sent` (arms, head, hip: the guard's joint order)."""
-        qd = np.concatenate((command.arms["left"], command.arms["right"], command.head, command.hip))
+        With arms' acceleration limits (profile) and the control ``period`` [s], a group's velocities change
+        from the last sent by at most that much per tick, keeping their direction. The velocities that leave
+        are kept in :attr:`sent` (arms, head, hip: the guard's joint order)."""
+        asked = np.concatenate((command.arms["left"], command.arms["right"], command.head, command.hip))
+        qd = self._accelerate(asked, period) if self._acceleration is not None and period else asked
         ratio = np.abs(qd) * self._per_speed  # of each joint's speed limit
         top = float(ratio.max())
         report = self.report
@@ -65,13 +75,19 @@ class CommandGuard:
         q = q.take(self._index)
         ahead = q + qd * self.horizon
         twist = command.platform_twist
-        if slow == 1.0 and top <= 1.0 and float(((ahead - self._low) * (self._high - ahead)).min()) >= 0.0 \
+        if self._twist_rate is not None and period:
+            step = self._twist_rate * period
+            twist = self.sent_twist + np.clip(twist - self.sent_twist, -step, step)
+            self.sent_twist = np.clip(twist * slow, -self.max_twist, self.max_twist)
+        unchanged = qd is asked and twist is command.platform_twist  # (the acceleration limits left them)
+        if unchanged and slow == 1.0 and top <= 1.0 \
+                and float(((ahead - self._low) * (self._high - ahead)).min()) >= 0.0 \
                 and bool((np.abs(twist) <= self.max_twist).all()):
             self.sent = qd
             return command  # nothing to change
         low = np.minimum((self._low - q) / self.horizon, 0.0)
         high = np.maximum((self._high - q) / self.horizon, 0.0)
-        if slow == 1.0 and top <= 1.0 and bool(np.all((qd >= low) & (qd <= high))) \
+        if unchanged and slow == 1.0 and top <= 1.0 and bool(np.all((qd >= low) & (qd <= high))) \
                 and bool(np.all(np.abs(twist) <= self.max_twist)):
             self.sent = qd
             return command  # beyond a margin, but going back: nothing to change
@@ -86,3 +102,13 @@ class CommandGuard:
         return Command(arms={"left": left, "right": right}, head=head, hip=hip,
                        platform_twist=freeze(np.clip(twist * slow, -self.max_twist, self.max_twist)),
                        hands=command.hands, frames_wanted=command.frames_wanted)
+
+    def _accelerate(self, qd: np.ndarray, period: float) -> np.ndarray:
+        """``qd`` moved from the last sent velocities by at most the acceleration limits allow in ``period``."""
+        assert self._acceleration is not None
+        change = qd - self.sent
+        over = np.abs(change) / (self._acceleration * period)  # 0 where there is no limit
+        group = np.maximum.reduceat(over, self._starts)
+        if float(group.max()) <= 1.0:
+            return qd
+        return self.sent + change / np.maximum(group, 1.0)[self._group]

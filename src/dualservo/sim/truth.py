@@ -55,7 +55,8 @@ class SimTruth:
         juice = [model.body(f"juice{k}").id for k in range(model.nbody) if _has_body(model, f"juice{k}")]
         self._juice = np.array(juice, dtype=int)
         self._robot_bodies = _subtree(model, model.body(profile.base_frame).id)
-        self._hand_bodies = {side: _subtree(model, int(model.site_bodyid[model.site(profile.arms[side].tcp_frame).id]))
+        # the hand: everything the wrist sensor carries (ARMAR-III's TCP sits on that body; PR2's on a frame of it)
+        self._hand_bodies = {side: _subtree(model, int(model.site_bodyid[model.site(profile.arms[side].ft_frame).id]))
                              for side in SIDES}
         self._robot_array = np.array(sorted(self._robot_bodies), dtype=int)
         self._hand_array = {side: np.array(sorted(bodies), dtype=int) for side, bodies in self._hand_bodies.items()}
