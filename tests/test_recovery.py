@@ -22,7 +22,7 @@ from dualservo.tasks.settings import ReachSettings, RecoverySettings
 
 PROFILE = load_profile("armar3")
 NOMINAL = NominalModel(PROFILE)
-TAUGHT = TaughtTask.load(TASKS_DIR / "wok.toml")
+TAUGHT = TaughtTask.load(TASKS_DIR / "armar3" / "wok.toml")
 EDGE = TableEstimate(math.pi / 2, np.array([0.40, 0.0, 0.90]))  # the counter's front edge, along y at x = 0.40
 
 

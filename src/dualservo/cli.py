@@ -263,7 +263,7 @@ def _scenario(name: str) -> Any:
 @cli.command()
 @click.argument("experiment")
 @click.option("--out", type=click.Path(dir_okay=False, path_type=Path), default=None,
-              help="Task file to write (default: the shipped one in src/dualservo/data/tasks/).")
+              help="Task file to write (default: the robot's shipped one in src/dualservo/data/tasks/ROBOT/).")
 @_settings_options
 def teach(experiment: str, out: Path | None, settings_path: Path | None, seed: int | None, gap: str | None) -> None:
     """Teach an experiment's object-relative hand poses (paper IV-C, eq. 4).
@@ -319,7 +319,7 @@ def run(experiment: str, out: Path, mode: str, calibrate: bool, teach: bool, no_
     overrides, scene = _overrides(seed, gap), scenario.scene()
     settings = load_settings(settings_path, overrides, defaults=scene)
     if task_file is not None:  # a bad task file is named before anything is written
-        load_task(task_file)
+        load_task(task_file, settings.robot)
     check_faults(settings, scenario.timeout_s if time_limit is None else min(time_limit, scenario.timeout_s))
     if calibrate:
         out.mkdir(parents=True, exist_ok=True)
@@ -365,12 +365,14 @@ def run(experiment: str, out: Path, mode: str, calibrate: bool, teach: bool, no_
               help="Stop every run after this many seconds of robot time (smoke runs).")
 @click.option("--settings", "settings_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="A TOML settings file for every trial (under the scenario's scene).")
+@click.option("--robot", default=None, metavar="NAME|PATH",
+              help="The robot of every trial: its name (`dualservo robots`) or a profile.toml [default: armar3].")
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), required=True)
 @click.option("--resume", is_flag=True, help="Go on with the evaluation in --out: skip the trials it holds.")
 @click.option("--report-only", is_flag=True, help="Run nothing; rebuild the report from the trials stored so far.")
 def evaluate(experiment: str, trials: int, first_seed: int, gap: str, calibrate: bool, teach: bool, baselines: bool,
              mode_list: str | None, workers: int | None, ray_address: str | None, time_limit: float | None,
-             settings_path: Path | None, out: Path, resume: bool, report_only: bool) -> None:
+             settings_path: Path | None, robot: str | None, out: Path, resume: bool, report_only: bool) -> None:
     """Randomized trials: each seed a robot draw, object placement and start, run in every mode.
 
     Writes one JSON file per trial as it ends (trials/), then report.md with plots and summary.json.
@@ -387,7 +389,7 @@ def evaluate(experiment: str, trials: int, first_seed: int, gap: str, calibrate:
             raise DualservoError("--modes and --baselines both choose the modes: give one")
         modes = tuple(m.strip() for m in mode_list.split(",") if m.strip())
     plan = EvaluationPlan(experiment, trials, first_seed, gap, calibrate, modes,
-                          str(settings_path) if settings_path else None, time_limit, teach)
+                          str(settings_path) if settings_path else None, time_limit, teach, robot)
     if settings_path is not None and not report_only:  # a bad settings file is named before any trial runs
         from dualservo.experiments.runner import check_faults
 
@@ -402,7 +404,8 @@ def evaluate(experiment: str, trials: int, first_seed: int, gap: str, calibrate:
     command = shlex.join(["dualservo", *kept]) \
         if sys.argv[1:2] == ["evaluate"] else \
         f"dualservo evaluate {experiment} --trials {trials} --first-seed {first_seed} --gap {gap}" \
-        f"{' --calibrate' if calibrate else ''}{' --teach' if teach else ''} --out {out}"
+        f"{' --calibrate' if calibrate else ''}{' --teach' if teach else ''}" \
+        f"{' --robot ' + robot if robot else ''} --out {out}"
     outcome = run_evaluation(plan, out, workers, ray_address, resume, command, report_only=report_only)
     for mode, m in outcome.summary["modes"].items():
         low, high = m["ci95"]

@@ -38,6 +38,7 @@ class EvaluationPlan:
     settings_file: str | None = None
     time_limit_s: float | None = None
     teach: bool = False  # teach the poses on each robot first (the paper's protocol); else the shipped file
+    robot: str | None = None  # a robot name or profile path; None: the settings' (ARMAR-III by default)
 
     def __post_init__(self) -> None:
         from dualservo.experiments.scenarios import SCENARIOS
@@ -61,10 +62,11 @@ class EvaluationPlan:
     def specs(self) -> list[TrialSpec]:
         """Seed by seed, every mode on the same draw."""
         return [TrialSpec(self.scenario, seed, mode, self.gap, self.calibrate, self.settings_file, self.time_limit_s,
-                          self.teach) for seed in self.seeds for mode in self.modes]
+                          self.teach, self.robot) for seed in self.seeds for mode in self.modes]
 
     def identity(self) -> dict[str, Any]:
-        return identity(self.scenario, self.gap, self.calibrate, self.time_limit_s, self.settings_file, self.teach)
+        return identity(self.scenario, self.gap, self.calibrate, self.time_limit_s, self.settings_file, self.teach,
+                        self.robot)
 
 
 @dataclass(frozen=True, slots=True)

@@ -25,6 +25,7 @@ class TrialSpec:
     settings_file: str | None = None  # a settings TOML applied under the scenario's own scene
     time_limit_s: float | None = None  # stop earlier than the scenario's timeout (tests, smoke runs) [s]
     teach: bool = False  # teach the poses on this robot first (IV-C), as `teach` does; else the shipped file
+    robot: str | None = None  # a robot name or profile path; None: the settings' (ARMAR-III by default)
 
     def __post_init__(self) -> None:
         if self.seed < 0:
@@ -42,6 +43,8 @@ class TrialSpec:
     def command(self) -> str:
         """The command line that replays this trial exactly (add --record FILE.rrd to look inside)."""
         words = ["dualservo", "run", self.scenario, "--seed", str(self.seed), "--gap", self.gap]
+        if self.robot is not None:
+            words += ["--robot", self.robot]
         if self.mode != "servo":
             words += ["--mode", self.mode]
         if self.calibrate:

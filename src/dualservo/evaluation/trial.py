@@ -31,6 +31,8 @@ def trial_settings(spec: TrialSpec, calibration: Path | None = None) -> Settings
     scenario = SCENARIOS[spec.scenario]
     # perceived in the trial's own process: an evaluation runs one trial per core (the percepts are the same)
     overrides: dict[str, Any] = {"seed": spec.seed, "sim.gap.preset": spec.gap, "perception.worker": "inline"}
+    if spec.robot is not None:
+        overrides["robot"] = spec.robot
     if calibration is not None:
         overrides["perception.calibration"] = str(calibration)
     return load_settings(spec.settings_file, overrides, defaults=scenario.scene())
@@ -127,10 +129,10 @@ def run_trial(spec: TrialSpec) -> dict[str, Any]:
     with tempfile.TemporaryDirectory(prefix="dualservo-trial-") as tmp:
         run = None
         try:
-            calibration = calibrate_robot(spec.seed, spec.gap, Path(tmp), spec.settings_file) if spec.calibrate \
-                else None
+            calibration = calibrate_robot(spec.seed, spec.gap, Path(tmp), spec.settings_file,
+                                          robot=spec.robot) if spec.calibrate else None
             taught = teach_robot(spec.scenario, spec.seed, spec.gap, Path(tmp), spec.settings_file, calibration,
-                                 spec.mode) if spec.teach else None
+                                 spec.mode, spec.robot) if spec.teach else None
             run = prepare(SCENARIOS[spec.scenario], trial_settings(spec, calibration), mode=spec.mode,
                           task_file=str(taught) if taught is not None else None)
             metrics = execute(run, time_limit_s=spec.time_limit_s)

@@ -315,8 +315,8 @@ def prepare(scenario: Scenario, settings: Settings | None = None, mode: str = "s
         if gap is not None:
             overrides["sim.gap.preset"] = gap
         settings = load_settings(overrides=overrides)
-    taught = load_task(task_file or scenario.task_file)
     profile = load_profile(settings.robot)
+    taught = load_task(task_file or scenario.task_file, profile.name)
     if taught.robot != profile.name:
         raise SettingsError(f"{task_file or scenario.task_file}: its poses were taught on {taught.robot}, not on "
                             f"{profile.name}; teach them on this robot (--teach, or `dualservo teach`)")

@@ -16,7 +16,7 @@ from dualservo.robot.profile import SIDES, Side
 from dualservo.settings import Settings
 from dualservo.sim import SimBackend
 from dualservo.sim.guide import TeachingGuide
-from dualservo.tasks.poses import TASKS_DIR, RelativePose, TaughtTask
+from dualservo.tasks.poses import RelativePose, TaughtTask, shipped_task
 from dualservo.teaching import TeachingSession, teach
 
 
@@ -49,5 +49,5 @@ def teach_scenario(scenario: Scenario, settings: Settings, out: Path | None) -> 
                 position, rotation = pose_distance_mm_deg(held.matrix, design[side][1])
                 lines.append(f"  {side} held: the closed hand {position:.1f} mm, {rotation:.2f} deg from its grasp "
                              f"pose on the object where the fingers left it")
-    path = taught.save(out if out is not None else TASKS_DIR / f"{scenario.task_file}.toml")
+    path = taught.save(out if out is not None else shipped_task(scenario.task_file, taught.robot))
     return taught, path, "\n".join(lines)

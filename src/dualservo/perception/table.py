@@ -92,7 +92,10 @@ class TableEdgeDetector:
             if pixels is None or segmentation is None:
                 continue
             pixels = segmentation.ideal(pixels)
-            vx, vy, x0, y0 = cv2.fitLine(pixels.astype(np.float32), cv2.DIST_HUBER, 0, 0.01, 0.01).ravel()
+            line = _edge_line(pixels, self.min_points)
+            if line is None:
+                continue
+            (vx, vy), (x0, y0) = line
             along = (pixels - [x0, y0]) @ [vx, vy]
             ends = [np.array([x0, y0]) + t * np.array([vx, vy]) for t in (along.min(), along.max())]
             points = [_on_plane(stereo.camera(side), end, height) for end in ends]
@@ -112,3 +115,43 @@ class TableEdgeDetector:
             return None
         mean = np.mean(directions, axis=0)
         return TableEstimate(float(np.arctan2(mean[1], mean[0])), np.mean(anchors, axis=0))
+
+
+INLIER_PX = 2.0  # [px] an edge point this near the line is on it
+OCCLUDED_SHARE = 0.1  # more of the points than this off the first line: something stands before the edge
+
+
+def _edge_line(pixels: np.ndarray, min_points: int) -> tuple[np.ndarray, np.ndarray] | None:
+    """(direction, point) of the edge through ``pixels`` (N, 2); None if too few of them lie on one line.
+
+    A Huber fit first. Where a hand or an arm stands before the counter, the region's lowest pixels in those
+    columns lie on the hand, far off the edge, and pull even a robust fit round; then the line that the most
+    points lie on (pairs half the points apart, deterministic) is refitted on its inliers alone.
+    """
+    line = _fit(pixels)
+    if np.mean(_off(pixels, line) > 3 * INLIER_PX) <= OCCLUDED_SHARE:
+        return line
+    n = len(pixels)
+    best: np.ndarray | None = None
+    for i in range(0, n - n // 2, max(1, n // 40)):
+        a, b = pixels[i], pixels[i + n // 2]
+        if np.linalg.norm(b - a) < 1e-6:
+            continue
+        inliers = _off(pixels, ((b - a) / np.linalg.norm(b - a), a)) < INLIER_PX
+        if best is None or np.count_nonzero(inliers) > np.count_nonzero(best):
+            best = inliers
+    if best is None or np.count_nonzero(best) < min_points:
+        return None
+    return _fit(pixels[best])
+
+
+def _fit(pixels: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    vx, vy, x0, y0 = cv2.fitLine(pixels.astype(np.float32), cv2.DIST_HUBER, 0, 0.01, 0.01).ravel()
+    return np.array([vx, vy]), np.array([x0, y0])
+
+
+def _off(pixels: np.ndarray, line: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
+    """(N,) [px] each pixel's distance from the line."""
+    (vx, vy), origin = line
+    d = pixels - origin
+    return np.abs(d[:, 0] * vy - d[:, 1] * vx)

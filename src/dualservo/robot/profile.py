@@ -10,6 +10,7 @@ own MJCF file and profile.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal
@@ -39,6 +40,8 @@ class PlatformProfile:
     max_speed: float = 0.5  # [m/s]
     max_yaw_rate_deg: float = 30.0  # [deg/s]
     radius: float = 0.3  # [m] of the circle that holds the platform's footprint (clearance from furniture)
+    # [m] half length and half width of a rectangular footprint (PR2's square base); none: the circle of radius
+    footprint: tuple[float, float] | None = None
     # how fast the commanded twist may change: [m/s^2] and [deg/s^2]; 0: as fast as the commands ask
     max_acceleration: float = 0.0
     max_yaw_acceleration_deg: float = 0.0
@@ -47,6 +50,14 @@ class PlatformProfile:
     def max_twist(self) -> np.ndarray:
         """(3,) limits of (vx [m/s], vy [m/s], wz [rad/s])."""
         return np.array([self.max_speed, self.max_speed, np.radians(self.max_yaw_rate_deg)])
+
+    def extent(self, angle: float) -> float:
+        """[m] how far the footprint reaches from the platform's centre towards a direction ``angle`` [rad] off
+        its forward axis (the circle's radius, or the rectangle's support there)."""
+        if self.footprint is None:
+            return self.radius
+        half_length, half_width = self.footprint
+        return half_length * abs(math.cos(angle)) + half_width * abs(math.sin(angle))
 
     @property
     def max_twist_rate(self) -> np.ndarray:

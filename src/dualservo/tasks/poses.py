@@ -102,14 +102,20 @@ class TaughtTask:
         return path
 
 
-def load_task(name_or_path: str) -> TaughtTask:
-    """A shipped task by name (``wok``, ``pour``) or a task file by path."""
+def shipped_task(name: str, robot: str) -> Path:
+    """Where the task taught on a robot ships: ``data/tasks/<robot>/<name>.toml``."""
+    return TASKS_DIR / robot / f"{name}.toml"
+
+
+def load_task(name_or_path: str, robot: str = "armar3") -> TaughtTask:
+    """A task shipped for ``robot`` by name (``wok``, ``pour``) or a task file by path."""
     path = Path(name_or_path)
     if path.suffix != ".toml":
-        path = TASKS_DIR / f"{name_or_path}.toml"
+        path = shipped_task(name_or_path, robot)
         if not path.exists():
-            known = [p.stem for p in TASKS_DIR.glob("*.toml")] if TASKS_DIR.exists() else []
-            raise SettingsError(unknown_choice("task", str(name_or_path), known))
+            known = sorted(p.stem for p in (TASKS_DIR / robot).glob("*.toml"))
+            raise SettingsError(unknown_choice(f"task shipped for {robot}", str(name_or_path), known)
+                                + "; teach it on the robot (`dualservo teach`, or `run --teach`)")
     if not path.is_file():
         raise SettingsError(f"{path}: no such task file (a shipped task by name: wok, pour; or a taught file)")
     return TaughtTask.load(path)

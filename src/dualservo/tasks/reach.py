@@ -104,7 +104,7 @@ class PlatformPlanner:
 
     def __init__(self, nominal: NominalModel, settings: ReachSettings) -> None:
         self.settings = settings
-        self.radius = nominal.profile.platform.radius
+        self.platform = nominal.profile.platform
         self.arms = {side: ArmReach(nominal, side, settings.joint_margin_deg) for side in SIDES}
 
     def plan(self, targets: dict[Side, tuple[np.ndarray, np.ndarray]], approach: tuple[float, float],
@@ -120,7 +120,8 @@ class PlatformPlanner:
             for distance in s.distances:
                 heading = wrap_angle(object_yaw - approach_yaw + math.radians(offset))
                 pose = _pose_for(centre, (approach[0] + distance, approach[1]), heading)
-                if table is not None and table.in_front(pose, centre) < self.radius + s.edge_clearance:
+                if table is not None and \
+                        table.in_front(pose, centre) < self._extent(table, pose, centre) + s.edge_clearance:
                     blocked += 1
                     continue
                 tried += 1
@@ -134,6 +135,11 @@ class PlatformPlanner:
         if best is not None and best.worst[1] <= s.give_up:
             return PlatformPlan(best.pose, best.reaches, tried, blocked)
         return PlatformPlan(None, best.reaches if best else {}, tried, blocked, best.pose if best else None)
+
+    def _extent(self, table: TableEstimate, pose: np.ndarray, centre: np.ndarray) -> float:
+        """[m] how far the footprint reaches towards the counter's edge from platform ``pose`` (x, y, yaw)."""
+        x, y = -table.towards_front(centre)
+        return self.platform.extent(wrap_angle(math.atan2(y, x) - pose[2]))
 
     def unreachable_from(self, pose: np.ndarray, targets: dict[Side, tuple[np.ndarray, np.ndarray]],
                          q: np.ndarray) -> tuple[Side, float] | None:
