@@ -19,6 +19,7 @@ demo: $(BIN)/.installed
 	$(BIN)/dualservo perceive --out $(OUT)/perception
 	$(BIN)/dualservo run wok --out $(OUT)/wok
 	$(BIN)/dualservo run pour --out $(OUT)/pour
+	$(BIN)/dualservo run wok --robot pr2 --teach --out $(OUT)/pr2_wok
 
 # The committed evaluation behind the README's results, each robot taught first (about 1 h on 2 cores;
 # --resume goes on after a stop).

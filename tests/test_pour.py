@@ -205,7 +205,7 @@ def test_an_arm_carrying_an_object_servos_the_object_s_frame(profile: RobotProfi
 def test_the_shipped_pour_holds_its_manipulation_poses_and_they_survive_toml(tmp_path: object) -> None:
     from pathlib import Path
 
-    taught = load_task("pour")
+    taught = load_task("pour", "armar3")
     assert {taught.hand("left").object, taught.hand("right").object} == {"cup", "carton"}
     for name in ("cup_pour", "carton_beside", "carton_ready", "carton_pour"):
         T = taught.pose(name)
@@ -308,7 +308,7 @@ def _run_pour(disturb: Callable[[float, str, str, np.ndarray], np.ndarray], unti
     """DecoupledPour against a world that follows its targets exactly (hands move the objects as eq. 6 says);
     ``disturb(t, phase, name, T)`` may move an object from where its hand holds it (vision sees it stick out by
     that distance), ``knock(phase, hands)`` the hands' estimated poses. Returns the task and its outputs."""
-    taught = load_task("pour")
+    taught = load_task("pour", "armar3")
     pour = DecoupledPour(taught, PourSettings(), lambda q: np.eye(4))
     cup, carton = np.eye(4), np.eye(4)
     cup[:3, 3] = [0.45, 0.10, 0.9]
@@ -385,7 +385,7 @@ def test_a_cup_that_is_not_where_it_should_be_stops_the_pour_before_it_spills() 
 def test_the_raise_starts_where_the_objects_are_and_lifts_them_smoothly() -> None:
     """The first target is the objects' own pose (eq. 6 at the grasp), not the end of the raise."""
     _, outputs = _run_pour(lambda t, phase, name, T: T, until=0.5)
-    taught = load_task("pour")
+    taught = load_task("pour", "armar3")
     start = {"cup": [0.45, 0.10, 0.9], "carton": [0.45, -0.15, 0.9]}  # where _run_pour puts them
     for side in ("left", "right"):
         assert np.allclose(outputs[0].arm_targets[side][:3, 3], start[taught.hand(side).object],

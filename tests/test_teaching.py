@@ -22,7 +22,7 @@ from dualservo.tasks.poses import load_task
 def test_re_teaching_the_wok_reproduces_the_shipped_file(tmp_path: object) -> None:
     from pathlib import Path
 
-    shipped = load_task("wok")
+    shipped = load_task("wok", "armar3")
     seed = int(re.search(r"robot seed (\d+)", shipped.taught).group(1))  # type: ignore[union-attr]
     scenario = SCENARIOS["wok"]
     settings = load_settings(overrides={**scenario.teaching_scene(), "seed": seed})
@@ -52,8 +52,8 @@ def test_a_trial_teaches_on_its_own_robot_in_the_teaching_layout(tmp_path: objec
     # a scene that the teaching layout must not inherit (the wok at the counter's far end would fail its check)
     anywhere.write_text("[scene.objects.wok]\nposition = [0.80, 0.35]\nposition_jitter = [0.20, 0.40]\n")
     seed = 307
-    taught = load_task(str(teach_robot("wok", seed, "default", folder, str(anywhere))))
-    shipped = load_task("wok")
+    taught = load_task(str(teach_robot("wok", seed, "default", folder, str(anywhere))), "armar3")
+    shipped = load_task("wok", "armar3")
     assert f"robot seed {seed}," in taught.taught
     assert np.allclose(taught.approach, shipped.approach, atol=0.02)  # the teaching layout, not the file's
     scenario = SCENARIOS["wok"]
@@ -145,7 +145,7 @@ def test_teaching_the_pour_measures_how_each_object_sits_in_the_closed_hand(monk
             yield
 
     monkeypatch.setattr(TeachingGuide, "steady", watched)
-    shipped = load_task("pour")
+    shipped = load_task("pour", "armar3")
     seed = int(re.search(r"robot seed (\d+)", shipped.taught).group(1))  # type: ignore[union-attr]
     scenario = SCENARIOS["pour"]
     settings = load_settings(overrides={"seed": seed}, defaults=scenario.teaching_scene())  # as `dualservo teach`

@@ -319,7 +319,9 @@ def run(experiment: str, out: Path, mode: str, calibrate: bool, teach: bool, no_
     overrides, scene = _overrides(seed, gap), scenario.scene()
     settings = load_settings(settings_path, overrides, defaults=scene)
     if task_file is not None:  # a bad task file is named before anything is written
-        load_task(task_file, settings.robot)
+        from dualservo.robot import load_profile
+
+        load_task(task_file, load_profile(settings.robot).name)
     check_faults(settings, scenario.timeout_s if time_limit is None else min(time_limit, scenario.timeout_s))
     if calibrate:
         out.mkdir(parents=True, exist_ok=True)
@@ -390,6 +392,13 @@ def evaluate(experiment: str, trials: int, first_seed: int, gap: str, calibrate:
         modes = tuple(m.strip() for m in mode_list.split(",") if m.strip())
     plan = EvaluationPlan(experiment, trials, first_seed, gap, calibrate, modes,
                           str(settings_path) if settings_path else None, time_limit, teach, robot)
+    if robot is not None and not report_only:  # a bad robot, or no poses taught on it, before any trial runs
+        from dualservo.robot import load_profile
+        from dualservo.tasks.poses import load_task
+
+        profile = load_profile(robot)
+        if not teach:
+            load_task(_scenario(experiment).task_file, profile.name)
     if settings_path is not None and not report_only:  # a bad settings file is named before any trial runs
         from dualservo.experiments.runner import check_faults
 

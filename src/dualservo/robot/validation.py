@@ -7,7 +7,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from dualservo.errors import SettingsError, unknown_choice
-from dualservo.robot.description import description_frames
+from dualservo.robot.description import Adapter, description_frames, is_urdf
 
 if TYPE_CHECKING:
     from dualservo.robot.profile import RobotProfile
@@ -44,3 +44,13 @@ def check_names(profile: RobotProfile, path: Path) -> None:
     for where, frame in named:
         if frame not in frames:
             raise SettingsError(f"{path}: {where}: {unknown_choice('frame', frame, frames)}")
+    for side in sorted(profile.arms):
+        arm = profile.arms[side]
+        if not all(arm.jaw_links):
+            raise SettingsError(f"{path}: arms.{side}.jaw_links: needs the links on both sides of a grip")
+        if is_urdf(profile.description_path) and arm.ft_frame not in profile.adapter.force_torque_frames:
+            raise SettingsError(f"{path}: arms.{side}.ft_frame: {arm.ft_frame!r} carries no sensor; name it in the "
+                                f"adapter's force_torque_frames")
+    if not is_urdf(profile.description_path) and profile.adapter != Adapter():
+        raise SettingsError(f"{path}: an adapter is for a URDF description; {profile.description} is MJCF, which "
+                            f"holds its sites, drives and sensors itself")

@@ -68,16 +68,19 @@ class CommandGuard:
         ratio = np.abs(qd) * self._per_speed  # of each joint's speed limit
         top = float(ratio.max())
         report = self.report
-        if top > report.max_speed_ratio:
-            report.max_speed_ratio = top
+        asked_top = top if qd is asked else float((np.abs(asked) * self._per_speed).max())
+        if asked_top > report.max_speed_ratio:
+            report.max_speed_ratio = asked_top
         # where each joint would be after the horizon: inside its margins (nearly every tick), or moving back
         # towards them (the bounds below never stop a joint that returns from beyond a margin)
         q = q.take(self._index)
         ahead = q + qd * self.horizon
         twist = command.platform_twist
-        if self._twist_rate is not None and period:
-            step = self._twist_rate * period
-            twist = self.sent_twist + np.clip(twist - self.sent_twist, -step, step)
+        if self._twist_rate is not None:
+            if period:
+                step = self._twist_rate * period
+                ramped = self.sent_twist + np.clip(twist - self.sent_twist, -step, step)
+                twist = twist if np.array_equal(ramped, twist) else ramped
             self.sent_twist = np.clip(twist * slow, -self.max_twist, self.max_twist)
         unchanged = qd is asked and twist is command.platform_twist  # (the acceleration limits left them)
         if unchanged and slow == 1.0 and top <= 1.0 \

@@ -150,7 +150,8 @@ class SafetyMonitor:
 
     def guarded(self, command: Command, q: np.ndarray) -> Command:
         """The command that may leave: within every limit at the readings ``q``, slowed after a late tick."""
-        sent = self.guard.apply(command, q, self._slow, self._period)
+        # a hold or a stop leaves at once: acceleration limits smooth motion, they do not delay a stop
+        sent = self.guard.apply(command, q, self._slow, None if self.status.holding else self._period)
         self.readings.sent(self.guard.sent[self._to_servo])
         return sent
 

@@ -107,7 +107,7 @@ def shipped_task(name: str, robot: str) -> Path:
     return TASKS_DIR / robot / f"{name}.toml"
 
 
-def load_task(name_or_path: str, robot: str = "armar3") -> TaughtTask:
+def load_task(name_or_path: str, robot: str) -> TaughtTask:
     """A task shipped for ``robot`` by name (``wok``, ``pour``) or a task file by path."""
     path = Path(name_or_path)
     if path.suffix != ".toml":

@@ -1,0 +1,152 @@
+"""What a second robot needed (issue 15): a pan-tilt head's fixation, acceleration limits, a rectangular
+footprint, prismatic postures, a counter edge seen past an arm, where a robot is taught, its wok end to end."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from dualservo.experiments.scenarios import SCENARIOS
+from dualservo.gaze import FixationIK
+from dualservo.model import NominalModel
+from dualservo.perception import HeadEyeModel
+from dualservo.perception.table import _edge_line, _fit
+from dualservo.robot import SIDES, Command, RobotProfile, load_profile
+from dualservo.robot.profile import PlatformProfile
+from dualservo.safety.guard import CommandGuard
+from dualservo.safety.settings import SafetySettings
+from dualservo.tasks.reach import ArmReach
+
+
+@pytest.fixture(scope="module")
+def pr2() -> tuple[RobotProfile, NominalModel]:
+    profile = load_profile("pr2")
+    return profile, NominalModel(profile)
+
+
+def test_a_pan_tilt_head_centres_a_point_between_its_cameras(pr2: tuple[RobotProfile, NominalModel],
+                                                            nominal: NominalModel) -> None:
+    """PR2's cameras turn together: the point lands symmetric about both image centres (its disparity split),
+    and the reported miss is the pair's mean image's. ARMAR-III's eyes verge and centre it in each image."""
+    profile, model = pr2
+    ik = FixationIK(model, HeadEyeModel(model), jacobian="analytic")
+    assert not ik.verges and FixationIK(nominal, HeadEyeModel(nominal)).verges
+    for target in ((0.6, 0.2, 0.95), (0.7, -0.3, 1.0), (0.55, 0.0, 0.9)):
+        fixation = ik.solve(profile.posture("ready"), np.array(target))
+        stereo = ik.head_eye.stereo(model.state(fixation.q))
+        uv = {side: stereo.camera(side).project(np.array([target]))[0] - stereo.camera(side).K[:2, 2]
+              for side in SIDES}
+        mean = (uv["left"] + uv["right"]) / 2
+        assert np.max(np.abs(mean)) < 0.5 and fixation.residual_px < 0.5  # [px]
+        disparity = uv["left"][0] - uv["right"][0]
+        assert disparity > 10.0  # [px] (9 cm apart, f = 320 px, 0.6-0.8 m): no head centres it in both
+
+
+def test_acceleration_limits_bound_each_ticks_change_and_keep_its_direction(pr2: tuple[RobotProfile,
+                                                                                      NominalModel]) -> None:
+    profile, model = pr2
+    guard = CommandGuard(profile, model.lower, model.upper, SafetySettings())
+    period, rng = 0.01, np.random.default_rng(15)
+    limit = math.radians(profile.arms["left"].max_acceleration_deg) * period  # [rad/s] per tick
+    twist_step = profile.platform.max_twist_rate * period
+    q = profile.posture("ready")
+    zero = Command.zero(profile)
+    previous_arm, previous_twist = np.zeros(7), np.zeros(3)
+    for _ in range(100):
+        asked = rng.uniform(-1, 1, 7) * profile.arm_max_velocity("left") * 0.5
+        twist = rng.uniform(-1, 1, 3) * profile.platform.max_twist * 0.5
+        command = Command(arms={"left": asked, "right": np.zeros(7)}, head=zero.head, hip=zero.hip,
+                          platform_twist=twist, hands=zero.hands)
+        sent = guard.apply(command, q, period=period)
+        change = sent.arms["left"] - previous_arm
+        assert np.max(np.abs(change)) <= limit + 1e-12
+        wanted = asked - previous_arm
+        cosine = change @ wanted / (np.linalg.norm(change) * np.linalg.norm(wanted))
+        assert cosine > 1 - 1e-9  # scaled as a whole: the direction it was asked to change in
+        assert np.all(np.abs(np.asarray(sent.platform_twist) - previous_twist) <= twist_step + 1e-12)
+        previous_arm, previous_twist = np.asarray(sent.arms["left"]), np.asarray(sent.platform_twist)
+    steady = Command(arms={"left": np.full(7, 0.1), "right": np.zeros(7)}, head=zero.head, hip=zero.hip,
+                     platform_twist=np.array([0.1, 0.0, 0.0]), hands=zero.hands)
+    for _ in range(200):  # ramped up to it, a steady command leaves as it is (and is not counted as limited)
+        sent = guard.apply(steady, q, period=period)
+    limited = guard.report.ticks_limited
+    assert guard.apply(steady, q, period=period) is steady and guard.report.ticks_limited == limited
+    stop = guard.apply(Command.zero(profile), q, period=None)  # a hold: at once, not ramped down
+    assert not np.any(stop.arms["left"]) and not np.any(stop.platform_twist)
+
+
+def test_a_rectangular_footprint_reaches_as_far_as_its_farthest_corner() -> None:
+    """The support of a rectangle in a direction: the largest projection of its corners (an independent sum)."""
+    platform = PlatformProfile(("x", "y", "yaw"), footprint=(0.334, 0.2))
+    corners = np.array([[sx * 0.334, sy * 0.2] for sx in (-1, 1) for sy in (-1, 1)])
+    for angle in np.linspace(-math.pi, math.pi, 37):
+        direction = np.array([math.cos(angle), math.sin(angle)])
+        assert platform.extent(angle) == pytest.approx(float(np.max(corners @ direction)), abs=1e-12)
+    assert PlatformProfile(("x", "y", "yaw"), radius=0.32).extent(1.0) == 0.32  # no footprint: the circle
+
+
+def test_a_prismatic_joint_takes_metres_in_a_posture(pr2: tuple[RobotProfile, NominalModel]) -> None:
+    profile, _ = pr2
+    assert {"torso_lift_joint", "base_x", "base_y"} <= profile.prismatic
+    assert profile.posture("ready")[profile.index(["torso_lift_joint"])[0]] == pytest.approx(0.2)
+    assert profile.posture("ready")[profile.index(["head_tilt_joint"])[0]] == pytest.approx(math.radians(40.0))
+
+
+def test_the_counter_edge_is_found_past_an_arm_before_it() -> None:
+    """Edge pixels on a line, a third of them replaced by a hand's outline 20-60 px above: the line within
+    0.3 px and 0.1 deg; with no hand, exactly the Huber fit (what ARMAR-III's runs have always used)."""
+    x = np.arange(4.0, 636.0, 4.0)
+    edge = np.column_stack((x, 300.0 + 0.12 * x))
+    clean = _edge_line(edge, 25)
+    assert clean is not None
+    np.testing.assert_array_equal(clean[0], _fit(edge)[0])
+    occluded = edge.copy()
+    hand = (x > 380) & (x < 600)
+    occluded[hand, 1] -= 20.0 + 40.0 * np.sin((x[hand] - 380) / 220 * math.pi)
+    assert np.mean(hand) > 0.3
+    line = _edge_line(occluded, 25)
+    assert line is not None
+    (vx, vy), origin = line
+    assert abs(math.degrees(math.atan2(vy, vx)) - math.degrees(math.atan2(0.12, 1.0))) < 0.1
+    assert abs(origin[1] - (300.0 + 0.12 * origin[0])) < 0.3
+    huber = _fit(occluded)[0]
+    assert abs(math.degrees(math.atan2(huber[1], huber[0]) - math.atan2(0.12, 1.0))) > 1.0  # what it fixes
+
+
+def test_each_robot_is_taught_where_its_arms_reach_the_designed_poses(nominal: NominalModel) -> None:
+    """ARMAR-III where it always stood (0.05 m); PR2 farther back, and from there its nominal IK reaches every
+    designed wok pose with the teaching margin."""
+    from dualservo.controller_settings import ControllerSettings
+    from dualservo.experiments.scenario import TEACHING_MARGIN_DEG
+    from dualservo.experiments.wok import WOK_AT
+    from dualservo.geometry import planar_pose
+    from dualservo.sim.settings import CounterSettings
+
+    wok = SCENARIOS["wok"]
+    assert wok.teaching_scene(nominal.profile)["scene.robot.pose"] == [0.05, 0.0, 0.0]
+    pr2 = load_profile("pr2")
+    x = wok.teaching_scene(pr2)["scene.robot.pose"][0]
+    assert x < 0.05 - (pr2.platform.radius - nominal.profile.platform.radius) + 1e-9
+    model = NominalModel(pr2)
+    _, design = wok.teaching_design(ControllerSettings())
+    T_platform_wok = np.linalg.inv(planar_pose(x, 0.0, 0.0)) @ planar_pose(*WOK_AT, 0.0, CounterSettings().height)
+    for side in SIDES:
+        arm = ArmReach(model, side, TEACHING_MARGIN_DEG)
+        for T in design[side]:
+            assert arm.solve(T_platform_wok @ T, pr2.posture("ready")).within(0.002, math.radians(1.0))
+
+
+@pytest.mark.slow
+def test_pr2_grasps_and_lifts_the_wok_it_was_taught_on() -> None:
+    """The whole wok on PR2, end to end from pixels (dev seed 0, taught on the robot first): both handles held,
+    lifted at least 8 cm, not tilted."""
+    from dualservo.evaluation.spec import TrialSpec
+    from dualservo.evaluation.trial import run_trial
+
+    result = run_trial(TrialSpec("wok", 0, robot="pr2", teach=True))
+    metrics = result["metrics"]
+    assert metrics["success"], metrics["failure"]
+    assert all(held["fingers"] and held["thumb"] for held in metrics["handles_held"].values())
+    assert metrics["lift_height_mm"] >= 80.0
