@@ -19,7 +19,7 @@ from scipy.spatial.transform import Rotation
 import dualservo.sim  # noqa: F401  (picks the OpenGL platform before mujoco loads)
 from dualservo.experiments.pour import CARTON_HAND, CUP_HAND, hand_pose
 from dualservo.experiments.scenarios import SCENARIOS
-from dualservo.robot import SIDES, Command
+from dualservo.robot import SIDES, Command, load_profile
 from dualservo.settings import load_settings
 from dualservo.sim import SimBackend, SimTruth
 from dualservo.sim.guide import TeachingGuide
@@ -30,7 +30,7 @@ CASES = (("cup", "left", CUP_HAND), ("carton", "right", CARTON_HAND),
 
 def shift(name: str, side: str, hand: dict[str, float], seed: int = 424) -> str:
     scenario = SCENARIOS["pour"]
-    backend = SimBackend(load_settings(overrides={**scenario.teaching_scene(), "seed": seed},
+    backend = SimBackend(load_settings(overrides={**scenario.teaching_scene(load_profile("armar3")), "seed": seed},
                                        defaults=scenario.scene()))
     guide, truth = TeachingGuide(backend), SimTruth(backend)
     site = backend.model.site(backend.profile.arms[side].tcp_frame).id  # type: ignore[index]

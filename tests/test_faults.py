@@ -8,11 +8,11 @@ import pytest
 
 from dualservo.errors import SettingsError
 from dualservo.experiments.scenarios import SCENARIOS
-from dualservo.robot import SIDES, Command, RobotProfile
+from dualservo.robot import SIDES, Command, RobotProfile, load_profile
 from dualservo.settings import load_settings
 from dualservo.sim import SimBackend, SimTruth
 
-WOK_LAYOUT = SCENARIOS["wok"].teaching_scene()  # the robot before the counter
+WOK_LAYOUT = SCENARIOS["wok"].teaching_scene(load_profile("armar3"))  # the robot before the counter
 
 
 def _backend(profile: RobotProfile, *faults: dict, seed: int = 5, **overrides: object) -> SimBackend:

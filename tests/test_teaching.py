@@ -15,6 +15,7 @@ from scipy.spatial.transform import Rotation
 
 from dualservo.experiments.scenarios import SCENARIOS
 from dualservo.experiments.teaching import teach_scenario
+from dualservo.robot import load_profile
 from dualservo.settings import load_settings
 from dualservo.tasks.poses import load_task
 
@@ -25,7 +26,7 @@ def test_re_teaching_the_wok_reproduces_the_shipped_file(tmp_path: object) -> No
     shipped = load_task("wok", "armar3")
     seed = int(re.search(r"robot seed (\d+)", shipped.taught).group(1))  # type: ignore[union-attr]
     scenario = SCENARIOS["wok"]
-    settings = load_settings(overrides={**scenario.teaching_scene(), "seed": seed})
+    settings = load_settings(overrides={**scenario.teaching_scene(load_profile("armar3")), "seed": seed})
     taught, _, report = teach_scenario(scenario, settings, Path(str(tmp_path)) / "wok.toml")
     print("\n" + report)
     for side in ("left", "right"):
@@ -148,7 +149,8 @@ def test_teaching_the_pour_measures_how_each_object_sits_in_the_closed_hand(monk
     shipped = load_task("pour", "armar3")
     seed = int(re.search(r"robot seed (\d+)", shipped.taught).group(1))  # type: ignore[union-attr]
     scenario = SCENARIOS["pour"]
-    settings = load_settings(overrides={"seed": seed}, defaults=scenario.teaching_scene())  # as `dualservo teach`
+    layout = scenario.teaching_scene(load_profile("armar3"))
+    settings = load_settings(overrides={"seed": seed}, defaults=layout)  # as `dualservo teach`
     taught, _, report = teach_scenario(scenario, settings, Path(str(tmp_path)) / "pour.toml")
     print("\n" + report)
     moved = {}
