@@ -81,11 +81,12 @@ def test_a_taught_trial_teaches_with_its_calibration_and_grasps_with_what_it_tau
 
     calls: dict[str, object] = {}
 
-    def calibrate(seed: int, gap: str, folder: Path, settings_file: str | None = None) -> Path:
+    def calibrate(seed: int, gap: str, folder: Path, settings_file: str | None = None,
+                  robot: str | None = None) -> Path:
         return folder / f"head{seed}.toml"
 
     def teach(scenario: str, seed: int, gap: str, folder: Path, settings_file: str | None = None,
-              calibration: Path | None = None, mode: str = "servo") -> Path:
+              calibration: Path | None = None, mode: str = "servo", robot: str | None = None) -> Path:
         calls["teach"] = (scenario, seed, gap, calibration, mode)
         return folder / f"taught{seed}.toml"
 

@@ -38,7 +38,7 @@ from dualservo.tasks.poses import HandPoses, RelativePose, TaughtTask
 from dualservo.tasks.teach import LookTask
 
 # The person: moves one hand so that its true TCP sits at a pose given relative to its (true) object.
-Guide = Callable[[Side, np.ndarray], None]
+Guide = Callable[[Side, np.ndarray, bool], None]  # (hand, T_object_tcp, a pose to be taught: reach it exactly)
 # The person again: holds the objects still (where they are on entry) while the hands let go of them.
 Steady = Callable[[], contextlib.AbstractContextManager[None]]
 
@@ -147,7 +147,7 @@ def teach(session: TeachingSession, guide: Guide, design: dict[Side, tuple[np.nd
     measured: dict[str, dict[Side, np.ndarray]] = {}
     for stage in ("pre", "grasp"):
         for side in SIDES:
-            guide(side, design[side][0 if stage == "pre" else 1])
+            guide(side, design[side][0 if stage == "pre" else 1], True)
         session.run(0.6)  # the arms settle where the person let go
         measured[stage] = session.measure(objects_W).relative
     # Where the grasp centre sits in the platform frame: the approach reproduces the teaching geometry.
@@ -164,7 +164,7 @@ def teach(session: TeachingSession, guide: Guide, design: dict[Side, tuple[np.nd
         with steady():
             session.close_hands(0.0, seconds=1.0)
             for side in SIDES:
-                guide(side, design[side][0])
+                guide(side, design[side][0], False)  # the hands taken away, as far as they go (a cup may roll)
             session.run(0.6)
         after_W = session.relocate(search)
         in_hand = {side: RelativePose.from_matrix(np.linalg.solve(after_W[session.objects[side]], closed_W[side]))

@@ -26,8 +26,8 @@ def teach_scenario(scenario: Scenario, settings: Settings, out: Path | None) -> 
         nominal = NominalModel(backend.profile)
         guide = TeachingGuide(backend)
 
-        def place(side: Side, T_object_tcp: np.ndarray) -> None:
-            guide.move_hand(side, guide.object_pose(objects[side]) @ T_object_tcp)
+        def place(side: Side, T_object_tcp: np.ndarray, exact: bool) -> None:
+            guide.move_hand(side, guide.object_pose(objects[side]) @ T_object_tcp, exact=exact)
 
         session = TeachingSession(backend, nominal, settings.controller, objects,
                                   load_head_eye(nominal, settings.perception.calibration))

@@ -34,17 +34,18 @@ class TeachingGuide:
         """The object's true pose T_kitchen_object (4, 4)."""
         return self.truth.T_kitchen_object(name)
 
-    def move_hand(self, side: Side, T_kitchen_tcp: np.ndarray, iterations: int = 200) -> float:
+    def move_hand(self, side: Side, T_kitchen_tcp: np.ndarray, iterations: int = 200, exact: bool = True) -> float:
         """Move the true arm so that the true TCP reaches ``T_kitchen_tcp``; returns the miss [m].
 
-        The person starts from where the arm is; if the arm gets stuck on the way (a joint at its limit), from
-        the profile's ``ready`` posture, as a person would lead the arm round. A pose the arm cannot reach is
-        an error that says by how much it missed.
+        The person starts from where the arm is. ``exact`` (a pose to be taught): if the arm gets stuck on the
+        way (a joint at its limit), again from the profile's ``ready`` posture, as a person would lead the arm
+        round, and a pose it still cannot reach is an error that says by how much it missed. Otherwise (taking
+        the hand away) as far as it goes.
         """
         b = self.backend
         joints = b.profile.index(b.profile.arms[side].joints)
         starts = [np.array(b.data.qpos[b._qpos[joints]])]
-        if "ready" in b.profile.postures:
+        if exact and "ready" in b.profile.postures:
             starts.append(b.profile.posture("ready")[joints])
         best: tuple[float, np.ndarray] | None = None
         for start in starts:
@@ -54,7 +55,7 @@ class TeachingGuide:
             if miss < 1e-3:
                 break
         assert best is not None
-        if best[0] > 5e-3:
+        if exact and best[0] > 5e-3:
             raise ModelError(f"the teaching guide cannot put the {side} hand where the task wants it: "
                              f"{best[0] * 1e3:.0f} mm short (out of the arm's reach from here)")
         self.operator.place_robot_true(best[1], joints)
