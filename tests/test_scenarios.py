@@ -13,13 +13,17 @@ from dualservo.evaluation.trial import run_trial, trial_settings
 from dualservo.experiments.report import run_and_report
 from dualservo.experiments.runner import TIMING_KEYS, execute, prepare
 from dualservo.experiments.scenarios import SCENARIOS
+from dualservo.robot.profile import available_robots
+from dualservo.settings import load_settings
+from dualservo.tasks.poses import shipped_task
 
 PROMISED = {"success", "failure", "failure_phase", "mode", "tcp_error_mm", "grasp_error", "lift_height_mm",
             "phase_durations_s", "sim_time_s", "wall_time_s", "realtime_factor", "seed", "gap"}
 
 
-def _first_ticks(name: str, seed: int, ticks: int) -> list[np.ndarray]:
-    run = prepare(SCENARIOS[name], seed=seed)
+def _first_ticks(name: str, seed: int, ticks: int, robot: str = "armar3") -> list[np.ndarray]:
+    scenario = SCENARIOS[name]
+    run = prepare(scenario, load_settings(overrides={**scenario.scene(), "seed": seed, "robot": robot}))
     commands = []
 
     def on_tick(run: object, record: object) -> None:
@@ -34,12 +38,17 @@ def _first_ticks(name: str, seed: int, ticks: int) -> list[np.ndarray]:
     return commands
 
 
-@pytest.mark.parametrize("name", sorted(SCENARIOS))
-def test_a_seed_gives_the_same_run_twice(name: str) -> None:
-    a, b = _first_ticks(name, 5, 250), _first_ticks(name, 5, 250)
+# every scenario on every robot that has its poses shipped (the pour is not designed for PR2)
+SHIPPED = [(name, robot) for robot in available_robots() for name in sorted(SCENARIOS)
+           if shipped_task(SCENARIOS[name].task_file, robot).is_file()]
+
+
+@pytest.mark.parametrize(("name", "robot"), SHIPPED)
+def test_a_seed_gives_the_same_run_twice(name: str, robot: str) -> None:
+    a, b = _first_ticks(name, 5, 250, robot), _first_ticks(name, 5, 250, robot)
     assert all(np.all(np.isfinite(x)) for x in a)
     assert all(np.array_equal(x, y) for x, y in zip(a, b, strict=True))
-    c = _first_ticks(name, 6, 250)
+    c = _first_ticks(name, 6, 250, robot)
     assert not all(np.array_equal(x, y) for x, y in zip(a, c, strict=True))
 
 
