@@ -115,11 +115,13 @@ def test_the_counter_edge_is_found_past_an_arm_before_it() -> None:
     assert abs(math.degrees(math.atan2(huber[1], huber[0]) - math.atan2(0.12, 1.0))) > 1.0  # what it fixes
 
 
+TEACHING_MARGIN_DEG = 15.0  # [deg] every arm joint this far inside its limits, room for the run's jitter
+
+
 def test_each_robot_is_taught_where_its_arms_reach_the_designed_poses(nominal: NominalModel) -> None:
-    """ARMAR-III where it always stood (0.05 m); PR2 farther back, and from there its nominal IK reaches every
-    designed wok pose with the teaching margin."""
+    """ARMAR-III where it always stood (0.05 m); PR2 farther back (its larger footprint), and from there its
+    nominal IK reaches every designed wok pose with 15 deg joint margins."""
     from dualservo.controller_settings import ControllerSettings
-    from dualservo.experiments.scenario import TEACHING_MARGIN_DEG
     from dualservo.experiments.wok import WOK_AT
     from dualservo.geometry import planar_pose
     from dualservo.sim.settings import CounterSettings

@@ -31,8 +31,7 @@ from dualservo.experiments.scenario import Scenario, register, standing_x
 from dualservo.gaze import AttentionPlanner, FixationIK, GazeSearch
 from dualservo.geometry import planar_pose, transform
 from dualservo.model import NominalModel
-from dualservo.robot.profile import SIDES, RobotProfile, Side
-from dualservo.sim.settings import CounterSettings
+from dualservo.robot.profile import RobotProfile, Side
 from dualservo.tasks.base import Task
 from dualservo.tasks.bimanual import BimanualGrasp
 from dualservo.tasks.decoupled import DecoupledPour
@@ -117,11 +116,7 @@ class PourScenario(Scenario):
 
     def teaching_scene(self, profile: RobotProfile) -> Mapping[str, Any]:
         # the carton full, as it will be carried: its weight shapes how closing the fingers moves it in the hand
-        objects, design = self.teaching_design(ControllerSettings())
-        at = {"cup": CUP_AT, "carton": CARTON_AT}
-        targets = {side: [planar_pose(*at[objects[side]], 0.0, CounterSettings().height) @ T for T in design[side]]
-                   for side in SIDES}
-        return {"scene.robot.pose": [standing_x(profile, targets, ROBOT_AT[1]), ROBOT_AT[1], 0.0],
+        return {"scene.robot.pose": [standing_x(profile.platform), ROBOT_AT[1], 0.0],
                 "scene.robot.posture": "tucked",
                 "scene.objects": {"cup": {"position": list(CUP_AT)}, "carton": {"position": list(CARTON_AT)}},
                 "scene.juice": {},

@@ -14,36 +14,19 @@ import numpy as np
 
 from dualservo.controller_settings import ControllerSettings
 from dualservo.gaze import FixationIK
-from dualservo.geometry import planar_pose
 from dualservo.model import NominalModel
-from dualservo.robot.profile import RobotProfile, Side
+from dualservo.robot.profile import PlatformProfile, RobotProfile, Side
 from dualservo.sim.settings import CounterSettings
 from dualservo.tasks.base import Task
 from dualservo.tasks.poses import TaughtTask
 
-COUNTER_CLEARANCE = 0.03  # [m] from the platform's footprint to the counter's front where a robot is taught
-TEACHING_MARGIN_DEG = 15.0  # [deg] every arm joint this far inside its limits at the taught poses (room for jitter)
-BACK_OFF_STEP, BACK_OFF_STEPS = 0.02, 15  # [m], how often: the robot steps back until its arms reach comfortably
+COUNTER_CLEARANCE = 0.03  # [m] from the circle round the platform's footprint to the counter's front when taught
 
 
-def standing_x(profile: RobotProfile, targets: Mapping[Side, list[np.ndarray]], y: float = 0.0) -> float:
-    """Where a robot is taught (the kitchen x of its platform's centre, facing +x): as near the counter as the
-    circle round its footprint allows, then back in 2 cm steps until its nominal IK reaches every taught pose
-    ``targets`` (kitchen frame) with each joint ``TEACHING_MARGIN_DEG`` inside its limits. ARMAR-III stands at
-    0.05 m, where it always stood; PR2, whose level gripper cannot come near its chest, farther back."""
-    from dualservo.tasks.reach import ArmReach
-
-    nominal = NominalModel(profile)
-    arms = {side: ArmReach(nominal, side, TEACHING_MARGIN_DEG) for side in targets}
-    seed = profile.posture("ready") if "ready" in profile.postures else np.zeros(profile.nq)
-    closest = round(CounterSettings().front_x - COUNTER_CLEARANCE - profile.platform.radius, 4)
-    for step in range(BACK_OFF_STEPS):
-        x = round(closest - step * BACK_OFF_STEP, 4)
-        T_platform_kitchen = np.linalg.inv(planar_pose(x, y, 0.0))
-        if all(arms[side].solve(T_platform_kitchen @ T, seed).within(0.002, np.radians(1.0))
-               for side, poses in targets.items() for T in poses):
-            return x
-    return closest
+def standing_x(platform: PlatformProfile) -> float:
+    """Where a robot is taught (the kitchen x of its platform's centre, facing +x): the circle round its footprint
+    just clear of the counter, so that a larger robot stands farther back (ARMAR-III at 0.05 m, PR2 at -0.10 m)."""
+    return round(CounterSettings().front_x - COUNTER_CLEARANCE - platform.radius, 4)
 
 
 class Scenario(ABC):

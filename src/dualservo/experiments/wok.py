@@ -17,10 +17,8 @@ import numpy as np
 from dualservo.controller_settings import ControllerSettings
 from dualservo.experiments.scenario import Scenario, register, standing_x
 from dualservo.gaze import AttentionPlanner, FixationIK, GazeSearch
-from dualservo.geometry import planar_pose
 from dualservo.model import NominalModel
 from dualservo.robot.profile import SIDES, RobotProfile, Side
-from dualservo.sim.settings import CounterSettings
 from dualservo.tasks.approach import PlatformApproach
 from dualservo.tasks.base import Task
 from dualservo.tasks.bimanual import BimanualGrasp
@@ -51,10 +49,7 @@ class WokScenario(Scenario):
         }
 
     def teaching_scene(self, profile: RobotProfile) -> Mapping[str, Any]:
-        T_kitchen_wok = planar_pose(WOK_AT[0], WOK_AT[1], 0.0, CounterSettings().height)
-        _, design = self.teaching_design(ControllerSettings())
-        targets = {side: [T_kitchen_wok @ T for T in design[side]] for side in SIDES}
-        return {"scene.robot.pose": [standing_x(profile, targets), 0.0, 0.0], "scene.robot.posture": "tucked",
+        return {"scene.robot.pose": [standing_x(profile.platform), 0.0, 0.0], "scene.robot.posture": "tucked",
                 "scene.objects": {"wok": {"position": list(WOK_AT)}},
                 # the wok is found by looking over the counter in front of the robot, as during servoing
                 "gaze.search": {"x": [0.5, 0.8], "y": [-0.2, 0.2], "z": 0.95, "columns": 3, "rows": 2}}

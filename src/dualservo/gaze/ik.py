@@ -65,7 +65,6 @@ class FixationIK:
         """Whether the fixation joints turn the cameras against each other (ARMAR-III's eye pans) or carry both
         alike (a pan-tilt head)."""
         q = self._state.q.copy()
-        self._state.update(q)
         before = self._state.T(self.head_eye.eyes["left"].link_frame, self.head_eye.eyes["right"].link_frame)
         for joint in self.eyes:
             moved = q.copy()
