@@ -132,7 +132,7 @@ def test_each_robot_is_taught_where_its_arms_reach_the_designed_poses(nominal: N
     x = wok.teaching_scene(pr2)["scene.robot.pose"][0]
     assert x < 0.05 - (pr2.platform.radius - nominal.profile.platform.radius) + 1e-9
     model = NominalModel(pr2)
-    _, design = wok.teaching_design(ControllerSettings())
+    _, design = wok.teaching_design(ControllerSettings(), pr2)
     T_platform_wok = np.linalg.inv(planar_pose(x, 0.0, 0.0)) @ planar_pose(*WOK_AT, 0.0, CounterSettings().height)
     for side in SIDES:
         arm = ArmReach(model, side, TEACHING_MARGIN_DEG)
@@ -152,3 +152,69 @@ def test_pr2_grasps_and_lifts_the_wok_it_was_taught_on() -> None:
     assert metrics["success"], metrics["failure"]
     assert all(held["fingers"] and held["thumb"] for held in metrics["handles_held"].values())
     assert metrics["lift_height_mm"] >= 80.0
+
+
+@pytest.mark.parametrize("robot", ["armar3", "pr2"])
+def test_at_each_designed_wok_grasp_the_arms_stay_clear_of_the_counter(robot: str) -> None:
+    """Each robot's nominal IK at its designed wok grasps (the hands open), placed in the gap-free simulation where
+    it is taught: the jaws 1 cm or more from the counter, every other arm link 3 cm, by MuJoCo's geom distance (PR2's
+    level hand put its forearm 1 cm from the counter's edge, 4 mm for its lower jaw; its handle pitch keeps them
+    clear)."""
+    import mujoco
+
+    from dualservo.controller_settings import ControllerSettings
+    from dualservo.experiments.wok import WOK_AT
+    from dualservo.geometry import planar_pose
+    from dualservo.settings import load_settings
+    from dualservo.sim import SimBackend
+    from dualservo.sim.operator import SimOperator
+
+    profile = load_profile(robot)
+    wok = SCENARIOS["wok"]
+    scene = wok.teaching_scene(profile)
+    settings = load_settings(overrides={**scene, "robot": robot, "sim.gap.preset": "off", "scene.objects": {}})
+    with SimBackend(settings) as backend:
+        model = NominalModel(backend.profile)
+        q = profile.posture("ready")
+        platform = profile.index(profile.platform.joints)
+        q[platform] = backend.read().q[platform]
+        T_platform_wok = (np.linalg.inv(planar_pose(scene["scene.robot.pose"][0], 0.0, 0.0))
+                          @ planar_pose(*WOK_AT, 0.0, settings.scene.counter.height))
+        _, design = wok.teaching_design(ControllerSettings(), profile)
+        for side in SIDES:
+            arm = ArmReach(model, side, 5.0, iterations=200)
+            assert arm.solve(T_platform_wok @ design[side][1], q).within(0.002, math.radians(1.0))
+            q[arm.columns] = arm.state.q[arm.columns]
+            hand = profile.index(profile.arms[side].hand_joints)
+            q[hand] = np.radians(profile.arms[side].hand_open_deg)
+        SimOperator(backend).place_robot(q)
+        m, d = backend.model, backend.data
+        mujoco.mj_forward(m, d)
+        counter = [m.geom(name).id for name in ("counter_top", "counter_cabinet")]
+        arm_links = {link for side in SIDES for link in _arm_links(m, profile, side)}
+        clearance: dict[str, float] = {}
+        for g in range(m.ngeom):
+            if m.geom_bodyid[g] in arm_links and m.geom_contype[g] | m.geom_conaffinity[g]:
+                body = m.body(m.geom_bodyid[g]).name
+                nearest = min(mujoco.mj_geomDistance(m, d, g, c, 0.2, None) for c in counter)
+                clearance[body] = min(clearance.get(body, np.inf), nearest)
+    jaws = {link for side in SIDES for links in profile.arms[side].jaw_links for link in links}
+    close = {body: round(value * 1e3, 1) for body, value in clearance.items()
+             if value < (0.01 if body in jaws else 0.03)}
+    assert not close, f"{robot}: links nearer the counter [mm] than 10 (jaws) or 30 (the rest): {close}"
+
+
+def _arm_links(m: object, profile: RobotProfile, side: str) -> set[int]:
+    """Bodies of one arm in the simulation: the first arm joint's body and all below it."""
+    import mujoco
+
+    assert isinstance(m, mujoco.MjModel)
+    root = m.jnt_bodyid[m.joint(profile.arms[side].joints[0]).id]
+    links = {int(root)}
+    for body in range(m.nbody):
+        parent = body
+        while parent > 0 and parent not in links:
+            parent = int(m.body_parentid[parent])
+        if parent in links:
+            links.add(body)
+    return links

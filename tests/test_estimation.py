@@ -237,6 +237,61 @@ def test_a_steadily_moving_object_gets_its_velocity() -> None:
     assert np.linalg.norm(estimate.velocity - velocity) < 0.01
 
 
+def _wok_view(offset: tuple[float, float, float], quality: float = 0.9) -> ObjectObservation:
+    """A wok seen at (0.6, 0, 0.97) + ``offset`` [m], with its two handles 0.2 m to either side."""
+    T = np.eye(4)
+    T[:3, 3] = np.array([0.6, 0.0, 0.97]) + offset
+    handles = {"handle_left": T[:3, 3] + [0.0, 0.2, 0.0], "handle_right": T[:3, 3] + [0.0, -0.2, 0.0]}
+    return ObjectObservation("wok", T, handles, quality=quality)
+
+
+def test_a_view_a_hand_may_hide_moves_no_track_but_counts_as_a_sighting() -> None:
+    """After 10 clear views: hidden views 18 mm off (a jaw over a handle's tip, as PR2's) leave the pose where it
+    was, keep the track fresh and raise no contradiction; hidden views 6 cm off are contradictions, and no run of
+    them restarts the track; a clear view moves it again."""
+    tracker = ObjectTracker("wok", EstimationSettings())
+    for k in range(10):
+        assert tracker.observe(_wok_view((0.0, 0.0, 0.0)), k / 30)
+    for k in range(10, 40):
+        assert not tracker.observe(_wok_view((-0.012, -0.006, 0.012)), k / 30, hidden=True)
+    estimate = tracker.estimate(40 / 30)
+    assert estimate is not None
+    assert np.linalg.norm(estimate.position - [0.6, 0.0, 0.97]) < 1e-9
+    assert estimate.age < 0.04 and estimate.misses == 0 and estimate.contradictions == 0
+    assert set(estimate.parts) == {"handle_left", "handle_right"}
+    assert np.allclose(estimate.parts["handle_left"], [0.6, 0.2, 0.97])
+    settings = EstimationSettings()
+    for k in range(40, 40 + 2 * settings.outlier_run):
+        assert not tracker.observe(_wok_view((0.06, 0.0, 0.0)), k / 30, hidden=True)
+    estimate = tracker.estimate((40 + 2 * settings.outlier_run) / 30)
+    assert estimate is not None and estimate.contradictions == 2 * settings.outlier_run
+    assert np.linalg.norm(estimate.position - [0.6, 0.0, 0.97]) < 1e-9
+    assert tracker.observe(_wok_view((0.01, 0.0, 0.0)), 3.0)  # a clear view within the gate is used again
+    estimate = tracker.estimate(3.0)
+    assert estimate is not None and estimate.contradictions == 0 and estimate.position[0] > 0.6
+
+
+def test_a_hand_near_a_part_hides_the_object_unless_it_carries_it(profile: RobotProfile,
+                                                                    nominal: NominalModel) -> None:
+    """The estimator's judgement, from the hands' estimates and the track's parts (oracle: distances computed
+    here): hidden within ``occlusion_radius`` of either handle, not beyond it, not when the object is carried."""
+    from dualservo.estimation import StateEstimator
+
+    estimator = StateEstimator(nominal, EstimationSettings(), ["wok"])
+    state = nominal.state(profile.posture("ready"))
+    hands = {side: state.T_world(profile.arms[side].tcp_frame)[:3, 3] for side in SIDES}
+    radius = EstimationSettings().occlusion_radius
+    for gap, hidden in ((0.5 * radius, True), (1.5 * radius, False)):
+        estimator.forget("wok")
+        T = np.eye(4)
+        T[:3, 3] = hands["left"] + [gap, -0.2, 0.0]  # the left handle `gap` ahead of the left hand
+        handles = {"handle_left": T[:3, 3] + [0.0, 0.2, 0.0], "handle_right": T[:3, 3] + [0.0, -0.2, 0.0]}
+        assert min(np.linalg.norm(hands[side] - p) for side in SIDES for p in handles.values()) == pytest.approx(gap)
+        estimator.objects["wok"].observe(ObjectObservation("wok", T, handles, quality=0.9), 0.0)
+        assert estimator._hidden("wok", state, ()) is hidden
+        assert estimator._hidden("wok", state, ("wok",)) is False
+
+
 def test_a_rigid_fit_recovers_the_motion_of_the_balls() -> None:
     """Oracle: the rigid motion that made the points. Exact points give it back; one ball 2 mm off shows in the
     RMS residual."""

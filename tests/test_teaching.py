@@ -58,7 +58,7 @@ def test_a_trial_teaches_on_its_own_robot_in_the_teaching_layout(tmp_path: objec
     assert f"robot seed {seed}," in taught.taught
     assert np.allclose(taught.approach, shipped.approach, atol=0.02)  # the teaching layout, not the file's
     scenario = SCENARIOS["wok"]
-    _, design = scenario.teaching_design(load_settings().controller)
+    _, design = scenario.teaching_design(load_settings().controller, load_profile("armar3"))
     for side in ("left", "right"):
         for k, stage in enumerate(("pre", "grasp")):
             measured = getattr(taught.hand(side), stage).matrix

@@ -221,7 +221,7 @@ class Controller:
             self.table = percept.table
         if percept.stereo is None or capture is None:
             return percept, frozenset()
-        return percept, self.estimator.visual_update(percept, capture).hands_fixed
+        return percept, self.estimator.visual_update(percept, capture, self._carried).hands_fixed
 
     def _focus(self, wanted: list[str], estimates: Mapping[str, ObjectEstimate]) -> Focus | None:
         """Where to look (``perception.focus``): about predicted markers and objects all seen lately; None: all."""

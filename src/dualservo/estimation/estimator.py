@@ -9,7 +9,7 @@ which visual feedback it takes (the paper's, or a baseline's).
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Collection, Iterable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -60,10 +60,11 @@ class StateEstimator:
         """The objects to perceive in the next frame (``objects-once``: only those not yet located)."""
         return [name for name, tracker in self.objects.items() if self.mode.objects_tracked or not tracker.seen]
 
-    def visual_update(self, percept: Percept, capture: KinematicState) -> VisualUpdate:
+    def visual_update(self, percept: Percept, capture: KinematicState, carried: Collection[str] = ()) -> VisualUpdate:
         """Allocate the frame's markers to hands (IV-B), fix the hands' offsets (eq. 1), track objects.
 
-        ``capture`` is the kinematic state of the frame's capture readings.
+        ``capture`` is the kinematic state of the frame's capture readings; ``carried``: the objects held in the
+        hands now (a view of one is not taken as hidden by them).
         """
         predicted = {side: hand.predicted_marker(capture) for side, hand in self.hands.items()}
         detections = [m.position for m in percept.markers if m.colour == 0] if self.mode.hand_fixes else []
@@ -79,9 +80,21 @@ class StateEstimator:
         self.held_views.update(percept.held)
         used = set()
         for name, observation in percept.objects.items():
-            if name in self.objects and self.objects[name].observe(observation, percept.capture_time):
+            if name in self.objects and self.objects[name].observe(observation, percept.capture_time,
+                                                                  self._hidden(name, capture, carried)):
                 used.add(name)
         return VisualUpdate(percept.capture_time, allocation, frozenset(allocation.assigned), frozenset(used))
+
+    def _hidden(self, name: str, capture: KinematicState, carried: Collection[str]) -> bool:
+        """Whether a hand may hide part of object ``name`` in a frame captured at ``capture``: a hand not carrying
+        it within ``occlusion_radius`` of one of its parts as last seen (its position if it has none)."""
+        radius = self.settings.occlusion_radius
+        track = self.objects[name].estimate(0.0)
+        if radius <= 0 or name in carried or track is None:
+            return False
+        parts = list(track.parts.values()) or [track.position]
+        return any(np.linalg.norm(hand.estimate(capture).position - part) < radius
+                   for hand in self.hands.values() for part in parts)
 
     def _pose_markers(self, hand: HandEstimator, capture: KinematicState, marker: np.ndarray,
                       percept: Percept) -> np.ndarray | None:

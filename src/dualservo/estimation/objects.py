@@ -8,6 +8,8 @@ how uncertain.
 An observation far from the track's prediction is held back as an outlier (a
 hand hiding half a handle can make a wrong pose fit well); only if several such
 observations in a row agree with each other does the track restart from them.
+A view taken while a hand may hide the object (the estimator decides: a free
+hand near one of its parts) never moves the track; only its disagreement counts.
 """
 
 from __future__ import annotations
@@ -34,7 +36,8 @@ class ObjectEstimate:
     age: float  # [s] since then
     sigma: float  # [m] position uncertainty
     misses: int = 0  # frames in a row that looked for it and did not see it where predicted
-    parts: dict[str, np.ndarray] = field(default_factory=dict)  # last observed part positions (not predicted)
+    # every part seen in this track (a handle, ...), where the track puts it now [m]; a hand may hide one
+    parts: dict[str, np.ndarray] = field(default_factory=dict)
     contradictions: int = 0  # frames since the last used one that saw it elsewhere (outliers): it may have moved
 
     def __post_init__(self) -> None:
@@ -72,24 +75,42 @@ class ObjectTracker:
         self.name = name
         self.settings = settings
         self._history: deque[tuple[float, np.ndarray, float]] = deque()  # (time, pose, residual)
-        self._parts: dict[str, np.ndarray] = {}
+        self._parts: dict[str, np.ndarray] = {}  # part -> (3,) in the object's frame, as last seen
         self._outliers: list[tuple[float, np.ndarray]] = []
         self.rejected = 0
         self.misses = 0
         self._fitted: _Motion | None = None  # cleared by new observations
+        self._confirmed = -np.inf  # capture time of the last hidden view that agreed with the track [s]
 
     @property
     def seen(self) -> bool:
         return bool(self._history)
 
-    def observe(self, observation: ObjectObservation, capture_time: float) -> bool:
+    def observe(self, observation: ObjectObservation, capture_time: float, hidden: bool = False) -> bool:
         """Take an observation; returns whether it was used (complete and good enough).
 
         A frame that looked for the object and did not use it counts as a miss; a used one ends the run.
+        ``hidden``: a hand may hide part of the object in this view, which then only tells whether it disagrees
+        with the track (neither a use nor a miss).
         """
+        if hidden and self._history:
+            self._contradicts(observation, capture_time)
+            return False
         used = self._take(observation, capture_time)
         self.misses = 0 if used else self.misses + 1
         return used
+
+    def _contradicts(self, observation: ObjectObservation, capture_time: float) -> None:
+        """A hidden view far from the track counts as an outlier (it never restarts the track); one near it
+        ends a run of outliers, as a used view would."""
+        if observation.T_world_object is None or observation.quality < self.settings.object_min_quality:
+            return
+        if self._consistent(np.array(observation.T_world_object), capture_time):
+            self._outliers.clear()
+            self._confirmed = capture_time  # seen where tracked: as fresh as a used view, though it moves nothing
+        else:
+            self.rejected += 1
+            self._outliers.append((capture_time, np.array(observation.T_world_object)))
 
     def _take(self, observation: ObjectObservation, capture_time: float) -> bool:
         if observation.T_world_object is None or observation.quality < self.settings.object_min_quality:
@@ -103,13 +124,15 @@ class ObjectTracker:
             if not self._outliers_agree():
                 return False
             self._history.clear()  # the object really is elsewhere now: start over from the outliers
+            self._parts.clear()
+            self._confirmed = -np.inf
             self._fitted = None
             for t, pose in self._outliers[:-1]:
                 self._history.append((t, pose, observation.residual_px))
         self._outliers.clear()
         self._fitted = None
         self._history.append((capture_time, np.array(observation.T_world_object), observation.residual_px))
-        self._parts = {k: np.array(v) for k, v in observation.parts.items()}
+        self._parts.update({k: np.linalg.solve(T, np.r_[v, 1.0])[:3] for k, v in observation.parts.items()})
         while self._history and self._history[0][0] < capture_time - self.settings.object_window_s:
             self._history.popleft()
         return True
@@ -136,14 +159,16 @@ class ObjectTracker:
         if self._fitted is None:
             self._fitted = self._fit(last_time, last_pose)
         motion = self._fitted
-        age = max(time - last_time, 0.0)
-        horizon = min(age, self.settings.max_prediction_s)
+        seen = max(last_time, self._confirmed)  # a hidden view that agreed counts as a sighting
+        age = max(time - seen, 0.0)
+        horizon = min(max(time - last_time, 0.0), self.settings.max_prediction_s)
         # a standing object has the same pose at any time
         T = motion.still_pose if motion.still_pose is not None else _predicted(last_pose, motion, horizon)
         # Uncertainty: the observation's, plus half the distance extrapolated, plus growth once stale.
-        sigma = self.settings.visual_sigma + 0.5 * motion.speed * horizon + (age - horizon) * 0.05
-        return ObjectEstimate(self.name, T, motion.velocity, motion.yaw_rate, last_time, age, sigma, self.misses,
-                              dict(self._parts), len(self._outliers))
+        sigma = self.settings.visual_sigma + 0.5 * motion.speed * horizon + max(age - horizon, 0.0) * 0.05
+        parts = {k: T[:3, :3] @ p + T[:3, 3] for k, p in self._parts.items()}
+        return ObjectEstimate(self.name, T, motion.velocity, motion.yaw_rate, seen, age, sigma, self.misses,
+                              parts, len(self._outliers))
 
     def _fit(self, last_time: float, last_pose: np.ndarray) -> _Motion:
         velocity, yaw_rate, anchor, anchor_yaw = self._least_squares(last_time, last_pose)

@@ -24,6 +24,10 @@ class EstimationSettings:
     outlier_distance: float = 0.04  # [m] an observation this far from the prediction is an outlier
     outlier_yaw_deg: float = 15.0
     outlier_run: int = 15  # this many agreeing outliers in a row restart the track
+    # [m] a free hand this near one of an object's parts (its track's last seen parts, or its position) may hide
+    # them: a view then fits well and wrongly (a jaw over a wok handle's tip moved PR2's wok 18 mm), so it does not
+    # move the track; a view far off still counts as a contradiction (it may have been pushed). 0: off
+    occlusion_radius: float = 0.08
     # the orientation from vision (perception.hand_orientation = "vision", estimation/hand.py): a pose marker
     # farther than this from where the marker just seen and the hand's orientation estimate put it is not the hand's
     pose_marker_radius: float = 0.02  # [m]
@@ -36,8 +40,8 @@ class EstimationSettings:
                 raise ValueError(f"{name} must be positive")
         if self.velocity_min_observations < 3 or self.velocity_min_span_s <= 0:
             raise ValueError("velocity_min_observations must be at least 3 and velocity_min_span_s positive")
-        if self.first_fix_radius < 0:
-            raise ValueError("first_fix_radius must not be negative")
+        if self.first_fix_radius < 0 or self.occlusion_radius < 0:
+            raise ValueError("first_fix_radius and occlusion_radius must not be negative")
         if self.average_radius < 0 or self.average_fixes < 1:
             raise ValueError("average_radius must not be negative and average_fixes at least 1")
         if self.travel_sigma < 0 or self.velocity_deadband < 0 or not 0 <= self.object_min_quality <= 1:

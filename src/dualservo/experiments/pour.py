@@ -122,7 +122,7 @@ class PourScenario(Scenario):
                 "scene.juice": {},
                 "gaze.search": {"x": [0.45, 0.7], "y": [-0.3, 0.3], "z": 0.95, "columns": 3, "rows": 2}}
 
-    def teaching_design(self, settings: ControllerSettings,
+    def teaching_design(self, settings: ControllerSettings, profile: RobotProfile,
                         ) -> tuple[dict[Side, str], dict[Side, tuple[np.ndarray, np.ndarray]]]:
         objects: dict[Side, str] = {"left": "cup", "right": "carton"}
         design: dict[Side, tuple[np.ndarray, np.ndarray]] = {}

@@ -141,7 +141,7 @@ class Run:
         object, against the pose the teaching was designed for, and the robot's own FK error there."""
         if self.grasp_snapshot is None:
             return None
-        _, design = self.scenario.teaching_design(self.settings.controller)
+        _, design = self.scenario.teaching_design(self.settings.controller, self.backend.profile)
         out: dict[str, Any] = {}
         for side, shot in self.grasp_snapshot.items():
             taught = shot.T_kitchen_object @ self.taught.hand(side).grasp.matrix

@@ -45,7 +45,7 @@ class Scenario(ABC):
         """Settings overrides for teaching: the robot already where it will grasp."""
 
     @abstractmethod
-    def teaching_design(self, settings: ControllerSettings,
+    def teaching_design(self, settings: ControllerSettings, profile: RobotProfile,
                         ) -> tuple[dict[Side, str], dict[Side, tuple[np.ndarray, np.ndarray]]]:
         """(object per hand, (T_object_pre, T_object_grasp) per hand) where the teaching person puts the hands."""
 

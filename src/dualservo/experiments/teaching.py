@@ -21,8 +21,8 @@ from dualservo.teaching import TeachingSession, teach
 
 
 def teach_scenario(scenario: Scenario, settings: Settings, out: Path | None) -> tuple[TaughtTask, Path, str]:
-    objects, design = scenario.teaching_design(settings.controller)
     with SimBackend(settings) as backend:
+        objects, design = scenario.teaching_design(settings.controller, backend.profile)
         nominal = NominalModel(backend.profile)
         guide = TeachingGuide(backend)
 

@@ -13,6 +13,7 @@ from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from dualservo.controller_settings import ControllerSettings
 from dualservo.experiments.scenario import Scenario, register, standing_x
@@ -54,16 +55,19 @@ class WokScenario(Scenario):
                 # the wok is found by looking over the counter in front of the robot, as during servoing
                 "gaze.search": {"x": [0.5, 0.8], "y": [-0.2, 0.2], "z": 0.95, "columns": 3, "rows": 2}}
 
-    def teaching_design(self, settings: ControllerSettings,
+    def teaching_design(self, settings: ControllerSettings, profile: RobotProfile,
                         ) -> tuple[dict[Side, str], dict[Side, tuple[np.ndarray, np.ndarray]]]:
         wok = settings.objects.wok
         design = {}
         for side, centre in zip(SIDES, wok.handle_centres_O, strict=True):
-            grasp = np.eye(4)  # hand level, pointing away from the robot: fingers above, thumb below the handle
+            # the hand pointing away from the robot, fingers above and thumb below the handle; level, or pitched
+            # down about the handle's axis as the robot's arm needs (its wrist and forearm above the counter's edge)
+            grasp = np.eye(4)
+            grasp[:3, :3] = Rotation.from_euler("y", profile.arms[side].handle_pitch_deg, degrees=True).as_matrix()
             grasp[:3, 3] = centre
-            pre = grasp.copy()
-            pre[0, 3] -= PRE_DISTANCE
-            design[side] = (pre, grasp)
+            back = np.eye(4)
+            back[0, 3] = -PRE_DISTANCE
+            design[side] = (grasp @ back, grasp)  # the pre-pose behind the grasp along the hand's axis
         return {side: "wok" for side in SIDES}, design
 
     def build_task(self, nominal: NominalModel, settings: ControllerSettings, taught: TaughtTask,

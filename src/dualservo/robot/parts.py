@@ -106,12 +106,17 @@ class ArmProfile:
     # The hand's links on either side of what it grips, the fingers' then the thumb's (a parallel gripper: its
     # upper and lower jaw when the TCP is level); evaluation judges a grip by them
     jaw_links: tuple[tuple[str, ...], tuple[str, ...]] = ((), ())
+    # [deg] a handle that lies just above a surface is grasped with the hand pitched down by this much (about the
+    # TCP's y, the handle's axis): a long wrist held level would rest its forearm on the surface's edge
+    handle_pitch_deg: float = 0.0
 
     def __post_init__(self) -> None:
         if self.marker_radius <= 0:
             raise ValueError("marker_radius must be positive")
         if self.max_acceleration_deg < 0:
             raise InvalidFieldError("max_acceleration_deg", "must not be negative (0: no limit)")
+        if not 0 <= self.handle_pitch_deg < 90:
+            raise InvalidFieldError("handle_pitch_deg", "must lie in [0, 90) (0: the hand level)")
         if len(self.pose_marker_frames) == 1:
             raise ValueError("pose_marker_frames needs at least two frames (with the marker: three points)")
         n = len(self.hand_joints)
