@@ -26,6 +26,12 @@ def nominal(profile: RobotProfile) -> NominalModel:
     return NominalModel(profile)
 
 
+@pytest.fixture(scope="session", params=["armar3", "pr2"])
+def any_profile(request: pytest.FixtureRequest) -> RobotProfile:
+    """Each robot the project ships, in turn (a test run once per robot)."""
+    return load_profile(request.param)
+
+
 def settings(**overrides: Any) -> Settings:
     """Default settings with dotted-key overrides, e.g. settings(**{"sim.gap.preset": "off"})."""
     return load_settings(overrides=overrides)

@@ -53,11 +53,12 @@ def test_acceleration_limits_bound_each_ticks_change_and_keep_its_direction(pr2:
     twist_step = profile.platform.max_twist_rate * period
     q = profile.posture("ready")
     zero = Command.zero(profile)
-    previous_arm, previous_twist = np.zeros(7), np.zeros(3)
+    n = len(profile.arms["left"].joints)
+    previous_arm, previous_twist = np.zeros(n), np.zeros(3)
     for _ in range(100):
-        asked = rng.uniform(-1, 1, 7) * profile.arm_max_velocity("left") * 0.5
+        asked = rng.uniform(-1, 1, n) * profile.arm_max_velocity("left") * 0.5
         twist = rng.uniform(-1, 1, 3) * profile.platform.max_twist * 0.5
-        command = Command(arms={"left": asked, "right": np.zeros(7)}, head=zero.head, hip=zero.hip,
+        command = Command(arms={"left": asked, "right": np.zeros(n)}, head=zero.head, hip=zero.hip,
                           platform_twist=twist, hands=zero.hands)
         sent = guard.apply(command, q, period=period)
         change = sent.arms["left"] - previous_arm
@@ -67,7 +68,7 @@ def test_acceleration_limits_bound_each_ticks_change_and_keep_its_direction(pr2:
         assert cosine > 1 - 1e-9  # scaled as a whole: the direction it was asked to change in
         assert np.all(np.abs(np.asarray(sent.platform_twist) - previous_twist) <= twist_step + 1e-12)
         previous_arm, previous_twist = np.asarray(sent.arms["left"]), np.asarray(sent.platform_twist)
-    steady = Command(arms={"left": np.full(7, 0.1), "right": np.zeros(7)}, head=zero.head, hip=zero.hip,
+    steady = Command(arms={"left": np.full(n, 0.1), "right": np.zeros(n)}, head=zero.head, hip=zero.hip,
                      platform_twist=np.array([0.1, 0.0, 0.0]), hands=zero.hands)
     for _ in range(200):  # ramped up to it, a steady command leaves as it is (and is not counted as limited)
         sent = guard.apply(steady, q, period=period)
@@ -218,3 +219,12 @@ def _arm_links(m: object, profile: RobotProfile, side: str) -> set[int]:
         if parent in links:
             links.add(body)
     return links
+
+
+def test_a_prismatic_hip_is_limited_in_metres_per_second(pr2: tuple[RobotProfile, NominalModel]) -> None:
+    """PR2's torso lift at the URDF's 0.013 m/s; ARMAR-III's turning hip joints at their deg/s, in rad/s."""
+    profile, _ = pr2
+    assert profile.hip.joints == ("torso_lift_joint",) and "torso_lift_joint" in profile.prismatic
+    assert np.allclose(profile.hip_max_velocity, [0.013])
+    armar = load_profile("armar3")
+    assert np.allclose(armar.hip_max_velocity, np.radians(armar.hip.max_velocity_deg))

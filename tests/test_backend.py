@@ -150,31 +150,34 @@ def test_frames_drawn_ahead_in_a_second_process_are_the_frames_drawn_at_capture(
     every.close()
 
 
-def test_bad_commands_never_reach_the_robot(profile: RobotProfile) -> None:
+def test_bad_commands_never_reach_the_robot(any_profile: RobotProfile) -> None:
+    profile = any_profile
     zero = Command.zero(profile)
+    n = len(profile.arms["left"].joints)
     with pytest.raises(CommandError, match="finite"):
-        Command(arms={"left": np.full(7, np.nan), "right": np.zeros(7)}, head=zero.head, hip=zero.hip,
+        Command(arms={"left": np.full(n, np.nan), "right": np.zeros(n)}, head=zero.head, hip=zero.hip,
                 platform_twist=zero.platform_twist, hands=zero.hands)
     with pytest.raises(CommandError, match="closure"):
         Command(arms=zero.arms, head=zero.head, hip=zero.hip, platform_twist=zero.platform_twist,
                 hands={"left": 2.0, "right": 0.0})
-    sim = SimBackend(settings(), profile)
-    with pytest.raises(CommandError, match="arms.left: expected 7 values"):
-        sim.send(Command(arms={"left": np.zeros(3), "right": np.zeros(7)}, head=zero.head, hip=zero.hip,
+    sim = SimBackend(settings(robot=profile.name), profile)
+    with pytest.raises(CommandError, match=f"arms.left: expected {n} values"):
+        sim.send(Command(arms={"left": np.zeros(3), "right": np.zeros(n)}, head=zero.head, hip=zero.hip,
                          platform_twist=zero.platform_twist, hands=zero.hands))
     sim.close()
 
 
-def test_the_drives_stop_when_the_controller_falls_silent(profile: RobotProfile) -> None:
+def test_the_drives_stop_when_the_controller_falls_silent(any_profile: RobotProfile) -> None:
     """Oracle: the encoders (the motors' references, gap off) against velocity x time. Told once to move one
     joint, the motor follows for command_timeout_s, then holds still however long no command comes; told every
     period, it goes on."""
-    sim = SimBackend(settings(**{"sim.gap.preset": "off", **OPEN_FLOOR}), profile)
+    profile = any_profile
+    sim = SimBackend(settings(robot=profile.name, **{"sim.gap.preset": "off", **OPEN_FLOOR}), profile)
     zero = Command.zero(profile)
     speed = 0.2  # [rad/s]
-    arm = np.zeros(7)
+    arm = np.zeros(len(profile.arms["left"].joints))
     arm[3] = speed
-    move = Command(arms={"left": arm, "right": np.zeros(7)}, head=zero.head, hip=zero.hip,
+    move = Command(arms={"left": arm, "right": np.zeros(arm.size)}, head=zero.head, hip=zero.hip,
                    platform_twist=zero.platform_twist, hands=zero.hands)
     elbow = profile.index(profile.arms["left"].joints)[3]
     timeout = sim.settings.sim.command_timeout_s
@@ -191,10 +194,12 @@ def test_the_drives_stop_when_the_controller_falls_silent(profile: RobotProfile)
     sim.close()
 
 
-def test_the_robot_clips_what_exceeds_its_velocity_limits(profile: RobotProfile) -> None:
-    sim = SimBackend(settings(**{"sim.gap.preset": "off", **OPEN_FLOOR}), profile)
+def test_the_robot_clips_what_exceeds_its_velocity_limits(any_profile: RobotProfile) -> None:
+    profile = any_profile
+    sim = SimBackend(settings(robot=profile.name, **{"sim.gap.preset": "off", **OPEN_FLOOR}), profile)
     zero = Command.zero(profile)
-    fast = Command(arms={"left": np.full(7, 10.0), "right": np.zeros(7)}, head=zero.head, hip=zero.hip,
+    n = len(profile.arms["left"].joints)
+    fast = Command(arms={"left": np.full(n, 10.0), "right": np.zeros(n)}, head=zero.head, hip=zero.hip,
                    platform_twist=zero.platform_twist, hands=zero.hands)
     index = profile.index(profile.arms["left"].joints)
     before = sim.read().q[index]

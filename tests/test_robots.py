@@ -154,6 +154,10 @@ def _copy_robot(tmp_path: Path, name: str, edit: dict[str, tuple[str, str]]) -> 
     ("armar3", {"profile.toml": ('joints = ["hip_pitch", "hip_roll", "hip_yaw"]',
                                  'joints = ["hip_pitch", "neck_roll"]')},
      "head.joints: joint 'neck_roll' is in hip.joints too"),
+    ("pr2", {"profile.toml": ('max_speed = 0.013  # [m/s]', 'max_velocity_deg = 0.7')},
+     "hip.max_speed: 'torso_lift_joint' slides; give its speed limit in m/s"),
+    ("pr2", {"profile.toml": ('handle_pitch_deg = 35.0', 'handle_pitch_deg = 95.0')},
+     "handle_pitch_deg: must lie in [0, 90)"),
 ])
 def test_a_bad_profile_or_adapter_names_what_is_wrong(tmp_path: Path, name: str, edit: dict[str, tuple[str, str]],
                                                       message: str) -> None:

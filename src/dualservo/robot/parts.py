@@ -46,7 +46,8 @@ class PlatformProfile:
 @dataclass(frozen=True, slots=True)
 class HipProfile:
     joints: tuple[str, ...]
-    max_velocity_deg: float = 20.0  # [deg/s]
+    max_velocity_deg: float = 20.0  # [deg/s] of a turning joint
+    max_speed: float = 0.0  # [m/s] of a sliding (prismatic) joint, such as PR2's torso lift
 
 
 @dataclass(frozen=True, slots=True)

@@ -110,7 +110,9 @@ class RobotProfile:
 
     @property
     def hip_max_velocity(self) -> np.ndarray:
-        return np.full(len(self.hip.joints), np.radians(self.hip.max_velocity_deg))
+        """(n,) [rad/s], or [m/s] for a prismatic joint (``hip.max_speed``)."""
+        return np.array([self.hip.max_speed if joint in self.prismatic else np.radians(self.hip.max_velocity_deg)
+                         for joint in self.hip.joints], dtype=float)
 
 
 def available_robots() -> list[str]:

@@ -51,6 +51,9 @@ def check_names(profile: RobotProfile, path: Path) -> None:
         if is_urdf(profile.description_path) and arm.ft_frame not in profile.adapter.force_torque_frames:
             raise SettingsError(f"{path}: arms.{side}.ft_frame: {arm.ft_frame!r} carries no sensor; name it in the "
                                 f"adapter's force_torque_frames")
+    sliding = [joint for joint in profile.hip.joints if joint in profile.prismatic]
+    if sliding and profile.hip.max_speed <= 0:
+        raise SettingsError(f"{path}: hip.max_speed: {sliding[0]!r} slides; give its speed limit in m/s")
     if not is_urdf(profile.description_path) and profile.adapter != Adapter():
         raise SettingsError(f"{path}: an adapter is for a URDF description; {profile.description} is MJCF, which "
                             f"holds its sites, drives and sensors itself")
