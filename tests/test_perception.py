@@ -34,6 +34,19 @@ def test_accuracy_over_30_seeded_scenes() -> None:
         assert np.median(errors.hand_orientation_deg) <= 0.5 and max(errors.hand_orientation_deg) <= 1.5
 
 
+def test_accuracy_on_pr2_over_30_seeded_scenes() -> None:
+    """The same scenes on PR2 (its pan-tilt head fixating a random point over the counter, the wide stereo pair:
+    f 320 px, so a pixel of disparity is 17 mm of depth at 0.8 m). Measured: markers 1.7 mm median; the wok
+    1.9 mm median, 4.5 mm at most. One marker in ten is 5 mm or more off (26 mm at most; not looked into yet)."""
+    errors = evaluate(settings(robot="pr2"), trials_per_seed=5, seeds=range(6))
+    print("\n" + errors.table())
+    markers = np.array(errors.marker_mm)
+    assert markers.size >= 20 and np.median(markers) <= 2.5
+    assert len(errors.wok_position_mm) >= 6
+    assert max(errors.wok_position_mm) <= 6.0 and max(np.abs(errors.wok_yaw_deg)) <= 2.0
+    assert errors.false_markers == 0 and errors.false_objects == 0
+
+
 def _perceive_after(backend: SimBackend, perception: Perception) -> object:
     frame = backend.read().stereo
     assert frame is not None

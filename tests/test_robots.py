@@ -174,3 +174,20 @@ def test_an_unknown_robot_lists_the_known_ones() -> None:
 
 def test_a_model_error_is_a_dualservo_error() -> None:
     assert issubclass(ModelError, DualservoError)
+
+
+def test_the_calibration_report_finds_each_eye_link_in_the_simulation(robot: tuple[RobotProfile,
+                                                                                   NominalModel]) -> None:
+    """The eye link of the head-eye model (on PR2 a URDF fixed joint's frame, with no body of its own) placed
+    from simulator truth, times its nominal mounting: the true camera, gap off (it made `calibrate head` fail)."""
+    from dualservo.cli import _true_frame
+    from dualservo.perception import HeadEyeModel
+
+    profile, nominal = robot
+    backend = SimBackend(settings(robot=profile.name, **{"sim.gap.preset": "off", **OPEN_FLOOR}), profile)
+    truth, model = SimTruth(backend), HeadEyeModel(nominal)
+    for side in SIDES:
+        eye = model.eyes[side]
+        T = _true_frame(truth, nominal, eye.link_frame) @ eye.T_link_camera
+        np.testing.assert_allclose(T, truth.T_kitchen_camera(side), atol=1e-9)
+    backend.close()

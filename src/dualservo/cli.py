@@ -208,6 +208,19 @@ def calibrate_head_command(out: Path, views: int, head_only: bool, settings_path
     click.echo(f"wrote {out}")
 
 
+def _true_frame(truth: Any, nominal: Any, frame: str) -> Any:
+    """The simulator's pose of a frame of the nominal model: its link's body (a URDF's fixed joint frame has none
+    of its own), then the description's fixed offset from there (the gap moves cameras, not fixed links)."""
+    import pinocchio as pin
+
+    model = nominal.model
+    body = nominal.frame_id(frame)
+    while model.frames[body].type != pin.FrameType.BODY and body > 0:
+        body = model.frames[body].parentFrame
+    link = model.frames[body].name
+    return truth.T_kitchen_body(link) @ nominal.state().T(link, frame)
+
+
 def _mounting_errors(truth: Any, backend: Any, nominal_model: Any, calibrated: Any) -> str:
     """Simulator truth (evaluation only): how far each model puts each camera on its eye link."""
     import numpy as np
@@ -217,7 +230,7 @@ def _mounting_errors(truth: Any, backend: Any, nominal_model: Any, calibrated: A
     lines = ["camera mounting error against simulator truth (position mm, rotation deg):"]
     for side in ("left", "right"):
         link = nominal_model.eyes[side].link_frame
-        T_true = np.linalg.inv(truth.T_kitchen_body(link)) @ truth.T_kitchen_camera(side)
+        T_true = np.linalg.inv(_true_frame(truth, nominal_model.nominal, link)) @ truth.T_kitchen_camera(side)
         cells = []
         for label, model in (("nominal", nominal_model), ("calibrated", calibrated)):
             T = model.eyes[side].T_link_camera

@@ -12,7 +12,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from dualservo.errors import ModelError
 from dualservo.geometry import planar_pose, rotation_angle, wrap_angle, yaw
 from dualservo.model import NominalModel
 from dualservo.perception import HeadEyeModel, Perception, PinholeCamera
@@ -83,16 +82,19 @@ def random_scene(backend: SimBackend, nominal: NominalModel, rng: np.random.Gene
         q[index] = np.clip(q[index] + np.radians(rng.uniform(-20, 20, index.size)), nominal.lower[index],
                            nominal.upper[index])
     head = profile.head
-    if len(head.support) != 2 or len(head.fixation) != 3:
-        raise ModelError("the perception accuracy scenes are drawn for a neck (pitch, yaw) and verging eyes "
-                         "(tilt, left pan, right pan): head.support and head.fixation")
-    pitch, yaw_, tilt, pan_l, pan_r = profile.index(head.gaze_joints)
-    q[pitch] = np.radians(rng.uniform(-32, -18))
-    q[yaw_] = np.radians(rng.uniform(-12, 12))
-    q[tilt] = np.radians(rng.uniform(32, 45))
-    common, vergence = np.radians(rng.uniform(-1, 1) * 8), np.radians(rng.uniform(0, 10))
-    q[pan_l] = common + vergence / 2 - q[yaw_]
-    q[pan_r] = common - vergence / 2 - q[yaw_]
+    if len(head.support) == 2 and len(head.fixation) == 3:  # a neck (pitch, yaw) and verging eyes (ARMAR-III)
+        pitch, yaw_, tilt, pan_l, pan_r = profile.index(head.gaze_joints)
+        q[pitch] = np.radians(rng.uniform(-32, -18))
+        q[yaw_] = np.radians(rng.uniform(-12, 12))
+        q[tilt] = np.radians(rng.uniform(32, 45))
+        common, vergence = np.radians(rng.uniform(-1, 1) * 8), np.radians(rng.uniform(0, 10))
+        q[pan_l] = common + vergence / 2 - q[yaw_]
+        q[pan_r] = common - vergence / 2 - q[yaw_]
+    else:  # any other head (PR2's pan-tilt): fixating a random point over the counter before the robot
+        from dualservo.gaze import FixationIK
+
+        point = np.array([rng.uniform(0.55, 0.75), rng.uniform(-0.15, 0.15), height + rng.uniform(0.0, 0.1)])
+        q = FixationIK(nominal, HeadEyeModel(nominal)).solve(nominal.clip(q), point).q
     operator.place_robot(nominal.clip(q))
     for _ in range(40):
         backend.send(Command.zero(profile))
