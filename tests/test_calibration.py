@@ -98,7 +98,7 @@ def test_lens_calibration_finds_the_true_lens(any_profile: RobotProfile) -> None
             # PR2's 90 deg lens: its corner lies 1.25 focal lengths out (ARMAR-III's 0.74), where the same k1 bends
             # three times as many pixels, and the board's views do not reach it: the fitted k1, k2 extrapolate there
             # (1.2 px on its right eye)
-            assert radial_error < (1.0 if fx > 400 else 1.5)
+            assert radial_error < (1.0 if profile.cameras[side].fx > 400 else 1.5)
 
 
 def _oracle_head_eye(seed: int, nominal: NominalModel, root: bool) -> HeadEyeModel:

@@ -247,9 +247,10 @@ def _wok_view(offset: tuple[float, float, float], quality: float = 0.9) -> Objec
 
 def test_a_view_a_hand_may_hide_moves_no_track_but_counts_as_a_sighting() -> None:
     """After 10 clear views: hidden views 18 mm off (a jaw over a handle's tip, as PR2's) leave the pose where it
-    was, keep the track fresh and raise no contradiction; hidden views 6 cm off are contradictions, and no run of
-    them restarts the track; a clear view moves it again."""
-    tracker = ObjectTracker("wok", EstimationSettings())
+    was, keep the track fresh (though not located anew) and raise no contradiction; hidden views 6 cm off are
+    contradictions that no clear view turns into a restart; a clear view in the gate moves the track again."""
+    settings = EstimationSettings()
+    tracker = ObjectTracker("wok", settings)
     for k in range(10):
         assert tracker.observe(_wok_view((0.0, 0.0, 0.0)), k / 30)
     for k in range(10, 40):
@@ -258,17 +259,31 @@ def test_a_view_a_hand_may_hide_moves_no_track_but_counts_as_a_sighting() -> Non
     assert estimate is not None
     assert np.linalg.norm(estimate.position - [0.6, 0.0, 0.97]) < 1e-9
     assert estimate.age < 0.04 and estimate.misses == 0 and estimate.contradictions == 0
+    assert estimate.localized == pytest.approx(9 / 30)  # the last clear view
     assert set(estimate.parts) == {"handle_left", "handle_right"}
     assert np.allclose(estimate.parts["handle_left"], [0.6, 0.2, 0.97])
-    settings = EstimationSettings()
-    for k in range(40, 40 + 2 * settings.outlier_run):
+    far = 2 * settings.outlier_run
+    for k in range(40, 40 + far):
         assert not tracker.observe(_wok_view((0.06, 0.0, 0.0)), k / 30, hidden=True)
-    estimate = tracker.estimate((40 + 2 * settings.outlier_run) / 30)
-    assert estimate is not None and estimate.contradictions == 2 * settings.outlier_run
+    assert not tracker.observe(_wok_view((0.06, 0.0, 0.0)), (40 + far) / 30)  # clear, there too: one outlier
+    estimate = tracker.estimate((40 + far) / 30)
+    assert estimate is not None and estimate.contradictions == far + 1
     assert np.linalg.norm(estimate.position - [0.6, 0.0, 0.97]) < 1e-9
     assert tracker.observe(_wok_view((0.01, 0.0, 0.0)), 3.0)  # a clear view within the gate is used again
     estimate = tracker.estimate(3.0)
     assert estimate is not None and estimate.contradictions == 0 and estimate.position[0] > 0.6
+
+
+def test_a_hidden_view_tells_a_stale_track_nothing() -> None:
+    """Last seen 2.2 s ago (beyond max_prediction_s): a hidden view far off neither refreshes the track nor
+    contradicts it."""
+    tracker = ObjectTracker("wok", EstimationSettings())
+    for k in range(10):
+        tracker.observe(_wok_view((0.0, 0.0, 0.0)), k / 30)
+    tracker.observe(_wok_view((0.10, 0.0, 0.0)), 2.5, hidden=True)
+    estimate = tracker.estimate(2.5)
+    assert estimate is not None
+    assert estimate.age == pytest.approx(2.5 - 9 / 30) and estimate.contradictions == 0
 
 
 def test_a_hand_near_a_part_hides_the_object_unless_it_carries_it(profile: RobotProfile,
@@ -288,8 +303,8 @@ def test_a_hand_near_a_part_hides_the_object_unless_it_carries_it(profile: Robot
         handles = {"handle_left": T[:3, 3] + [0.0, 0.2, 0.0], "handle_right": T[:3, 3] + [0.0, -0.2, 0.0]}
         assert min(np.linalg.norm(hands[side] - p) for side in SIDES for p in handles.values()) == pytest.approx(gap)
         estimator.objects["wok"].observe(ObjectObservation("wok", T, handles, quality=0.9), 0.0)
-        assert estimator._hidden("wok", state, ()) is hidden
-        assert estimator._hidden("wok", state, ("wok",)) is False
+        assert estimator._hidden("wok", state, 0.0, ()) is hidden
+        assert estimator._hidden("wok", state, 0.0, ("wok",)) is False
 
 
 def test_a_rigid_fit_recovers_the_motion_of_the_balls() -> None:

@@ -36,12 +36,14 @@ def test_accuracy_over_30_seeded_scenes() -> None:
 
 def test_accuracy_on_pr2_over_30_seeded_scenes() -> None:
     """The same scenes on PR2 (its pan-tilt head fixating a random point over the counter, the wide stereo pair:
-    f 320 px, so a pixel of disparity is 17 mm of depth at 0.8 m). Measured: markers 1.7 mm median; the wok
-    1.9 mm median, 4.5 mm at most. One marker in ten is 5 mm or more off (26 mm at most; not looked into yet)."""
+    f 320 px, so a pixel of disparity is 22 mm of depth at 0.8 m). Measured: markers 1.7 mm median; the wok
+    1.9 mm median, 4.5 mm at most. One marker in ten is 5 mm or more off (26 mm at most; not looked into further).
+    No cup or carton is measured in these views (the test checks neither)."""
     errors = evaluate(settings(robot="pr2"), trials_per_seed=5, seeds=range(6))
     print("\n" + errors.table())
+    assert errors.trials == 30
     markers = np.array(errors.marker_mm)
-    assert markers.size >= 20 and np.median(markers) <= 2.5
+    assert markers.size >= 20 and np.median(markers) <= 2.5 and markers.max() <= 30.0
     assert len(errors.wok_position_mm) >= 6
     assert max(errors.wok_position_mm) <= 6.0 and max(np.abs(errors.wok_yaw_deg)) <= 2.0
     assert errors.false_markers == 0 and errors.false_objects == 0

@@ -184,10 +184,9 @@ def test_the_calibration_report_finds_each_eye_link_in_the_simulation(robot: tup
     from dualservo.perception import HeadEyeModel
 
     profile, nominal = robot
-    backend = SimBackend(settings(robot=profile.name, **{"sim.gap.preset": "off", **OPEN_FLOOR}), profile)
-    truth, model = SimTruth(backend), HeadEyeModel(nominal)
-    for side in SIDES:
-        eye = model.eyes[side]
-        T = _true_frame(truth, nominal, eye.link_frame) @ eye.T_link_camera
-        np.testing.assert_allclose(T, truth.T_kitchen_camera(side), atol=1e-9)
-    backend.close()
+    with SimBackend(settings(robot=profile.name, **{"sim.gap.preset": "off", **OPEN_FLOOR}), profile) as backend:
+        truth, model = SimTruth(backend), HeadEyeModel(nominal)
+        for side in SIDES:
+            eye = model.eyes[side]
+            T = _true_frame(truth, nominal, eye.link_frame) @ eye.T_link_camera
+            np.testing.assert_allclose(T, truth.T_kitchen_camera(side), atol=1e-9)

@@ -80,16 +80,17 @@ class StateEstimator:
         self.held_views.update(percept.held)
         used = set()
         for name, observation in percept.objects.items():
-            if name in self.objects and self.objects[name].observe(observation, percept.capture_time,
-                                                                  self._hidden(name, capture, carried)):
+            hidden = name in self.objects and self._hidden(name, capture, percept.capture_time, carried)
+            if name in self.objects and self.objects[name].observe(observation, percept.capture_time, hidden):
                 used.add(name)
         return VisualUpdate(percept.capture_time, allocation, frozenset(allocation.assigned), frozenset(used))
 
-    def _hidden(self, name: str, capture: KinematicState, carried: Collection[str]) -> bool:
-        """Whether a hand may hide part of object ``name`` in a frame captured at ``capture``: a hand not carrying
-        it within ``occlusion_radius`` of one of its parts as last seen (its position if it has none)."""
+    def _hidden(self, name: str, capture: KinematicState, time: float, carried: Collection[str]) -> bool:
+        """Whether a hand may hide part of object ``name`` in a frame captured at ``time`` (state ``capture``):
+        a hand within ``occlusion_radius`` of one of the parts its track has seen (of its position if none),
+        unless the object is carried."""
         radius = self.settings.occlusion_radius
-        track = self.objects[name].estimate(0.0)
+        track = self.objects[name].estimate(time)
         if radius <= 0 or name in carried or track is None:
             return False
         parts = list(track.parts.values()) or [track.position]

@@ -9,7 +9,9 @@ An observation far from the track's prediction is held back as an outlier (a
 hand hiding half a handle can make a wrong pose fit well); only if several such
 observations in a row agree with each other does the track restart from them.
 A view taken while a hand may hide the object (the estimator decides: a free
-hand near one of its parts) never moves the track; only its disagreement counts.
+hand near one of its parts) never moves the track nor joins a restart: near a
+standing track it confirms the track (a sighting), far off it is a
+contradiction; a stale or moving track learns nothing from it.
 """
 
 from __future__ import annotations
@@ -32,13 +34,20 @@ class ObjectEstimate:
     T_world_object: np.ndarray  # (4, 4) predicted to the requested time
     velocity: np.ndarray  # (3,) [m/s]
     yaw_rate: float  # [rad/s]
-    last_seen: float  # capture time of the last observation used [s]
+    last_seen: float  # capture time of the last view used, or of a hidden one that confirmed the track [s]
     age: float  # [s] since then
     sigma: float  # [m] position uncertainty
-    misses: int = 0  # frames in a row that looked for it and did not see it where predicted
+    misses: int = 0  # frames in a row that looked for it and neither used nor confirmed a view
     # every part seen in this track (a handle, ...), where the track puts it now [m]; a hand may hide one
     parts: dict[str, np.ndarray] = field(default_factory=dict)
-    contradictions: int = 0  # frames since the last used one that saw it elsewhere (outliers): it may have moved
+    # frames since the last used one that saw it elsewhere (outliers, hidden or not): it may have moved
+    contradictions: int = 0
+    last_used: float | None = None  # capture time of the last view used [s] (None: last_seen)
+
+    @property
+    def localized(self) -> float:
+        """Capture time of the last view that located it (a hidden view that confirmed it does not) [s]."""
+        return self.last_seen if self.last_used is None else self.last_used
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "T_world_object", frozen_array(self.T_world_object, (4, 4)))
@@ -81,6 +90,7 @@ class ObjectTracker:
         self.misses = 0
         self._fitted: _Motion | None = None  # cleared by new observations
         self._confirmed = -np.inf  # capture time of the last hidden view that agreed with the track [s]
+        self._hidden_off = 0  # hidden views far from the track since the last used view
 
     @property
     def seen(self) -> bool:
@@ -101,16 +111,20 @@ class ObjectTracker:
         return used
 
     def _contradicts(self, observation: ObjectObservation, capture_time: float) -> None:
-        """A hidden view far from the track counts as an outlier (it never restarts the track); one near it
-        ends a run of outliers, as a used view would."""
+        """A hidden view: near a standing track it confirms it (seen where tracked, though it moves nothing);
+        far from any fresh track it is a contradiction. A stale track cannot be checked; a moving one is not
+        confirmed (its prediction would go stale while it seemed fresh)."""
         if observation.T_world_object is None or observation.quality < self.settings.object_min_quality:
             return
-        if self._consistent(np.array(observation.T_world_object), capture_time):
-            self._outliers.clear()
-            self._confirmed = capture_time  # seen where tracked: as fresh as a used view, though it moves nothing
-        else:
+        predicted = self.estimate(capture_time)
+        if predicted is None or predicted.age > self.settings.max_prediction_s:
+            return
+        if not self._near(np.array(observation.T_world_object), predicted):
             self.rejected += 1
-            self._outliers.append((capture_time, np.array(observation.T_world_object)))
+            self._hidden_off += 1
+        elif not predicted.velocity.any() and predicted.yaw_rate == 0.0:
+            self._confirmed = capture_time
+            self.misses = 0
 
     def _take(self, observation: ObjectObservation, capture_time: float) -> bool:
         if observation.T_world_object is None or observation.quality < self.settings.object_min_quality:
@@ -126,10 +140,12 @@ class ObjectTracker:
             self._history.clear()  # the object really is elsewhere now: start over from the outliers
             self._parts.clear()
             self._confirmed = -np.inf
+            self._hidden_off = 0
             self._fitted = None
             for t, pose in self._outliers[:-1]:
                 self._history.append((t, pose, observation.residual_px))
         self._outliers.clear()
+        self._hidden_off = 0
         self._fitted = None
         self._history.append((capture_time, np.array(observation.T_world_object), observation.residual_px))
         self._parts.update({k: np.linalg.solve(T, np.r_[v, 1.0])[:3] for k, v in observation.parts.items()})
@@ -141,6 +157,10 @@ class ObjectTracker:
         predicted = self.estimate(time)
         if predicted is None or predicted.age > self.settings.max_prediction_s:
             return True
+        return self._near(T, predicted)
+
+    def _near(self, T: np.ndarray, predicted: ObjectEstimate) -> bool:
+        """Whether a seen pose lies within the outlier gate of the prediction."""
         distance = float(np.linalg.norm(T[:3, 3] - predicted.position))
         turn = abs(wrap_angle(yaw(T) - yaw(predicted.T_world_object)))
         return distance <= self.settings.outlier_distance and turn <= np.radians(self.settings.outlier_yaw_deg)
@@ -168,7 +188,7 @@ class ObjectTracker:
         sigma = self.settings.visual_sigma + 0.5 * motion.speed * horizon + max(age - horizon, 0.0) * 0.05
         parts = {k: T[:3, :3] @ p + T[:3, 3] for k, p in self._parts.items()}
         return ObjectEstimate(self.name, T, motion.velocity, motion.yaw_rate, seen, age, sigma, self.misses,
-                              parts, len(self._outliers))
+                              parts, len(self._outliers) + self._hidden_off, last_time)
 
     def _fit(self, last_time: float, last_pose: np.ndarray) -> _Motion:
         velocity, yaw_rate, anchor, anchor_yaw = self._least_squares(last_time, last_pose)

@@ -72,10 +72,11 @@ class BimanualGrasp:
         self.phase_started = time
 
     def _objects_seen(self, estimate: Estimate, since: float = -np.inf) -> bool:
-        """Every object seen just now (not only predicted), in a frame captured after ``since``."""
+        """Every object seen just now (not only predicted), and located by a frame captured after ``since`` (a
+        view a hand may hide confirms a track but does not locate it: a pushed object is found again)."""
         fresh = self.settings.object_fresh_s
         return all(name in estimate.objects and estimate.objects[name].age <= fresh
-                   and estimate.objects[name].last_seen > since for name in self.taught.objects)
+                   and estimate.objects[name].localized > since for name in self.taught.objects)
 
     def _target(self, side: Side, estimate: Estimate, stage: str) -> np.ndarray:
         if stage == "clear":
