@@ -59,32 +59,49 @@ def _lift_command(profile: RobotProfile) -> Command:
                    platform_twist=np.zeros(3), hands={"left": 0.0, "right": 1.0})
 
 
-def test_a_closed_hand_holds_the_wok_handle_from_both_sides(profile: RobotProfile, nominal: NominalModel) -> None:
-    backend = SimBackend(settings(**{"sim.gap.preset": "off"}), profile)
+def _rise_command(backend: SimBackend, nominal: NominalModel, speed: float = 0.08) -> Command:
+    """The right hand closed, its arm raising the TCP straight up at ``speed`` [m/s] (damped least squares on the
+    nominal Jacobian where it stands: any arm, whichever joint lifts it)."""
+    profile = backend.profile
+    columns = profile.index(profile.arms[SIDE].joints)
+    J = nominal.state(backend.read().q).jacobian(profile.arms[SIDE].tcp_frame, columns)
+    qd = J.T @ np.linalg.solve(J @ J.T + 1e-4 * np.eye(6), np.array([0.0, 0.0, speed, 0.0, 0.0, 0.0]))
+    zero = Command.zero(profile, hands={"left": 0.0, "right": 1.0})
+    return Command(arms={"left": zero.arms["left"], "right": qd}, head=zero.head, hip=zero.hip,
+                   platform_twist=zero.platform_twist, hands=zero.hands)
+
+
+def test_a_closed_hand_holds_the_wok_handle_from_both_sides(any_profile: RobotProfile) -> None:
+    """Each robot's right hand at the wok's right handle as its designs take it (level, or pitched down by its
+    ``handle_pitch_deg``), gap off: open, no jaw touches; closed, both jaws do (the profile's ``jaw_links``);
+    the arm raising the TCP lifts that side of the wok by 5 cm or more, still held from both sides."""
+    profile = any_profile
+    nominal = NominalModel(profile)
+    backend = SimBackend(settings(robot=profile.name, **{"sim.gap.preset": "off"}), profile)
     truth, operator = SimTruth(backend), SimOperator(backend)
-    T_tcp = np.eye(4)
-    T_tcp[:3, 3] = [0.52, -0.2, 0.97]  # hand level, pointing forward: fingers above, thumb below
+    upper, lower = (set(links) for links in profile.arms[SIDE].jaw_links)
+    T_tcp = np.eye(4)  # pointing forward: the upper jaw (fingers) above the handle, the lower (thumb) below
+    T_tcp[:3, :3] = Rotation.from_euler("y", profile.arms[SIDE].handle_pitch_deg, degrees=True).as_matrix()
+    T_tcp[:3, 3] = [0.52, -0.2, 0.97]
     _reach(backend, nominal, T_tcp)
     T_wok = np.eye(4)
     T_wok[:3, 3] = truth.T_kitchen_tcp(SIDE)[:3, 3] - backend.settings.objects.wok.handle_centres_O[1]
     operator.place_object("wok", T_wok)
     _hold(backend, Command.zero(profile), 30)
-    assert _touching(backend, "wok_handle_right") & {"finger_a_r", "finger_a2_r", "thumb_r"} == set()
+    assert _touching(backend, "wok_handle_right") & (upper | lower) == set()
     _hold(backend, Command.zero(profile, hands={"left": 0.0, "right": 1.0}), 60)
     touching = _touching(backend, "wok_handle_right")
-    fingers_above = touching & {"finger_a_r", "finger_a2_r", "finger_b_r", "finger_b2_r"}
-    thumb_below = touching & {"thumb_r", "thumb_2_r"}
-    print(f"\nwok handle touched by {sorted(touching)}")
-    assert fingers_above and thumb_below
-    _hold(backend, _lift_command(profile), 80)
+    print(f"\n{profile.name}: wok handle touched by {sorted(touching)}")
+    assert touching & upper and touching & lower
+    for _ in range(8):  # 0.8 s, the arm's velocities renewed every 0.1 s
+        _hold(backend, _rise_command(backend, nominal), 10)
     _hold(backend, Command.zero(profile, hands={"left": 0.0, "right": 1.0}), 50)
     # One hand lifts one side of the wok (the far rim stays on the counter) and still holds the handle.
     handle = truth.T_kitchen_object("wok") @ np.r_[backend.settings.objects.wok.handle_centres_O[1], 1]
     print(f"handle raised by {(handle[2] - T_tcp[2, 3]) * 1e3:.0f} mm")
     assert handle[2] - T_tcp[2, 3] > 0.05
     touching = _touching(backend, "wok_handle_right")
-    assert touching & {"finger_a_r", "finger_a2_r", "finger_b_r", "finger_b2_r"}
-    assert touching & {"thumb_r", "thumb_2_r"}
+    assert touching & upper and touching & lower
     backend.close()
 
 
