@@ -303,8 +303,9 @@ def test_a_hand_near_a_part_hides_the_object_unless_it_carries_it(profile: Robot
         handles = {"handle_left": T[:3, 3] + [0.0, 0.2, 0.0], "handle_right": T[:3, 3] + [0.0, -0.2, 0.0]}
         assert min(np.linalg.norm(hands[side] - p) for side in SIDES for p in handles.values()) == pytest.approx(gap)
         estimator.objects["wok"].observe(ObjectObservation("wok", T, handles, quality=0.9), 0.0)
-        assert estimator._hidden("wok", state, 0.0, ()) is hidden
-        assert estimator._hidden("wok", state, 0.0, ("wok",)) is False
+        positions = [hands[side] for side in SIDES]
+        assert estimator._hidden(estimator.objects["wok"], positions, 0.0, ()) is hidden
+        assert estimator._hidden(estimator.objects["wok"], positions, 0.0, ("wok",)) is False
 
 
 def test_a_rigid_fit_recovers_the_motion_of_the_balls() -> None:

@@ -79,23 +79,26 @@ class StateEstimator:
             self._fixed_now.add(side)
         self.held_views.update(percept.held)
         used = set()
+        hands = [hand.estimate(capture).position for hand in self.hands.values()] if percept.objects else []
         for name, observation in percept.objects.items():
-            hidden = name in self.objects and self._hidden(name, capture, percept.capture_time, carried)
-            if name in self.objects and self.objects[name].observe(observation, percept.capture_time, hidden):
+            tracker = self.objects.get(name)
+            if tracker is not None and tracker.observe(observation, percept.capture_time,
+                                                       self._hidden(tracker, hands, percept.capture_time, carried)):
                 used.add(name)
         return VisualUpdate(percept.capture_time, allocation, frozenset(allocation.assigned), frozenset(used))
 
-    def _hidden(self, name: str, capture: KinematicState, time: float, carried: Collection[str]) -> bool:
-        """Whether a hand may hide part of object ``name`` in a frame captured at ``time`` (state ``capture``):
-        a hand within ``occlusion_radius`` of one of the parts its track has seen (of its position if none),
-        unless the object is carried."""
+    def _hidden(self, tracker: ObjectTracker, hands: list[np.ndarray], time: float, carried: Collection[str]) -> bool:
+        """Whether a hand (``hands``: their positions at the capture) may hide part of the tracked object in a
+        frame captured at ``time``: one within ``occlusion_radius`` of a part its track has seen (of its position
+        if none), unless the object is carried."""
         radius = self.settings.occlusion_radius
-        track = self.objects[name].estimate(time)
-        if radius <= 0 or name in carried or track is None:
+        if radius <= 0 or tracker.name in carried:
+            return False
+        track = tracker.estimate(time)
+        if track is None:
             return False
         parts = list(track.parts.values()) or [track.position]
-        return any(np.linalg.norm(hand.estimate(capture).position - part) < radius
-                   for hand in self.hands.values() for part in parts)
+        return any(np.linalg.norm(hand - part) < radius for hand in hands for part in parts)
 
     def _pose_markers(self, hand: HandEstimator, capture: KinematicState, marker: np.ndarray,
                       percept: Percept) -> np.ndarray | None:

@@ -24,7 +24,7 @@ class EstimationSettings:
     outlier_distance: float = 0.04  # [m] an observation this far from the prediction is an outlier
     outlier_yaw_deg: float = 15.0
     outlier_run: int = 15  # this many agreeing outliers in a row restart the track
-    # [m] a free hand this near one of an object's parts (its track's last seen parts, or its position) may hide
+    # [m] a free hand this near one of an object's parts (every part its track has seen, or its position) may hide
     # them: a view then fits well and wrongly (a jaw over a wok handle's tip moved PR2's wok 18 mm), so it does not
     # move the track; a view far off still counts as a contradiction (it may have been pushed). 0: off
     occlusion_radius: float = 0.08
