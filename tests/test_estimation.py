@@ -53,6 +53,38 @@ def test_a_hand_never_seen_takes_its_first_marker_from_farther_away(profile: Rob
     assert allocations[0.0] == frozenset() and allocations[0.10] == frozenset({"left"})
 
 
+def test_a_hand_that_travelled_unseen_is_found_again_farther_away(profile: RobotProfile,
+                                                                   nominal: NominalModel) -> None:
+    """Oracle: the radius, clip(sigma, allocation_radius, first_fix_radius) with sigma = visual_sigma +
+    travel_sigma * travel. After a fix, a marker 7 cm from the prediction is rejected where the hand is, and still
+    after 0.3 m of travel (sigma 3.2 cm); after 1 m of travel (the platform driven on, sigma over 10 cm) it is the
+    hand's: its kinematics may have drifted that far, and a hand locked out for good would never be seen again."""
+    from dualservo.estimation import StateEstimator
+    from dualservo.perception import Percept
+    from dualservo.perception.markers import MarkerCandidate
+
+    def frame(time: float, position: np.ndarray) -> Percept:
+        marker = MarkerCandidate(position, {"left": np.zeros(2), "right": np.zeros(2)},
+                                 {"left": 5.0, "right": 5.0}, 0.0, 0.0)
+        return Percept(time, 0, None, (marker,))
+
+    q = profile.posture("tucked")
+    x = profile.index(profile.platform.joints)[0]  # the platform's forward joint: the hand travels with it
+    settings = EstimationSettings(allocation_radius=0.05, first_fix_radius=0.10, travel_sigma=0.1)
+    fixed = {}
+    for travel in (0.0, 0.3, 1.0):
+        estimator = StateEstimator(nominal, settings, [])
+        start = nominal.state(q)
+        assert estimator.visual_update(frame(0.0, estimator.hands["left"].predicted_marker(start)),
+                                       start).hands_fixed == frozenset({"left"})
+        moved = q.copy()
+        moved[x] += travel
+        capture = nominal.state(moved)
+        off = estimator.hands["left"].predicted_marker(capture) + np.array([0.0, 0.07, 0.0])
+        fixed[travel] = estimator.visual_update(frame(1.0, off), capture).hands_fixed
+    assert fixed == {0.0: frozenset(), 0.3: frozenset(), 1.0: frozenset({"left"})}
+
+
 def _record(rig: Rig, truth: SimTruth, side: Side, estimated: list[float], kinematic: list[float],
             turned: list[float] | None = None, turned_fk: list[float] | None = None) -> None:
     """True TCP errors [mm] of the fused estimate and of nominal FK alone (and their orientations' [deg])."""

@@ -68,9 +68,7 @@ class StateEstimator:
         """
         predicted = {side: hand.predicted_marker(capture) for side, hand in self.hands.items()}
         detections = [m.position for m in percept.markers if m.colour == 0] if self.mode.hand_fixes else []
-        s = self.settings
-        radius = {side: max(s.first_fix_radius, s.allocation_radius) if hand.fix_time is None else s.allocation_radius
-                  for side, hand in self.hands.items()}
+        radius = {side: self._allocation_radius(hand, capture) for side, hand in self.hands.items()}
         allocation = allocate(detections, predicted, radius)
         for side, k in allocation.assigned.items():
             hand = self.hands[side]
@@ -86,6 +84,16 @@ class StateEstimator:
                                                        self._hidden(tracker, hands, percept.capture_time, carried)):
                 used.add(name)
         return VisualUpdate(percept.capture_time, allocation, frozenset(allocation.assigned), frozenset(used))
+
+    def _allocation_radius(self, hand: HandEstimator, capture: KinematicState) -> float:
+        """How far from its prediction a hand's marker may be seen: ``allocation_radius`` after a fix, growing with
+        the hand's uncertainty as it travels unseen, up to ``first_fix_radius`` (a hand never seen has that). A hand
+        whose kinematics drifted farther than the fixed radius while unseen is found again."""
+        s = self.settings
+        widest = max(s.first_fix_radius, s.allocation_radius)
+        if hand.fix_time is None:
+            return widest
+        return min(widest, max(s.allocation_radius, hand.estimate(capture).sigma))
 
     def _hidden(self, tracker: ObjectTracker, hands: list[np.ndarray], time: float, carried: Collection[str]) -> bool:
         """Whether a hand (``hands``: their positions at the capture) may hide part of the tracked object in a

@@ -9,7 +9,8 @@ from dataclasses import dataclass
 class EstimationSettings:
     allocation_radius: float = 0.05  # [m] a marker farther than this from every hand's estimate is rejected
     # [m] the same for a hand never seen yet, predicted by its kinematics alone (a large reality gap puts its marker
-    # farther); 0: allocation_radius (evaluations before 2026-12-14)
+    # farther); 0: allocation_radius (evaluations before 2026-12-14). A hand that travels unseen has its radius grow
+    # with its uncertainty (sigma, below) from allocation_radius up to this
     first_fix_radius: float = 0.10
     average_radius: float = 0.003  # [m] fixes taken within this of each other are averaged
     average_fixes: int = 10  # at most this many
