@@ -391,6 +391,39 @@ def test_eq_1_2_on_se3_take_the_visual_pose_and_turn_the_motion_since(profile: R
     assert np.allclose(hand.estimate(now).T_world_tcp, expected, atol=1e-9)
 
 
+def test_the_rotation_offset_turns_the_arm_not_the_platforms_drive(profile: RobotProfile,
+                                                                   nominal: NominalModel) -> None:
+    """Oracle: the hand carried rigidly by the platform. After a fix with a rotation offset, the platform drives
+    1.2 m and 0.4 m aside with the arm still: the hand is where the platform's motion takes the visual pose, its
+    orientation exactly, its position to within the turn of the position offset (eq. 1's offset is in world axes,
+    the paper's way: no more than |offset| * 2 sin(yaw / 2)). Turned in world axes, the drive put 2-3 deg of
+    offset 4-6 cm off."""
+    from scipy.spatial.transform import Rotation
+
+    from dualservo.estimation.hand import HandEstimator
+
+    hand = HandEstimator(nominal, "left", EstimationSettings())
+    q = profile.posture("ready")
+    capture = nominal.state(q)
+    T_kin = capture.T_world(profile.arms["left"].tcp_frame)
+    T_vis = np.eye(4)
+    T_vis[:3, :3] = Rotation.from_rotvec([0.03, -0.02, 0.04]).as_matrix() @ T_kin[:3, :3]
+    T_vis[:3, 3] = T_kin[:3, 3] + [0.004, -0.006, 0.003]
+    balls = hand.markers_tcp @ T_vis[:3, :3].T + T_vis[:3, 3]
+    hand.fix(capture, 1.0, balls[0], balls[1:])
+    base = profile.base_frame
+    platform = profile.index(profile.platform.joints)
+    for yaw in (0.0, 20.0):
+        driven = q.copy()
+        driven[platform] += [1.2, 0.4, np.radians(yaw)]
+        now = nominal.state(driven)
+        carried = now.T_world(base) @ np.linalg.inv(capture.T_world(base)) @ T_vis
+        estimate = hand.estimate(now).T_world_tcp
+        assert np.allclose(estimate[:3, :3], carried[:3, :3], atol=1e-9)
+        bound = float(np.linalg.norm(hand.offset)) * 2 * np.sin(np.radians(yaw) / 2) + 1e-9
+        assert np.linalg.norm(estimate[:3, 3] - carried[:3, 3]) <= bound
+
+
 def test_the_hands_orientation_from_its_balls_against_truth(profile: RobotProfile, nominal: NominalModel) -> None:
     """Vision alone: each frame's rigid fit of a hand's three balls against the true TCP orientation, with the
     balls where the description puts them (``marker_offset_mm = 0``: a mounting error is the marker set's

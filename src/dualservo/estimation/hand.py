@@ -41,7 +41,11 @@ that is R_est = dR R_kin(q) with dR = R_vis R_kin(q(t))^T, and
 p_est = p_vis(t) + dR (p_kin(q) - p_kin(q(t))): the kinematic motion since the
 fix is turned by the rotation offset too, which removes the part of the arm's
 error that turns everything beyond a joint (an offset in the shoulder turns the
-hand and its path alike). Recent fixes are averaged as above, their rotations
+hand and its path alike). Both dR and that motion are taken in the platform's
+base frame (``base_frame``): the error is the arm's, and the platform's drive,
+which moves the TCP a metre in the world, is not the arm's motion (turned in
+world axes, 3 deg of dR put PR2's estimate 80 mm off after the drive, where its
+marker was no longer recognised). Recent fixes are averaged as above, their rotations
 with ``Rotation.mean``. A fix of the marker alone, once the orientation was
 seen, turns the marker-to-TCP offset by R_est rather than by FK's R_kin. Until
 the balls are seen, and with ``perception.hand_orientation = "kinematics"``,
@@ -94,20 +98,21 @@ class HandEstimator:
         arm = nominal.profile.arms[side]
         self.tcp_frame = arm.tcp_frame
         self.marker_frame = arm.marker_frame
+        self.base_frame = nominal.profile.base_frame  # the rotation offset turns the arm, not the platform's drive
         rest = nominal.state()
         # The marker-to-TCP offset in the hand (TCP) frame: TCP = marker + R_tcp @ marker_to_tcp.
         self.marker_to_tcp = -rest.T(self.tcp_frame, self.marker_frame)[:3, 3]
         # (k, 3) the centres of the marker and then of the pose markers in the TCP frame [m]
         self.markers_tcp = np.array([rest.T(self.tcp_frame, frame)[:3, 3] for frame in arm.marker_frames])
         self.offset = freeze(np.zeros(3))  # replaced, never changed in place: estimates share it
-        self.rotation: np.ndarray | None = None  # (3, 3) dR, world axes; None: the orientation is FK's
+        self.rotation: np.ndarray | None = None  # (3, 3) dR, the base frame's axes; None: the orientation is FK's
         self.fix_time: float | None = None
         self.fit_rms: float | None = None  # [m] of the last rigid fit of the balls
         self.pose_fixes = 0  # fixes that measured the orientation too
         self._p_kin_at_fix = np.zeros(3)
-        self._p_kin_fixed = np.zeros(3)  # the mean kinematic TCP of the averaged fixes
-        # (p_kin, offset, rotation offset or None) of the fixes at this place
-        self._recent: list[tuple[np.ndarray, np.ndarray, np.ndarray | None]] = []
+        self._p_kin_fixed = np.zeros(3)  # the mean kinematic TCP of the averaged fixes, in the base frame
+        # (p_kin, its base-frame coordinates, offset, rotation offset or None) of the fixes at this place
+        self._recent: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None]] = []
 
     def predicted_marker(self, state: KinematicState) -> np.ndarray:
         """(3,) where the marker should be for the readings of ``state``, with the current offsets."""
@@ -119,35 +124,41 @@ class HandEstimator:
     def predicted_pose_markers(self, capture: KinematicState, marker_world: np.ndarray) -> np.ndarray:
         """(k - 1, 3) where the pose markers should be, given the marker seen at ``marker_world`` and the hand's
         orientation estimate at ``capture``."""
-        R = self._orientation(capture.T_world(self.tcp_frame)[:3, :3])
+        R = self._orientation(capture, capture.T_world(self.tcp_frame)[:3, :3])
         return marker_world + (self.markers_tcp[1:] - self.markers_tcp[0]) @ R.T
 
-    def _orientation(self, R_kin: np.ndarray) -> np.ndarray:
-        return R_kin if self.rotation is None else self.rotation @ R_kin
+    def _orientation(self, state: KinematicState, R_kin: np.ndarray) -> np.ndarray:
+        """The hand's orientation (world axes) for FK's ``R_kin`` at ``state``: dR applied in the base frame."""
+        if self.rotation is None:
+            return R_kin
+        R_base = state.T_world(self.base_frame)[:3, :3]
+        return R_base @ self.rotation @ R_base.T @ R_kin
 
     def fix(self, capture: KinematicState, capture_time: float, marker_world: np.ndarray,
             pose_markers: np.ndarray | None = None) -> None:
         """Eq. (1): store dp_kin from a marker seen in the frame whose capture readings ``capture`` holds; with
         the hand's pose markers (k - 1, 3) seen too, dR as well (on SE(3), module docstring)."""
         T_tcp = capture.T_world(self.tcp_frame)
+        T_base = capture.T_world(self.base_frame)
         p_kin = T_tcp[:3, 3].copy()
+        p_kin_base = T_base[:3, :3].T @ (p_kin - T_base[:3, 3])
         turn = None
         if pose_markers is not None:
             R_visual, p_fit, rms = fit_rigid(self.markers_tcp, np.vstack([marker_world, pose_markers]))
             self.fit_rms = rms
-            if rms <= self.settings.pose_fit_rms:
-                turn, p_visual = R_visual @ T_tcp[:3, :3].T, p_fit
+            if rms <= self.settings.pose_fit_rms:  # dR in the base frame's axes
+                turn, p_visual = T_base[:3, :3].T @ R_visual @ T_tcp[:3, :3].T @ T_base[:3, :3], p_fit
                 self.pose_fixes += 1
         if turn is None:
-            p_visual = marker_world + self._orientation(T_tcp[:3, :3]) @ self.marker_to_tcp
+            p_visual = marker_world + self._orientation(capture, T_tcp[:3, :3]) @ self.marker_to_tcp
         here = [f for f in self._recent if np.linalg.norm(f[0] - p_kin) <= self.settings.average_radius]
-        self._recent = (here + [(p_kin, p_kin - p_visual, turn)])[-self.settings.average_fixes :]
-        self.offset = freeze(np.mean([o for _, o, _ in self._recent], axis=0))
-        turns = [r for _, _, r in self._recent if r is not None]
+        self._recent = (here + [(p_kin, p_kin_base, p_kin - p_visual, turn)])[-self.settings.average_fixes :]
+        self.offset = freeze(np.mean([o for _, _, o, _ in self._recent], axis=0))
+        turns = [r for _, _, _, r in self._recent if r is not None]
         if turns:
             self.rotation = freeze(Rotation.from_matrix(np.array(turns)).mean().as_matrix())
-        if self.rotation is not None:  # where the offset was taken: the motion since is turned by dR
-            self._p_kin_fixed = np.mean([p for p, _, _ in self._recent], axis=0)
+        if self.rotation is not None:  # where the offset was taken: the arm's motion since is turned by dR
+            self._p_kin_fixed = np.mean([p for _, p, _, _ in self._recent], axis=0)
         self.fix_time = capture_time
         self._p_kin_at_fix = p_kin
 
@@ -156,9 +167,12 @@ class HandEstimator:
         T_kin = freeze(now.T_world(self.tcp_frame))
         T = T_kin.copy()
         T[:3, 3] -= self.offset
-        if self.rotation is not None:  # dT T_kin on SE(3) (module docstring)
-            T[:3, :3] = self.rotation @ T_kin[:3, :3]
-            T[:3, 3] += (self.rotation - np.eye(3)) @ (T_kin[:3, 3] - self._p_kin_fixed)
+        if self.rotation is not None:  # dT T_kin on SE(3), in the base frame (module docstring)
+            T_base = now.T_world(self.base_frame)
+            R_base = T_base[:3, :3]
+            T[:3, :3] = R_base @ self.rotation @ R_base.T @ T_kin[:3, :3]
+            p_kin_base = R_base.T @ (T_kin[:3, 3] - T_base[:3, 3])
+            T[:3, 3] += R_base @ (self.rotation - np.eye(3)) @ (p_kin_base - self._p_kin_fixed)
         travel = distance(T_kin[:3, 3], self._p_kin_at_fix) if self.fix_time is not None else np.inf
         sigma = self.settings.visual_sigma + self.settings.travel_sigma * travel
         return HandEstimate(freeze(T), T_kin, self.offset, self.fix_time, travel, sigma, seen_now,
