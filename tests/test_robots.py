@@ -158,6 +158,10 @@ def _copy_robot(tmp_path: Path, name: str, edit: dict[str, tuple[str, str]]) -> 
      "hip.max_speed: 'torso_lift_joint' slides; give its speed limit in m/s"),
     ("pr2", {"profile.toml": ('handle_pitch_deg = 35.0', 'handle_pitch_deg = 95.0')},
      "handle_pitch_deg: must lie in [0, 90)"),
+    ("pr2", {"profile.toml": ('hand_orientation = "vision"', 'hand_orientation = "balls"')},
+     "hand_orientation must be 'kinematics' or 'vision', got 'balls'"),
+    ("pr2", {"profile.toml": ('pose_marker_frames = ["marker_b_l", "marker_c_l"]\n', '')},
+     "hand_orientation = 'vision' needs pose_marker_frames on both arms"),
 ])
 def test_a_bad_profile_or_adapter_names_what_is_wrong(tmp_path: Path, name: str, edit: dict[str, tuple[str, str]],
                                                       message: str) -> None:

@@ -45,6 +45,10 @@ class RobotProfile:
     arms: dict[str, ArmProfile]
     cameras: dict[str, CameraProfile]
     postures: dict[str, dict[str, float]] = field(default_factory=dict)  # [deg]
+    # Where visual servoing (mode "servo", and teaching) takes the hands' orientation from: "kinematics", forward
+    # kinematics as in the paper, or "vision", the balls of every arm's pose_marker_frames fitted (estimation/hand.py)
+    # for hands whose grip leaves no room for the arm's FK orientation error
+    hand_orientation: str = "kinematics"
     root: str = ""  # folder of the profile file, set by load_profile
     adapter_file: str = "adapter.toml"  # what the description lacks (robot/description.py), beside the profile
     # All joints of the description, in its order (the order of every joint vector).
@@ -57,6 +61,11 @@ class RobotProfile:
             keys = set(getattr(self, table))
             if keys != set(SIDES):
                 raise ValueError(f"{table} needs exactly the tables 'left' and 'right', got {sorted(keys)}")
+        if self.hand_orientation not in ("kinematics", "vision"):
+            raise ValueError(f"hand_orientation must be 'kinematics' or 'vision', got {self.hand_orientation!r}")
+        if self.hand_orientation == "vision" and not all(arm.pose_marker_frames for arm in self.arms.values()):
+            raise ValueError("hand_orientation = 'vision' needs pose_marker_frames on both arms (the balls that "
+                             "show a hand's orientation)")
         if self.root:
             object.__setattr__(self, "adapter", load_adapter(Path(self.root) / self.adapter_file))
             joints = description_joints(self.description_path, self.adapter)
