@@ -72,7 +72,7 @@ def test_a_hand_that_travelled_unseen_is_found_again_farther_away(profile: Robot
     x = profile.index(profile.platform.joints)[0]  # the platform's forward joint: the hand travels with it
     settings = EstimationSettings(allocation_radius=0.05, first_fix_radius=0.10, travel_sigma=0.1)
     fixed = {}
-    for travel in (0.0, 0.3, 1.0):
+    for travel, off_by in ((0.0, 0.07), (0.3, 0.07), (1.0, 0.07), (2.0, 0.12)):
         estimator = StateEstimator(nominal, settings, [])
         start = nominal.state(q)
         assert estimator.visual_update(frame(0.0, estimator.hands["left"].predicted_marker(start)),
@@ -80,9 +80,10 @@ def test_a_hand_that_travelled_unseen_is_found_again_farther_away(profile: Robot
         moved = q.copy()
         moved[x] += travel
         capture = nominal.state(moved)
-        off = estimator.hands["left"].predicted_marker(capture) + np.array([0.0, 0.07, 0.0])
+        off = estimator.hands["left"].predicted_marker(capture) + np.array([0.0, off_by, 0.0])
         fixed[travel] = estimator.visual_update(frame(1.0, off), capture).hands_fixed
-    assert fixed == {0.0: frozenset(), 0.3: frozenset(), 1.0: frozenset({"left"})}
+    # the radius stops at first_fix_radius: 12 cm off is no hand's, however far it went
+    assert fixed == {0.0: frozenset(), 0.3: frozenset(), 1.0: frozenset({"left"}), 2.0: frozenset()}
 
 
 def _record(rig: Rig, truth: SimTruth, side: Side, estimated: list[float], kinematic: list[float],
@@ -403,7 +404,10 @@ def test_the_rotation_offset_turns_the_arm_not_the_platforms_drive(profile: Robo
     from dualservo.estimation.hand import HandEstimator
 
     hand = HandEstimator(nominal, "left", EstimationSettings())
+    base = profile.base_frame
+    platform = profile.index(profile.platform.joints)
     q = profile.posture("ready")
+    q[platform] += [0.3, -0.2, np.radians(35.0)]  # the fix itself taken with the platform turned
     capture = nominal.state(q)
     T_kin = capture.T_world(profile.arms["left"].tcp_frame)
     T_vis = np.eye(4)
@@ -411,8 +415,7 @@ def test_the_rotation_offset_turns_the_arm_not_the_platforms_drive(profile: Robo
     T_vis[:3, 3] = T_kin[:3, 3] + [0.004, -0.006, 0.003]
     balls = hand.markers_tcp @ T_vis[:3, :3].T + T_vis[:3, 3]
     hand.fix(capture, 1.0, balls[0], balls[1:])
-    base = profile.base_frame
-    platform = profile.index(profile.platform.joints)
+    assert np.allclose(hand.estimate(capture).T_world_tcp, T_vis, atol=1e-9)  # at the fix: the visual pose
     for yaw in (0.0, 20.0):
         driven = q.copy()
         driven[platform] += [1.2, 0.4, np.radians(yaw)]

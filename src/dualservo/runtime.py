@@ -47,8 +47,8 @@ class Controller:
                  head_eye: HeadEyeModel | None = None, mode: str = "servo", ik: FixationIK | None = None) -> None:
         self.nominal, self.profile, self.task = nominal, nominal.profile, task
         self.mode = vision_mode(mode)
-        oriented = self.mode.hand_orientation or (self.mode.hand_fixes and self.profile.hand_orientation == "vision")
-        settings = settings.with_hand_orientation() if oriented else settings
+        settings = settings.for_robot(self.profile)  # the hands' orientation as the profile says, unless set
+        settings = settings.with_hand_orientation() if self.mode.hand_orientation else settings  # servo-pose
         self.head_eye = head_eye if head_eye is not None else HeadEyeModel(nominal)
         self.perception = Perception(nominal, settings.perception, settings.objects, self.head_eye)
         self.estimator = StateEstimator(nominal, settings.estimation, task.objects, self.mode)

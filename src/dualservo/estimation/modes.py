@@ -25,7 +25,8 @@ class VisionMode:
 
 
 VISION_MODES: dict[str, VisionMode] = {mode.name: mode for mode in (
-    VisionMode("servo", True, True, "visual servoing: hands and objects from vision (the paper)"),
+    VisionMode("servo", True, True, "visual servoing: hands and objects from vision (the paper; the hands' "
+                                    "orientation as the robot's profile says)"),
     VisionMode("servo-pose", True, True, "visual servoing with the hands' orientation from vision too, their three "
                                          "balls fitted (beyond the paper)", hand_orientation=True),
     VisionMode("kinematic-hands", False, True, "hands from forward kinematics only, objects tracked by vision"),

@@ -126,7 +126,7 @@ def evaluate(settings: Settings, trials_per_seed: int, seeds: range, head_eye: d
             errors.trials += 1
             errors.seconds.append(percept.seconds)
             _score(percept, truth, backend, errors)
-            if settings.perception.orientation_from_vision:
+            if perception.settings.orientation_from_vision:
                 _score_hands(percept, truth, nominal, errors)
         backend.close()
     return errors

@@ -270,6 +270,9 @@ class Run:
             "seed": self.settings.seed,
             "gap": self.settings.sim.gap.preset,
             "mode": self.controller.mode.name,
+            # where the hands' orientation came from (the mode, the settings or the robot's profile decide)
+            "hand_orientation": "vision" if self.controller.perception.settings.orientation_from_vision
+            else "kinematics",
             "head_calibrated": bool(self.settings.perception.calibration),
             "failure": self.failure,
             "failure_phase": (self.trace.phase[-1] if self.trace.phase else None) if self.failure else None,

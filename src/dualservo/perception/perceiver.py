@@ -53,7 +53,7 @@ class Perception:
                  head_eye: HeadEyeModel | None = None) -> None:
         self.nominal = nominal
         self.profile = nominal.profile
-        self.settings = settings
+        self.settings = settings = settings.for_robot(self.profile.hand_orientation)
         self.catalog = catalog
         self.head_eye = head_eye if head_eye is not None else HeadEyeModel(nominal)
         radius = {self.profile.arms[s].marker_radius for s in SIDES}

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 
 
@@ -56,8 +57,9 @@ def _pose_markers() -> tuple[ColourClass, ...]:
 
 
 PERCEPTION_WORKERS = ("process", "inline")  # where frames are perceived (perception/pipeline.py)
-# where a hand's orientation comes from: its kinematics (the paper, III-B), or also its balls seen in the images
-HAND_ORIENTATIONS = ("kinematics", "vision")
+# where a hand's orientation comes from: as the robot's profile says (its hand_orientation), its kinematics (the
+# paper, III-B), or also its balls seen in the images
+HAND_ORIENTATIONS = ("robot", "kinematics", "vision")
 
 
 @dataclass(frozen=True, slots=True)
@@ -72,8 +74,9 @@ class PerceptionSettings:
     # the colours of the balls of a hand's pose_marker_frames (robot profile), in that order
     pose_markers: tuple[ColourClass, ...] = field(default_factory=_pose_markers)
     # "vision": the pose markers are found too and the hands' orientations fused with what they show
-    # (estimation/hand.py); "kinematics": the red marker only, the orientation from forward kinematics (the paper)
-    hand_orientation: str = "kinematics"
+    # (estimation/hand.py); "kinematics": the red marker only, the orientation from forward kinematics (the paper);
+    # "robot": as the robot's profile says (ARMAR-III kinematics, PR2 vision)
+    hand_orientation: str = "robot"
     min_blob_area_px: int = 12  # smaller blobs are noise
     min_marker_circularity: float = 0.65  # 4 pi area / perimeter^2 (1 for a disc)
     epipolar_tolerance_px: float = 3.0  # stereo correspondence of markers
@@ -105,7 +108,8 @@ class PerceptionSettings:
 
     def __post_init__(self) -> None:
         if self.hand_orientation not in HAND_ORIENTATIONS:
-            raise ValueError(f"hand_orientation must be 'kinematics' or 'vision', got {self.hand_orientation!r}")
+            raise ValueError(f"hand_orientation must be 'robot', 'kinematics' or 'vision', got "
+                             f"{self.hand_orientation!r}")
         if self.worker not in PERCEPTION_WORKERS:
             raise ValueError(f"worker must be 'process' or 'inline', got {self.worker!r}")
         if not isinstance(self.delay_ticks, int) or self.delay_ticks < 0:
@@ -123,6 +127,12 @@ class PerceptionSettings:
     @property
     def orientation_from_vision(self) -> bool:
         return self.hand_orientation == "vision"
+
+    def for_robot(self, orientation: str) -> PerceptionSettings:
+        """These settings with ``hand_orientation = "robot"`` resolved to the profile's ``orientation``."""
+        if self.hand_orientation != "robot":
+            return self
+        return dataclasses.replace(self, hand_orientation=orientation)
 
     @property
     def epipolar_limit_px(self) -> float:
