@@ -38,7 +38,9 @@ def test_accuracy_on_pr2_over_30_seeded_scenes() -> None:
     """The same scenes on PR2 (its pan-tilt head fixating a random point over the counter, the wide stereo pair:
     f 320 px, so a pixel of disparity is 22 mm of depth at 0.8 m). Measured: markers 1.7 mm median; the wok
     1.9 mm median, 4.5 mm at most. One marker in ten is 5 mm or more off (26 mm at most; not looked into further).
-    No cup or carton is measured in these views (the test checks neither)."""
+    No cup or carton is measured in these views (the test checks neither). PR2's profile takes the hands'
+    orientation from vision: its balls fitted give it 0.73 deg median, 1.38 deg p90 (9.4 deg at most, with the
+    marker outliers; issue 14's bounds, 0.5 / 1.5 deg, hold for ARMAR-III's f 540 px eyes, not PR2's f 320 px)."""
     errors = evaluate(settings(robot="pr2"), trials_per_seed=5, seeds=range(6))
     print("\n" + errors.table())
     assert errors.trials == 30
@@ -47,6 +49,8 @@ def test_accuracy_on_pr2_over_30_seeded_scenes() -> None:
     assert len(errors.wok_position_mm) >= 6
     assert max(errors.wok_position_mm) <= 6.0 and max(np.abs(errors.wok_yaw_deg)) <= 2.0
     assert errors.false_markers == 0 and errors.false_objects == 0
+    turned = np.array(errors.hand_orientation_deg)
+    assert turned.size >= 20 and np.median(turned) <= 1.0 and np.percentile(turned, 90) <= 2.0
 
 
 def _perceive_after(backend: SimBackend, perception: Perception) -> object:
