@@ -270,6 +270,22 @@ def test_a_steadily_moving_object_gets_its_velocity() -> None:
     assert np.linalg.norm(estimate.velocity - velocity) < 0.01
 
 
+def test_a_jump_between_two_fits_is_not_a_velocity() -> None:
+    """Oracle: the wok stands. 10 views 6 mm from it, then 6 views 24 mm from it (the fits of a wok seen by one
+    handle changed their mind, PR2's seed 59182), 0.3 mm noise: a line through them reads 3-4 cm/s, but two levels
+    explain them better. No velocity, so nothing to extrapolate away; a steady 4 cm/s stays a velocity."""
+    tracker = ObjectTracker("wok", EstimationSettings())
+    rng = np.random.default_rng(3)
+    for k in range(16):
+        T = np.eye(4)
+        T[:3, 3] = np.array([0.6, 0.2, 0.97]) + ([0.006, 0.0, 0.0] if k < 10 else [-0.012, -0.004, 0.017])
+        T[:3, 3] += rng.normal(0, 0.0003, 3)
+        tracker.observe(ObjectObservation("wok", T, quality=0.9), k / 30)
+    estimate = tracker.estimate(15 / 30)
+    assert estimate is not None and np.all(estimate.velocity == 0.0)
+    assert np.linalg.norm(tracker.estimate(15 / 30 + 1.5).position - estimate.position) < 1e-12
+
+
 def _wok_view(offset: tuple[float, float, float], quality: float = 0.9) -> ObjectObservation:
     """A wok seen at (0.6, 0, 0.97) + ``offset`` [m], with its two handles 0.2 m to either side."""
     T = np.eye(4)

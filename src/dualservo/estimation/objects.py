@@ -203,7 +203,10 @@ class ObjectTracker:
         A velocity is believed only when the observations show it: enough of them, over a long enough
         stretch, and faster than both the dead band and three standard errors of the fit. Three noisy
         poses 60 ms apart otherwise make a standing object "move" at 10 cm/s, and extrapolating that
-        for two seconds puts it 20 cm away, out of view and never seen again.
+        for two seconds puts it 20 cm away, out of view and never seen again. Nor is a jump a velocity:
+        when two standing levels (the poses before and after some split) explain the observations better
+        than a steady motion does, the fits changed their mind (PR2's wok, seen by one handle, fitted
+        alternately 6 and 24 mm from where it stood), and the object is taken to stand.
         """
         s = self.settings
         times = np.array([h[0] for h in self._history]) - last_time
@@ -218,7 +221,21 @@ class ObjectTracker:
         noise = max(float(np.sum(residuals)) / (3 * (len(times) - 2)), s.visual_sigma**2)  # per axis [m^2]
         standard_error = np.sqrt(3 * noise / spread)  # of the speed [m/s]
         speed = float(np.linalg.norm(velocity))
-        if speed < max(s.velocity_deadband, 3 * standard_error):
+        if speed < max(s.velocity_deadband, 3 * standard_error) or _a_jump(positions, float(np.sum(residuals))):
             return still
         (yaw_rate, anchor_yaw), *_ = np.linalg.lstsq(A, yaws, rcond=None)
         return velocity, float(yaw_rate), anchor, float(anchor_yaw)
+
+
+def _a_jump(positions: np.ndarray, moving: float) -> bool:
+    """Whether two standing levels, split anywhere with two observations or more on either side, leave a smaller
+    sum of squared residuals than ``moving``, the steady motion's, for ``positions`` (n, 3) in time order."""
+    n = len(positions)
+    total, squares = np.cumsum(positions, axis=0), np.cumsum(np.sum(positions**2, axis=1))
+    for k in range(2, n - 1):  # the first k observations at one level, the other n - k at another
+        before = squares[k - 1] - float(total[k - 1] @ total[k - 1]) / k
+        rest, rest_squares = total[-1] - total[k - 1], squares[-1] - squares[k - 1]
+        after = rest_squares - float(rest @ rest) / (n - k)
+        if before + after < moving:
+            return True
+    return False
