@@ -27,7 +27,8 @@ BAD_FILES = {
     "[scene.objects.wok]\nposition = [nan, 0.0]\n": "scene.objects.wok.position[0]: expected a finite number",
     "[safety]\nframe_timeout_s = -1\n": "safety.frame_timeout_s: must be a positive finite number",
     '[[sim.faults]]\nkind = "drop"\nstart_s = 1\n': "sim.faults[0].kind: unknown fault kind 'drop'; valid choices:",
-    '[perception]\nhand_orientation = "magic"\n': "perception: hand_orientation must be 'robot', 'kinematics' or 'vision', got 'magic'",
+    '[perception]\nhand_orientation = "magic"\n':
+        "perception: hand_orientation must be 'robot', 'kinematics' or 'vision', got 'magic'",
     "[estimation]\npose_fit_rms = 0\n": "estimation: pose_fit_rms must be positive",
 }
 
