@@ -341,3 +341,30 @@ def test_relative_imports_in_a_package_init_resolve_against_that_package(tmp_pat
         "dualservo.control.clean",
         "dualservo.sim.world",
     }
+
+
+def test_no_controller_file_names_a_joint_link_or_frame_of_a_robot() -> None:
+    """Issue 15: the controller knows a robot only through its description and profile. Oracle: the names in each
+    shipped robot's description (every Pinocchio frame: joints, links, fixed frames, the adapter's) and profile;
+    no string literal of a controller file is one of them. Left out: Pinocchio's root ("universe"), the root link
+    the adapter itself adds ("odom", robot/description.py) and the joint group "head" (also an ARMAR-III link)."""
+    import ast
+
+    from dualservo.model import NominalModel
+    from dualservo.robot import load_profile
+    from dualservo.robot.profile import available_robots
+
+    names: dict[str, str] = {}
+    for robot in available_robots():
+        nominal = NominalModel(load_profile(robot))
+        for frame in nominal.model.frames:
+            names.setdefault(frame.name, robot)
+    for vocabulary in ("universe", "odom", "head"):
+        names.pop(vocabulary, None)
+    found = []
+    for path in controller_files(SRC_ROOT):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Constant) and isinstance(node.value, str) and node.value in names:
+                found.append(f"{path.relative_to(SRC_ROOT)}:{node.lineno}: {node.value!r} ({names[node.value]})")
+    assert len(names) > 100  # both descriptions were read
+    assert found == [], "controller code names a robot's parts:\n  " + "\n  ".join(found)
