@@ -6,8 +6,9 @@ import numpy as np
 import pytest
 
 from dualservo.estimation import EstimationSettings, ObjectTracker, allocate
+from dualservo.estimation.hand import HandEstimator
 from dualservo.geometry import rotation_angle
-from dualservo.model import NominalModel
+from dualservo.model import KinematicState, NominalModel
 from dualservo.perception import ObjectObservation
 from dualservo.robot import SIDES, Command, RobotProfile, Side
 from dualservo.sim import SimBackend, SimTruth
@@ -376,24 +377,32 @@ def test_a_rigid_fit_recovers_the_motion_of_the_balls() -> None:
     assert 0.0005 < fit_rigid(body, seen)[2] < 0.002
 
 
+def _fix_seen_at(hand: HandEstimator, capture: KinematicState, rotvec: list[float]) -> np.ndarray:
+    """Fix ``hand`` with its balls where a hand at a known pose T_vis would show them: FK's pose at
+    ``capture`` turned by ``rotvec`` and moved a few millimetres. Returns T_vis."""
+    from scipy.spatial.transform import Rotation
+
+    T_kin = capture.T_world(hand.tcp_frame)
+    T_vis = np.eye(4)
+    T_vis[:3, :3] = Rotation.from_rotvec(rotvec).as_matrix() @ T_kin[:3, :3]
+    T_vis[:3, 3] = T_kin[:3, 3] + [0.004, -0.006, 0.003]
+    balls = hand.markers_tcp @ T_vis[:3, :3].T + T_vis[:3, 3]
+    hand.fix(capture, 1.0, balls[0], balls[1:])
+    return T_vis
+
+
 def test_eq_1_2_on_se3_take_the_visual_pose_and_turn_the_motion_since(profile: RobotProfile,
                                                                        nominal: NominalModel) -> None:
     """Oracle: dT T_kin computed by hand. The balls are put where a hand at a known pose T_vis would show them;
     at the capture the estimate is T_vis, and after the arm moves, dT = T_vis T_kin(q_fix)^-1 times the new FK
     pose (one fix: nothing averaged)."""
-    from scipy.spatial.transform import Rotation
-
     from dualservo.estimation.hand import HandEstimator
 
     hand = HandEstimator(nominal, "right", EstimationSettings())
     q = profile.posture("ready")
     capture = nominal.state(q)
     T_kin = capture.T_world(profile.arms["right"].tcp_frame)
-    T_vis = np.eye(4)
-    T_vis[:3, :3] = Rotation.from_rotvec([0.02, -0.03, 0.04]).as_matrix() @ T_kin[:3, :3]
-    T_vis[:3, 3] = T_kin[:3, 3] + [0.004, -0.006, 0.003]
-    balls = hand.markers_tcp @ T_vis[:3, :3].T + T_vis[:3, 3]
-    hand.fix(capture, 1.0, balls[0], balls[1:])
+    T_vis = _fix_seen_at(hand, capture, [0.02, -0.03, 0.04])
     assert hand.fit_rms is not None and hand.fit_rms < 1e-9
     assert np.allclose(hand.estimate(capture).T_world_tcp, T_vis, atol=1e-9)
     moved = q.copy()
@@ -415,8 +424,6 @@ def test_the_rotation_offset_turns_the_arm_not_the_platforms_drive(profile: Robo
     orientation exactly, its position to within the turn of the position offset (eq. 1's offset is in world axes,
     the paper's way: no more than |offset| * 2 sin(yaw / 2)). Turned in world axes, the drive put 2-3 deg of
     offset 4-6 cm off."""
-    from scipy.spatial.transform import Rotation
-
     from dualservo.estimation.hand import HandEstimator
 
     hand = HandEstimator(nominal, "left", EstimationSettings())
@@ -425,12 +432,7 @@ def test_the_rotation_offset_turns_the_arm_not_the_platforms_drive(profile: Robo
     q = profile.posture("ready")
     q[platform] += [0.3, -0.2, np.radians(35.0)]  # the fix itself taken with the platform turned
     capture = nominal.state(q)
-    T_kin = capture.T_world(profile.arms["left"].tcp_frame)
-    T_vis = np.eye(4)
-    T_vis[:3, :3] = Rotation.from_rotvec([0.03, -0.02, 0.04]).as_matrix() @ T_kin[:3, :3]
-    T_vis[:3, 3] = T_kin[:3, 3] + [0.004, -0.006, 0.003]
-    balls = hand.markers_tcp @ T_vis[:3, :3].T + T_vis[:3, 3]
-    hand.fix(capture, 1.0, balls[0], balls[1:])
+    T_vis = _fix_seen_at(hand, capture, [0.03, -0.02, 0.04])
     assert np.allclose(hand.estimate(capture).T_world_tcp, T_vis, atol=1e-9)  # at the fix: the visual pose
     for yaw in (0.0, 20.0):
         driven = q.copy()

@@ -16,7 +16,6 @@ from dualservo.estimation.settings import EstimationSettings
 from dualservo.gaze.settings import GazeSettings
 from dualservo.objects import ObjectCatalog
 from dualservo.perception.settings import PerceptionSettings
-from dualservo.robot.profile import RobotProfile
 from dualservo.safety.settings import SafetySettings
 from dualservo.tasks.settings import TaskSettings
 
@@ -31,10 +30,6 @@ class ControllerSettings:
     control: ControlSettings = field(default_factory=ControlSettings)
     tasks: TaskSettings = field(default_factory=TaskSettings)
     safety: SafetySettings = field(default_factory=SafetySettings)
-
-    def for_robot(self, profile: RobotProfile) -> ControllerSettings:
-        """These settings with ``perception.hand_orientation = "robot"`` resolved to the profile's."""
-        return dataclasses.replace(self, perception=self.perception.for_robot(profile.hand_orientation))
 
     def with_hand_orientation(self) -> ControllerSettings:
         """These settings with the hands' orientation from vision (``perception.hand_orientation``)."""

@@ -47,8 +47,8 @@ class Controller:
                  head_eye: HeadEyeModel | None = None, mode: str = "servo", ik: FixationIK | None = None) -> None:
         self.nominal, self.profile, self.task = nominal, nominal.profile, task
         self.mode = vision_mode(mode)
-        settings = settings.for_robot(self.profile)  # the hands' orientation as the profile says, unless set
-        settings = settings.with_hand_orientation() if self.mode.hand_orientation else settings  # servo-pose
+        # servo-pose; otherwise the hands' orientation as the settings say ("robot": the profile's, see Perception)
+        settings = settings.with_hand_orientation() if self.mode.hand_orientation else settings
         self.head_eye = head_eye if head_eye is not None else HeadEyeModel(nominal)
         self.perception = Perception(nominal, settings.perception, settings.objects, self.head_eye)
         self.estimator = StateEstimator(nominal, settings.estimation, task.objects, self.mode)

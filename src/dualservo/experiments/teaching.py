@@ -32,7 +32,7 @@ def teach_scenario(scenario: Scenario, settings: Settings, out: Path | None) -> 
         session = TeachingSession(backend, nominal, settings.controller, objects,
                                   load_head_eye(nominal, settings.perception.calibration))
         note = f"dualservo teach {scenario.name}; robot seed {settings.seed}, gap {settings.sim.gap.preset}"
-        if settings.perception.for_robot(backend.profile.hand_orientation).orientation_from_vision:
+        if session.controller.perception.settings.orientation_from_vision:
             note += "; the hands' orientation from vision"
         taught = teach(session, place, design, GazeSearch(settings.gaze.search), scenario.name, backend.profile.name,
                        note, steady=(lambda: guide.steady(tuple(objects.values()))) if scenario.carries_objects
