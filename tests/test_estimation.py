@@ -100,14 +100,30 @@ def _record(rig: Rig, truth: SimTruth, side: Side, estimated: list[float], kinem
         turned_fk.append(float(np.degrees(rotation_angle(estimate.T_world_tcp_kinematic[:3, :3], T_W_tcp[:3, :3]))))
 
 
-@pytest.mark.parametrize("orientation", ["kinematics", "vision"])
+def _calibrated(nominal: NominalModel, seed: int, poses: int = 24) -> NominalModel:
+    """The nominal model with the arms of the robot ``seed`` draws calibrated as `dualservo calibrate arms` does
+    it: nothing on the counter, ``poses`` configurations of each arm."""
+    from dualservo.calibration.arms import collect_arm_views, fit_arms
+    from dualservo.perception import HeadEyeModel
+
+    rng = np.random.default_rng(seed)
+    with SimBackend(settings(seed=seed, **{"scene.objects": {}}), nominal.profile) as backend:
+        views = {side: collect_arm_views(backend, nominal, HeadEyeModel(nominal), backend.settings.perception, side,
+                                         poses, rng) for side in SIDES}
+    return NominalModel(nominal.profile, fit_arms(nominal, views))
+
+
+@pytest.mark.parametrize(("orientation", "arms_calibrated"), [("kinematics", False), ("vision", False),
+                                                              ("vision", True)])
 def test_a_hand_out_of_view_is_estimated_from_its_last_offset(profile: RobotProfile, nominal: NominalModel,
-                                                              orientation: str) -> None:
+                                                              orientation: str, arms_calibrated: bool) -> None:
     """Both hands seen, then the gaze turns away and each hand moves 5 and then 10 cm (eq. 1-2). With the
     orientation from kinematics (the paper) FK's orientation error turns the marker-to-TCP offset; with the
-    hand's balls fitted (perception.hand_orientation = "vision") the offset is one on SE(3). Issue 14 asks for
-    at most 3 mm after 10 cm with the visual pose: not met (the errors that grow with the motion are not the
-    orientation's; README)."""
+    hand's balls fitted (perception.hand_orientation = "vision") the offset is one on SE(3). The errors that grow
+    with the motion are the arm's kinematics', which one offset cannot follow. With the arms calibrated first
+    (`dualservo calibrate arms`, 24 configurations of each arm, nothing on the counter) forward kinematics alone
+    is off by about 2.5 mm (15 uncalibrated); the fused estimate's worst case halves, but it carries the fix's view
+    error, and issue 14's bound (at most 3 mm after 10 cm) is still not met."""
     rows: dict[int, list[float]] = {0: [], 5: [], 10: []}
     raw: dict[int, list[float]] = {0: [], 5: [], 10: []}
     turned: dict[int, list[float]] = {0: [], 5: [], 10: []}
@@ -115,7 +131,7 @@ def test_a_hand_out_of_view_is_estimated_from_its_last_offset(profile: RobotProf
     for seed in range(5):
         backend = SimBackend(settings(seed=seed, **{"perception.hand_orientation": orientation}), profile)
         truth = SimTruth(backend)
-        rig = Rig(backend, nominal)
+        rig = Rig(backend, _calibrated(nominal, seed) if arms_calibrated else nominal)
         for side in SIDES:  # 4 cm inwards, so that the eyes see the outer balls too
             rig.move_tcp(side, np.array([0.0, -0.04 if side == "left" else 0.04, 0.0]))
         state = nominal.state(backend.read().q)
@@ -140,17 +156,24 @@ def test_a_hand_out_of_view_is_estimated_from_its_last_offset(profile: RobotProf
                 _record(rig, truth, side, rows[total], raw[total], turned[total], turned_fk)
         assert len([u for u in rig.updates if u[1]]) == fixes_before  # no marker seen while out of view
         backend.close()
-    print(f"\nhand out of view, orientation from {orientation}   estimate error [mm]   orientation [deg]"
-          "   nominal FK error [mm]  (5 seeds x 2 hands)")
+    print(f"\nhand out of view, orientation from {orientation}{', arms calibrated' if arms_calibrated else ''}"
+          "   estimate error [mm]   orientation [deg]"
+          f"   {'calibrated' if arms_calibrated else 'nominal'} FK error [mm]  (5 seeds x 2 hands)")
     for total in (0, 5, 10):
         e, r, a = np.array(rows[total]), np.array(raw[total]), np.array(turned[total])
         print(f"  {total:>2} cm   median {np.median(e):5.2f}  max {e.max():5.2f}   median {np.median(a):4.2f}"
               f"  max {a.max():4.2f}     median {np.median(r):5.1f}  max {r.max():5.1f}")
-    assert np.median(rows[5]) <= 3.0
     assert np.median(rows[10]) <= 6.0
-    assert np.median(raw[5]) > 3 * np.median(rows[5])  # the fix matters: raw kinematics are far worse
-    print(f"  nominal FK's orientation: median {np.median(turned_fk):4.2f} deg, max {max(turned_fk):4.2f}")
-    if orientation == "vision":  # the balls' orientation, mounting errors and all, against FK's (2.9 deg)
+    if arms_calibrated:  # FK follows the arm now, to what its calibration saw (the eyes: about 2 mm); the fused
+        # estimate carries the fix's own view error along, and issue 14's 3 mm after 10 cm is not met (README)
+        assert max(np.median(raw[5]), np.median(raw[10])) <= 3.0
+        assert max(rows[10]) <= 8.0  # against 11.3 mm uncalibrated
+    else:
+        assert np.median(rows[5]) <= 3.0
+        assert np.median(raw[5]) > 3 * np.median(rows[5])  # the fix matters: raw kinematics are far worse
+    model = "calibrated" if arms_calibrated else "nominal"
+    print(f"  {model} FK's orientation: median {np.median(turned_fk):4.2f} deg, max {max(turned_fk):4.2f}")
+    if orientation == "vision" and not arms_calibrated:  # the balls, mounting errors and all, against FK's (2.9 deg)
         assert np.median(turned[0] + turned[5] + turned[10]) <= 0.7 * np.median(turned_fk)
 
 

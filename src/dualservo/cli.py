@@ -161,7 +161,7 @@ def robots() -> None:
 
 @cli.group()
 def calibrate() -> None:
-    """Calibrate the robot (head-eye model)."""
+    """Calibrate the robot (head-eye model, arms)."""
 
 
 @calibrate.command("head")
@@ -206,6 +206,73 @@ def calibrate_head_command(out: Path, views: int, head_only: bool, settings_path
                f"calibrated {result.rms_after_px:.3f} px")
     click.echo(report)
     click.echo(f"wrote {out}")
+
+
+@calibrate.command("arms")
+@click.option("--out", type=click.Path(dir_okay=False, path_type=Path), required=True,
+              help="Calibration file to write (TOML); point arm_calibration at it.")
+@click.option("--poses", type=click.IntRange(min=8), default=30, show_default=True,
+              help="Configurations of each arm to look at its hand in.")
+@_settings_options
+def calibrate_arms_command(out: Path, poses: int, settings_path: Path | None, seed: int | None,
+                           gap: str | None) -> None:
+    """The arms' kinematics (beyond the paper): each joint's encoder offset, each joint's origin and each hand
+    ball's place, from the balls seen with the robot's own eyes in many configurations of each arm. Uses the
+    head calibration of the settings (perception.calibration) if there is one; nothing stands on the counter."""
+    import numpy as np
+
+    from dualservo.calibration.arms import collect_arm_views, fit_arms
+    from dualservo.model import NominalModel
+    from dualservo.perception import load_head_eye
+    from dualservo.robot import SIDES
+    from dualservo.sim import SimBackend, SimTruth
+
+    settings = load_settings(settings_path, {"scene.objects": {}, **_overrides(seed, gap)})
+    rng = np.random.default_rng(settings.seed)
+    with SimBackend(settings) as backend:
+        nominal = NominalModel(backend.profile)
+        head_eye = load_head_eye(nominal, settings.perception.calibration)
+        start = backend.read().time
+        views = {side: collect_arm_views(backend, nominal, head_eye, settings.perception, side, poses, rng)
+                 for side in SIDES}
+        calibration = fit_arms(nominal, views)
+        seconds = backend.read().time - start
+        report = _arm_errors(backend, SimTruth(backend), nominal, NominalModel(backend.profile, calibration), rng)
+    calibration.save(out)
+    for side in SIDES:
+        arm = calibration.arm(side)
+        click.echo(f"{side} arm: {arm.poses} of {poses} configurations used; the balls' RMS "
+                   f"{arm.rms_before_mm:.2f} mm with the description, {arm.rms_mm:.2f} mm calibrated")
+    click.echo(f"in {seconds:.1f} s of robot time")
+    click.echo(report)
+    click.echo(f"wrote {out}")
+
+
+def _arm_errors(backend: Any, truth: Any, nominal: Any, calibrated: Any, rng: Any, poses: int = 10) -> str:
+    """Simulator truth (evaluation only): the TCP against each model's forward kinematics, relative to the
+    platform, in configurations the calibration did not see."""
+    import numpy as np
+
+    from dualservo.calibration.arms import MARGIN_RAD, SPREAD_RAD, move_arm
+    from dualservo.robot import SIDES
+
+    profile = backend.profile
+    lines = ["true TCP against forward kinematics, in new configurations [mm]: median / max"]
+    for side in SIDES:
+        arm, columns = profile.arms[side], profile.index(profile.arms[side].joints)
+        start = np.array(backend.read().q)[columns]
+        low, high = nominal.lower[columns] + MARGIN_RAD, nominal.upper[columns] - MARGIN_RAD
+        errors: dict[str, list[float]] = {"description": [], "calibrated": []}
+        for _ in range(poses):
+            move_arm(backend, side, np.clip(start + rng.uniform(-SPREAD_RAD, SPREAD_RAD, columns.size), low, high))
+            q, true_tcp = backend.read().q, truth.T_platform(arm.tcp_frame)[:3, 3]
+            for name, model in (("description", nominal), ("calibrated", calibrated)):
+                tcp = model.state(q).T(profile.base_frame, arm.tcp_frame)[:3, 3]
+                errors[name].append(float(np.linalg.norm(tcp - true_tcp)) * 1e3)
+        move_arm(backend, side, start)
+        lines.append(f"  {side:>5} arm: " + ", ".join(f"{name} {np.median(e):.2f} / {max(e):.2f}"
+                                                      for name, e in errors.items()))
+    return "\n".join(lines)
 
 
 def _true_frame(truth: Any, nominal: Any, frame: str) -> Any:

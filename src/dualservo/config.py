@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 import tomllib
 import types
 import typing
@@ -206,10 +207,26 @@ def dumps(obj: Any, header: str = "") -> str:
         else:
             lines.append(f"{name} = {_toml(value)}")
     for name, table in tables:
-        lines += ["", f"[{name}]"]
-        items = table.items() if isinstance(table, dict) else _fields(table)
-        lines += [f"{key} = {_toml(value)}" for key, value in items]
+        lines += _table(name, table)
     return "\n".join(lines) + "\n"
+
+
+def _table(name: str, table: Any) -> list[str]:
+    """``[name]`` and its entries; a mapping inside it becomes a table of its own, ``[name.key]``."""
+    lines, inner = ["", f"[{name}]"], []
+    for key, value in table.items() if isinstance(table, dict) else _fields(table):
+        if isinstance(value, dict):
+            if value:
+                inner.append((f"{name}.{_key(key)}", value))
+        else:
+            lines.append(f"{_key(key)} = {_toml(value)}")
+    for path, value in inner:
+        lines += _table(path, value)
+    return lines
+
+
+def _key(key: str) -> str:
+    return key if re.fullmatch(r"[A-Za-z0-9_-]+", key) else '"' + key.replace("\\", "\\\\").replace('"', '\\"') + '"'
 
 
 def _fields(obj: Any) -> list[tuple[str, Any]]:

@@ -23,6 +23,7 @@ from dualservo.tasks.settings import TaskSettings
 @dataclass(frozen=True, slots=True)
 class ControllerSettings:
     robot: str = "armar3"  # a robot folder under model/robots, or a profile.toml path
+    arm_calibration: str = ""  # the arms' kinematic calibration file (`dualservo calibrate arms`); empty: none
     objects: ObjectCatalog = field(default_factory=ObjectCatalog)
     perception: PerceptionSettings = field(default_factory=PerceptionSettings)
     estimation: EstimationSettings = field(default_factory=EstimationSettings)

@@ -20,7 +20,7 @@ import numpy as np
 from dualservo.errors import SettingsError
 from dualservo.experiments.scenario import Scenario
 from dualservo.geometry import pose_distance
-from dualservo.model import NominalModel
+from dualservo.model import load_nominal
 from dualservo.perception import load_head_eye
 from dualservo.robot.loop import control_loop
 from dualservo.robot.profile import SIDES, Side, load_profile
@@ -323,7 +323,7 @@ def prepare(scenario: Scenario, settings: Settings | None = None, mode: str = "s
     if taught.robot != profile.name:
         raise SettingsError(f"{task_file or scenario.task_file}: its poses were taught on {taught.robot}, not on "
                             f"{profile.name}; teach them on this robot (--teach, or `dualservo teach`)")
-    nominal = NominalModel(profile)
+    nominal = load_nominal(profile, settings.arm_calibration)
     head_eye = load_head_eye(nominal, settings.perception.calibration)
     # the controller first: its perception process starts while the simulation is built
     controller = compose(nominal, settings.controller, lambda ik: scenario.build_task(nominal, settings.controller,

@@ -1,5 +1,6 @@
 """Robot descriptions and the controller's nominal kinematic model."""
 
-from dualservo.model.nominal import KinematicState, NominalModel
+from dualservo.model.calibration import ArmCalibration, ArmKinematics
+from dualservo.model.nominal import KinematicState, NominalModel, load_nominal
 
-__all__ = ["KinematicState", "NominalModel"]
+__all__ = ["ArmCalibration", "ArmKinematics", "KinematicState", "NominalModel", "load_nominal"]

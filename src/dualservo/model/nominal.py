@@ -11,20 +11,30 @@ platform frame at start-up. The controller never knows the kitchen frame.
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pinocchio as pin
 
 from dualservo.errors import ModelError, unknown_choice
+from dualservo.model.calibration import ArmCalibration, apply_arm_calibration
 from dualservo.robot.description import is_urdf, urdf_text
 from dualservo.robot.profile import RobotProfile
 from dualservo.robot.types import frozen_array
 
 
+def load_nominal(profile: RobotProfile, arm_calibration: str = "") -> NominalModel:
+    """The controller's model of ``profile``, with the arm calibration file ``arm_calibration`` (empty: none)."""
+    return NominalModel(profile, ArmCalibration.load(arm_calibration) if arm_calibration else None)
+
+
 class NominalModel:
     """The robot description as Pinocchio sees it, plus name lookups."""
 
-    def __init__(self, profile: RobotProfile) -> None:
+    def __init__(self, profile: RobotProfile, arm_calibration: ArmCalibration | None = None) -> None:
+        """``arm_calibration``: the arms as `dualservo calibrate arms` measured them (None: the description's)."""
         self.profile = profile
+        self.arm_calibration = arm_calibration
         path = str(profile.description_path)
         try:
             if is_urdf(profile.description_path):  # with the adapter's platform and frames (robot/description.py)
@@ -37,6 +47,8 @@ class NominalModel:
             raise ModelError(
                 f"{path}: Pinocchio sees {self.model.nq} joint coordinates, the profile {profile.nq}"
             )
+        if arm_calibration is not None:
+            apply_arm_calibration(self.model, profile, arm_calibration)
         self.lower = np.array(self.model.lowerPositionLimit)  # (nq,) [rad, m]
         self.upper = np.array(self.model.upperPositionLimit)  # (nq,)
         unlimited = ~np.isfinite(self.lower) | ~np.isfinite(self.upper)
@@ -57,6 +69,9 @@ class NominalModel:
     def clip(self, q: np.ndarray) -> np.ndarray:
         """``q`` with every coordinate inside the description's limits."""
         return np.clip(q, self.lower, self.upper)
+
+
+_STAMPS = itertools.count()
 
 
 class KinematicState:
@@ -87,6 +102,7 @@ class KinematicState:
         if q.shape != (self._model.nq,):
             raise ModelError(f"expected a joint vector of {self._model.nq}, got shape {q.shape}")
         self._q = q
+        self.stamp = next(_STAMPS)  # no two updates of any states share one: what was computed for it may be kept
         self._placements_fresh = False
         self._jacobians.clear()
         self._poses.clear()

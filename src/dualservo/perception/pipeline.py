@@ -53,7 +53,7 @@ class PerceptionPipeline:
         self._process: PerceptionProcess | None = None
         if worker == "process" and delay_ticks > 0:
             self._process = PerceptionProcess(perception.profile, perception.settings, perception.catalog,
-                                              perception.head_eye.calibration)
+                                              perception.head_eye.calibration, perception.nominal.arm_calibration)
             weakref.finalize(self, self._process.close)
         self._in_flight: _InFlight | None = None
         self.loop_seconds = 0.0  # [s] of the loop's time: perceiving inline, or sending to and waiting for the process

@@ -22,6 +22,7 @@ from multiprocessing.shared_memory import SharedMemory
 import numpy as np
 
 from dualservo.errors import DualservoError, HelperStoppedError
+from dualservo.model.calibration import ArmCalibration
 from dualservo.objects import ObjectCatalog
 from dualservo.perception.head_eye import HeadEyeCalibration
 from dualservo.perception.perceiver import Percept, Perception
@@ -39,6 +40,7 @@ class _Setup:
     catalog: ObjectCatalog
     calibration: HeadEyeCalibration | None
     memory: str  # the shared memory's name: both images of one frame
+    arm_calibration: ArmCalibration | None = None  # the loop's model of the arms
 
 
 def _serve(requests: Connection, replies: Connection) -> None:
@@ -52,7 +54,7 @@ def _serve(requests: Connection, replies: Connection) -> None:
 
     cv2.setNumThreads(1)  # one core: the loop has the other
     setup: _Setup = receive(requests)
-    nominal = NominalModel(setup.profile)
+    nominal = NominalModel(setup.profile, setup.arm_calibration)
     perception = Perception(nominal, setup.settings, setup.catalog, HeadEyeModel(nominal, setup.calibration))
     camera = setup.profile.cameras["left"]
     memory = SharedMemory(name=setup.memory)
@@ -82,7 +84,7 @@ class PerceptionProcess:
     """The loop's side: sends a frame to perceive, then takes its percept."""
 
     def __init__(self, profile: RobotProfile, settings: PerceptionSettings, catalog: ObjectCatalog,
-                 calibration: HeadEyeCalibration | None) -> None:
+                 calibration: HeadEyeCalibration | None, arm_calibration: ArmCalibration | None = None) -> None:
         camera = profile.cameras["left"]
         self._shape = (camera.height, camera.width, 3)
         if any(profile.cameras[s].height != camera.height or profile.cameras[s].width != camera.width
@@ -91,7 +93,7 @@ class PerceptionProcess:
         self._memory = SharedMemory(create=True, size=2 * int(np.prod(self._shape)))
         self._images: np.ndarray | None = np.ndarray((2, *self._shape), np.uint8, self._memory.buf)
         self._helper = Helper("dualservo.perception.worker", _Setup(profile, settings, catalog, calibration,
-                                                                    self._memory.name),
+                                                                    self._memory.name, arm_calibration),
                               "the perception process (perception.worker = 'process')")
 
     def ready(self, wait_s: float = 0.0) -> bool:

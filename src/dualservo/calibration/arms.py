@@ -1,0 +1,203 @@
+"""``dualservo calibrate arms``: each arm's kinematics from its hand's balls, seen by the robot's own eyes.
+
+Beyond the paper, which needs no arm calibration near a fixation (eq. 1-2) but
+follows forward kinematics wherever a hand is out of view. The robot moves one
+arm at a time through seeded configurations around where it stands (joints within
+``SPREAD_RAD``), fixates the hand, holds still and triangulates the hand's balls
+(the wrist marker and the pose markers, ``perception.pose_markers``). A MAP least
+squares (SciPy) then fits, per arm, each joint's encoder offset, the shift of each
+joint's origin in its parent link and the shift of each ball on the hand, against
+the balls relative to the platform; each parameter has a prior (``PRIORS``: what the
+description's tolerances allow), because a ball's shift and the last links' are
+hard to tell apart from the balls alone. A configuration whose balls the first fit
+misses by more than ``REJECT_M`` (the arm pressed against something) is left out of a
+second. Only the robot boundary is used: arm and head velocities out, encoders and
+stereo frames in. The result is applied by :class:`~dualservo.model.NominalModel`
+(``arm_calibration`` in the settings).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+from scipy.optimize import least_squares
+
+from dualservo.calibration.collect import move_head, still_frame
+from dualservo.errors import DualservoError
+from dualservo.gaze.ik import FixationIK
+from dualservo.model.calibration import ArmCalibration, ArmKinematics
+from dualservo.model.nominal import NominalModel
+from dualservo.objects import ObjectCatalog
+from dualservo.perception.head_eye import HeadEyeModel
+from dualservo.perception.perceiver import Perception
+from dualservo.perception.settings import PerceptionSettings
+from dualservo.robot.backend import RobotBackend
+from dualservo.robot.profile import SIDES, Side
+from dualservo.robot.types import Command
+
+SPREAD_RAD = 0.35  # how far each arm joint moves from where it stands [rad]
+MARGIN_RAD = 0.1  # and never nearer its limits than this [rad]
+NOISE_M = 1e-3  # a triangulated ball's error per axis [m] (arm's length, one still frame pair)
+PRIORS = {"joint": np.radians(1.0), "link": 3e-3, "ball": 1e-3}  # [rad], [m], [m] per axis
+REJECT_M = 5e-3  # a configuration whose balls the fit misses by more is out of the model [m]
+FIND_M = 0.04  # a ball is taken within this of where the description puts it [m]
+
+
+@dataclass(frozen=True, slots=True)
+class BallView:
+    """One still configuration: the encoder readings and the hand's balls relative to the platform."""
+
+    q: np.ndarray  # (nq,) [rad, m]
+    balls: np.ndarray  # (k, 3) wrist marker first, then the pose markers, in the platform (base) frame [m]
+
+
+class ArmModelFit:
+    """Forward kinematics of one arm's balls and TCP with the calibration's parameters (a flat vector)."""
+
+    def __init__(self, nominal: NominalModel, side: Side) -> None:
+        profile = nominal.profile
+        arm = profile.arms[side]
+        self.side, self.arm = side, arm
+        self.model = nominal.model.copy()
+        self.data = self.model.createData()
+        self.columns = profile.index(arm.joints)
+        self.joints = [self.model.getJointId(j) for j in arm.joints]
+        self.placements = [pin.SE3(self.model.jointPlacements[j]) for j in self.joints]
+        self.balls = [nominal.frame_id(f) for f in arm.marker_frames]
+        self.ball_parents = [self.model.frames[f].parentJoint for f in self.balls]
+        self.ball_local = [self.model.frames[f].placement.translation.copy() for f in self.balls]
+        self.tcp = nominal.frame_id(arm.tcp_frame)
+        self.base = nominal.frame_id(profile.base_frame)
+        n, k = len(self.joints), len(self.balls)
+        self.sigma = np.r_[np.full(n, PRIORS["joint"]), np.full(3 * n, PRIORS["link"]), np.full(3 * k, PRIORS["ball"])]
+
+    def _parts(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        n = len(self.joints)
+        return x[:n], x[n : 4 * n].reshape(n, 3), x[4 * n :].reshape(-1, 3)
+
+    def predict(self, x: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(balls (k, 3), TCP (3,)) relative to the platform for encoder readings ``q``."""
+        offsets, shifts, balls = self._parts(x)
+        for placement, joint, shift in zip(self.placements, self.joints, shifts, strict=True):
+            self.model.jointPlacements[joint] = pin.SE3(placement.rotation, placement.translation + shift)
+        moved = np.array(q, dtype=float)
+        moved[self.columns] += offsets
+        pin.forwardKinematics(self.model, self.data, moved)
+        pin.updateFramePlacements(self.model, self.data)
+        base = self.data.oMf[self.base]
+        seen = np.array([base.actInv(self.data.oMi[parent]).act(local + shift)
+                         for parent, local, shift in zip(self.ball_parents, self.ball_local, balls, strict=True)])
+        return seen, base.actInv(self.data.oMf[self.tcp]).translation.copy()
+
+    def miss(self, x: np.ndarray, view: BallView) -> float:
+        """[m] the farthest a seen ball lies from where the parameters put it."""
+        return float(np.linalg.norm(self.predict(x, view.q)[0] - view.balls, axis=1).max())
+
+    def _residuals(self, x: np.ndarray, views: list[BallView]) -> np.ndarray:
+        rows = [((self.predict(x, v.q)[0] - v.balls) / NOISE_M).ravel() for v in views]
+        return np.concatenate([*rows, x / self.sigma])
+
+    def fit(self, views: list[BallView]) -> tuple[np.ndarray, list[BallView]]:
+        """(the parameters, the views they explain): fitted, then refitted without the views it misses."""
+        x = least_squares(self._residuals, np.zeros(self.sigma.size), args=(views,), x_scale=self.sigma).x
+        kept = [v for v in views if self.miss(x, v) <= REJECT_M]
+        if len(kept) < len(views):
+            x = least_squares(self._residuals, x, args=(kept,), x_scale=self.sigma).x
+        return x, kept
+
+    def kinematics(self, x: np.ndarray, views: list[BallView]) -> ArmKinematics:
+        """The file's form of ``x``, with the balls' RMS over ``views`` before and after."""
+        offsets, shifts, balls = self._parts(x)
+
+        def rms(params: np.ndarray) -> float:
+            errors = np.concatenate([self.predict(params, v.q)[0] - v.balls for v in views])
+            return round(float(np.sqrt(np.mean(np.sum(errors**2, axis=1)))) * 1e3, 3)
+
+        def mm(v: np.ndarray) -> tuple[float, float, float]:
+            return (round(float(v[0]) * 1e3, 4), round(float(v[1]) * 1e3, 4), round(float(v[2]) * 1e3, 4))
+
+        return ArmKinematics({j: round(float(np.degrees(d)), 5) for j, d in zip(self.arm.joints, offsets, strict=True)},
+                             {j: mm(s) for j, s in zip(self.arm.joints, shifts, strict=True)},
+                             {f: mm(s) for f, s in zip(self.arm.marker_frames, balls, strict=True)},
+                             len(views), rms(x), rms(np.zeros_like(x)))
+
+
+def fit_arms(nominal: NominalModel, views: dict[Side, list[BallView]]) -> ArmCalibration:
+    """The calibration from each arm's views (an arm with none keeps the description's kinematics)."""
+    arms = {}
+    for side in SIDES:
+        if not views.get(side):
+            arms[side] = ArmKinematics()
+            continue
+        fit = ArmModelFit(nominal, side)
+        if len(views[side]) * 3 * len(fit.balls) < fit.sigma.size:
+            raise DualservoError(f"{side} arm: {len(views[side])} configurations seen; a calibration needs "
+                                 f"at least {int(np.ceil(fit.sigma.size / (3 * len(fit.balls))))}")
+        x, kept = fit.fit(views[side])
+        arms[side] = fit.kinematics(x, kept)
+    return ArmCalibration(nominal.profile.name, arms["left"], arms["right"])
+
+
+def move_arm(backend: RobotBackend, side: Side, target: np.ndarray, gain: float = 3.0, top: float = 0.5,
+             timeout_s: float = 3.0, tolerance: float = 1e-3) -> None:
+    """Drive one arm's joints (profile order) to ``target`` with a clipped P law on the encoders."""
+    profile = backend.profile
+    columns = profile.index(profile.arms[side].joints)
+    zero = Command.zero(profile)
+    for _ in range(int(timeout_s / backend.control_period)):
+        error = target - backend.read().q[columns]
+        if np.max(np.abs(error)) < tolerance:
+            break
+        backend.send(dataclasses.replace(zero, arms={**zero.arms, side: np.clip(gain * error, -top, top)}))
+        backend.step()
+    backend.send(zero)
+
+
+def seen_balls(perception: Perception, nominal: NominalModel, side: Side, backend: RobotBackend) -> BallView | None:
+    """Hold still and triangulate the hand's balls (each the one of its colour nearest the description's
+    prediction, within ``FIND_M``); None unless all are seen."""
+    frame, q = still_frame(backend)
+    percept = perception.perceive(frame, [])
+    state = nominal.state(q)
+    base = np.linalg.inv(state.T_world(nominal.profile.base_frame))
+    found = []
+    for colour, name in enumerate(nominal.profile.arms[side].marker_frames):
+        where = state.T_world(name)[:3, 3]
+        near = [m.position for m in percept.markers
+                if m.colour == colour and np.linalg.norm(m.position - where) < FIND_M]
+        if not near:
+            return None
+        found.append(min(near, key=lambda p: float(np.linalg.norm(p - where))))
+    balls = np.array(found) @ base[:3, :3].T + base[:3, 3]
+    return BallView(q, balls)
+
+
+def collect_arm_views(backend: RobotBackend, nominal: NominalModel, head_eye: HeadEyeModel,
+                      settings: PerceptionSettings, side: Side, poses: int, rng: np.random.Generator,
+                      ) -> list[BallView]:
+    """Visit ``poses`` seeded configurations of one arm, look at its hand in each, keep the views of its balls.
+    The arm and the head go back to where they stood."""
+    profile = backend.profile
+    if len(profile.arms[side].marker_frames) < 3:
+        raise DualservoError(f"{side} arm: a calibration needs the hand's wrist marker and two pose markers")
+    perception = Perception(nominal, dataclasses.replace(settings, hand_orientation="vision", focus=False),
+                            ObjectCatalog(), head_eye)
+    ik = FixationIK(nominal, head_eye)
+    columns, head = profile.index(profile.arms[side].joints), profile.index(profile.head.joints)
+    start = np.array(backend.read().q)
+    low, high = nominal.lower[columns] + MARGIN_RAD, nominal.upper[columns] - MARGIN_RAD
+    views = []
+    for _ in range(poses):
+        move_arm(backend, side, np.clip(start[columns] + rng.uniform(-SPREAD_RAD, SPREAD_RAD, columns.size), low, high))
+        q = np.array(backend.read().q)
+        centre = np.mean([nominal.state(q).T_world(f)[:3, 3] for f in profile.arms[side].marker_frames], axis=0)
+        move_head(backend, nominal.clip(ik.solve(q, centre).q)[head])
+        view = seen_balls(perception, nominal, side, backend)
+        if view is not None:
+            views.append(view)
+    move_arm(backend, side, start[columns])
+    move_head(backend, start[head])
+    return views

@@ -1,0 +1,177 @@
+"""The arms' kinematic calibration (`dualservo calibrate arms`, model/calibration.py, calibration/arms.py)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from dualservo.calibration.arms import BallView, collect_arm_views, fit_arms
+from dualservo.errors import DualservoError, ModelError, SettingsError
+from dualservo.model import ArmCalibration, ArmKinematics, NominalModel
+from dualservo.perception import HeadEyeModel
+from dualservo.robot import SIDES, RobotProfile, Side, load_profile
+from dualservo.sim import SimBackend, SimTruth
+from tests.conftest import settings
+
+
+def _drawn(profile: RobotProfile, rng: np.random.Generator, joint_deg: float = 1.0, shift_mm: float = 2.0,
+           ball_mm: float = 1.0) -> ArmCalibration:
+    """A random arm calibration: offsets and shifts of the given standard deviations."""
+    arms = {}
+    for side in SIDES:
+        arm = profile.arms[side]
+        arms[side] = ArmKinematics({j: float(rng.normal(0, joint_deg)) for j in arm.joints},
+                                   {j: tuple(rng.normal(0, shift_mm, 3)) for j in arm.joints},
+                                   {f: tuple(rng.normal(0, ball_mm, 3)) for f in arm.marker_frames})
+    return ArmCalibration(profile.name, arms["left"], arms["right"])
+
+
+def _near(profile: RobotProfile, nominal: NominalModel, side: Side, rng: np.random.Generator, spread: float = 0.35,
+          ) -> np.ndarray:
+    """A joint vector with one arm within ``spread`` [rad] of the ready posture (inside its limits)."""
+    q = profile.posture("ready")
+    columns = profile.index(profile.arms[side].joints)
+    q[columns] = np.clip(q[columns] + rng.uniform(-spread, spread, columns.size), nominal.lower[columns] + 0.05,
+                         nominal.upper[columns] - 0.05)
+    return q
+
+
+@pytest.mark.parametrize("robot", ["armar3", "pr2"])
+def test_a_joint_offset_is_the_reading_plus_the_offset(robot: str) -> None:
+    """Folded into the joint's placement, an offset gives at the reading q what the description gives at q plus
+    the offset (oracle: the uncalibrated model at the shifted angles), for every frame of the arm."""
+    profile = load_profile(robot)
+    rng = np.random.default_rng(3)
+    offsets = {side: {j: float(rng.normal(0, 2.0)) for j in profile.arms[side].joints} for side in SIDES}
+    calibration = ArmCalibration(profile.name, ArmKinematics(offsets["left"]), ArmKinematics(offsets["right"]))
+    plain, calibrated = NominalModel(profile), NominalModel(profile, calibration)
+    for _ in range(5):
+        q = profile.posture("ready")
+        for side in SIDES:
+            q[profile.index(profile.arms[side].joints)] += rng.uniform(-0.5, 0.5, len(profile.arms[side].joints))
+        shifted = q.copy()
+        for side in SIDES:
+            for joint, degrees in offsets[side].items():
+                shifted[profile.index([joint])[0]] += np.radians(degrees)
+        for side in SIDES:
+            for frame in (profile.arms[side].tcp_frame, *profile.arms[side].marker_frames):
+                np.testing.assert_allclose(calibrated.state(q).T_world(frame), plain.state(shifted).T_world(frame),
+                                           atol=1e-12)
+
+
+def test_shifts_move_a_joints_origin_in_its_parent_and_a_ball_on_its_link() -> None:
+    """A joint's shift moves its origin by the shift in the parent joint's axes; a ball's by the shift in its
+    link's axes; frames before the shifted joint stay where they were."""
+    profile = load_profile("armar3")
+    arm = profile.arms["left"]
+    joint, ball = arm.joints[3], arm.marker_frames[1]
+    calibration = ArmCalibration(profile.name, ArmKinematics({}, {joint: (1.0, -2.0, 3.0)}, {ball: (0.5, 0.0, -1.0)}))
+    plain, calibrated = NominalModel(profile), NominalModel(profile, calibration)
+    q = profile.posture("ready")
+    model, data = plain.model, plain.model.createData()
+    pin.framesForwardKinematics(model, data, q)
+    moved = calibrated.model.createData()
+    pin.framesForwardKinematics(calibrated.model, moved, q)
+    j = model.getJointId(joint)
+    parent = model.parents[j]
+    np.testing.assert_allclose(moved.oMi[j].translation - data.oMi[j].translation,
+                               data.oMi[parent].rotation @ np.array([1.0, -2.0, 3.0]) * 1e-3, atol=1e-12)
+    np.testing.assert_allclose(moved.oMi[parent].homogeneous, data.oMi[parent].homogeneous, atol=1e-12)
+    b = plain.frame_id(ball)
+    carrier = model.frames[b].parentJoint
+    expected = moved.oMi[carrier].act(model.frames[b].placement.translation + np.array([0.5, 0.0, -1.0]) * 1e-3)
+    np.testing.assert_allclose(calibrated.state(q).T_world(ball)[:3, 3], expected, atol=1e-12)
+
+
+def test_the_fit_recovers_a_known_arm() -> None:
+    """Balls of a robot with known errors (joint offsets 1 deg, joint shifts 2 mm, ball shifts 1 mm), measured with
+    1 mm noise in 24 configurations of each arm: in 20 others the fitted model puts the TCP where the known robot
+    has it (oracle: that robot's model) within 2 mm, with a median below one ball's noise (1 mm), where the
+    description is off by five times that or more. (A ball's shift and the last links' trade off against each other
+    within their priors: the TCP is not known better than the balls.)"""
+    profile = load_profile("armar3")
+    plain = NominalModel(profile)
+    rng = np.random.default_rng(11)
+    truth = NominalModel(profile, _drawn(profile, rng))
+    base = profile.base_frame
+    views = {}
+    for side in SIDES:
+        views[side] = []
+        for _ in range(24):
+            q = _near(profile, plain, side, rng)
+            balls = np.array([truth.state(q).T(base, f)[:3, 3] for f in profile.arms[side].marker_frames])
+            views[side].append(BallView(q, balls + rng.normal(0, 1e-3, balls.shape)))
+    fitted = NominalModel(profile, fit_arms(plain, views))
+    for side in SIDES:
+        errors, before = [], []
+        for _ in range(20):
+            q = _near(profile, plain, side, rng)
+            tcp = truth.state(q).T(base, profile.arms[side].tcp_frame)[:3, 3]
+            errors.append(np.linalg.norm(fitted.state(q).T(base, profile.arms[side].tcp_frame)[:3, 3] - tcp) * 1e3)
+            before.append(np.linalg.norm(plain.state(q).T(base, profile.arms[side].tcp_frame)[:3, 3] - tcp) * 1e3)
+        print(f"\n{side}: TCP error with the fit median {np.median(errors):.2f} max {max(errors):.2f} mm; "
+              f"the description's median {np.median(before):.1f} mm")
+        assert np.median(before) > 5 * np.median(errors)
+        assert np.median(errors) <= 1.0
+        assert max(errors) <= 2.0
+
+
+def test_too_few_views_and_a_wrong_robot_are_refused(tmp_path: Path) -> None:
+    profile = load_profile("armar3")
+    plain = NominalModel(profile)
+    q = profile.posture("ready")
+    view = BallView(q, np.array([plain.state(q).T(profile.base_frame, f)[:3, 3]
+                                 for f in profile.arms["left"].marker_frames]))
+    with pytest.raises(DualservoError, match="configurations seen; a calibration needs at least"):
+        fit_arms(plain, {"left": [view] * 3})
+    path = ArmCalibration("pr2").save(tmp_path / "pr2.toml")
+    with pytest.raises(ModelError, match="the arm calibration is of pr2, not of armar3"):
+        NominalModel(profile, ArmCalibration.load(path))
+    with pytest.raises(ModelError, match="elbow_r is not a joint of the left arm"):
+        NominalModel(profile, ArmCalibration("armar3", ArmKinematics({"elbow_r": 1.0})))
+    bad = tmp_path / "bad.toml"
+    bad.write_text('robot = "armar3"\n[left.joint_offsets_deg]\nelbow_l = "one"\n')
+    with pytest.raises(SettingsError, match="bad.toml"):
+        ArmCalibration.load(bad)
+
+
+def test_a_calibration_file_reads_back(tmp_path: Path) -> None:
+    profile = load_profile("armar3")
+    calibration = _drawn(profile, np.random.default_rng(5))
+    assert ArmCalibration.load(calibration.save(tmp_path / "arms.toml")) == calibration
+
+
+@pytest.mark.slow
+def test_the_robot_calibrates_its_arms_with_its_own_eyes() -> None:
+    """`calibrate arms`'s procedure on a drawn robot (the default gap, nothing on the counter), 24 configurations
+    of each arm: in 8 new ones the calibrated model puts the TCP within 2.5 mm of the true one (median), where the
+    description is off by four times that or more (about 10 mm; simulator truth). What is left is the eyes': the
+    balls are triangulated to about a millimetre."""
+    profile = load_profile("armar3")
+    plain = NominalModel(profile)
+    rng = np.random.default_rng(3)
+    with SimBackend(settings(seed=3, **{"scene.objects": {}}), profile) as backend:
+        views = {side: collect_arm_views(backend, plain, HeadEyeModel(plain), backend.settings.perception, side, 24,
+                                         rng) for side in SIDES}
+        assert all(len(v) >= 18 for v in views.values())  # nearly every configuration shows all three balls
+        calibrated = NominalModel(profile, fit_arms(plain, views))
+        truth = SimTruth(backend)
+        from dualservo.calibration.arms import move_arm
+
+        for side in SIDES:
+            arm, columns = profile.arms[side], profile.index(profile.arms[side].joints)
+            start = np.array(backend.read().q)[columns]
+            errors, before = [], []
+            for _ in range(8):
+                move_arm(backend, side, np.clip(start + rng.uniform(-0.3, 0.3, columns.size),
+                                                plain.lower[columns] + 0.1, plain.upper[columns] - 0.1))
+                q, true = backend.read().q, truth.T_platform(arm.tcp_frame)[:3, 3]
+                errors.append(np.linalg.norm(calibrated.state(q).T(profile.base_frame, arm.tcp_frame)[:3, 3] - true))
+                before.append(np.linalg.norm(plain.state(q).T(profile.base_frame, arm.tcp_frame)[:3, 3] - true))
+            print(f"\n{side}: calibrated {np.median(errors) * 1e3:.2f} mm median, max {max(errors) * 1e3:.2f}; "
+                  f"the description {np.median(before) * 1e3:.1f} mm")
+            assert np.median(errors) <= 2.5e-3
+            assert np.median(before) >= 4 * np.median(errors)
