@@ -221,7 +221,7 @@ def calibrate_arms_command(out: Path, poses: int, settings_path: Path | None, se
     head calibration of the settings (perception.calibration) if there is one; nothing stands on the counter."""
     import numpy as np
 
-    from dualservo.calibration.arms import collect_arm_views, fit_arms
+    from dualservo.calibration.arms import calibrate_arms
     from dualservo.model import NominalModel
     from dualservo.perception import load_head_eye
     from dualservo.robot import SIDES
@@ -233,9 +233,7 @@ def calibrate_arms_command(out: Path, poses: int, settings_path: Path | None, se
         nominal = NominalModel(backend.profile)
         head_eye = load_head_eye(nominal, settings.perception.calibration)
         start = backend.read().time
-        views = {side: collect_arm_views(backend, nominal, head_eye, settings.perception, side, poses, rng)
-                 for side in SIDES}
-        calibration = fit_arms(nominal, views)
+        calibration = calibrate_arms(backend, nominal, head_eye, settings.perception, poses, rng)
         seconds = backend.read().time - start
         report = _arm_errors(backend, SimTruth(backend), nominal, NominalModel(backend.profile, calibration), rng)
     calibration.save(out)
@@ -372,6 +370,7 @@ def teach(experiment: str, out: Path | None, settings_path: Path | None, seed: i
               help="Visual servoing, with the hands' orientation from vision too (servo-pose), or a baseline: hands "
                    "from kinematics only, or also the objects located only once (the open loop).")
 @click.option("--calibrate", is_flag=True, help="Calibrate this robot's head first (as `calibrate head`).")
+@click.option("--calibrate-arms", is_flag=True, help="Calibrate this robot's arms first (as `calibrate arms`).")
 @click.option("--teach", is_flag=True, help="Teach the poses on this robot first (as `teach`) instead of using "
                                             "the shipped task file.")
 @click.option("--no-video", is_flag=True, help="Skip the mp4 (faster; the run is the same).")
@@ -381,14 +380,15 @@ def teach(experiment: str, out: Path | None, settings_path: Path | None, seed: i
               help="Stop after this many seconds of robot time (shortened runs).")
 @click.option("--task", "task_file", default=None, help="A taught task file instead of the shipped one.")
 @_settings_options
-def run(experiment: str, out: Path, mode: str, calibrate: bool, teach: bool, no_video: bool, record: Path | None,
+def run(experiment: str, out: Path, mode: str, calibrate: bool, calibrate_arms: bool, teach: bool, no_video: bool,
+        record: Path | None,
         time_limit: float | None, task_file: str | None, settings_path: Path | None, seed: int | None,
         gap: str | None) -> None:
     """Run an experiment of the paper (V-A: wok) and write its metrics, plots and video.
 
     A trial of `dualservo evaluate` is replayed exactly by the command its report lists.
     """
-    from dualservo.evaluation.trial import calibrate_robot, teach_robot
+    from dualservo.evaluation.trial import calibrate_arms_robot, calibrate_robot, teach_robot
     from dualservo.experiments.report import run_and_report
     from dualservo.experiments.runner import check_faults
     from dualservo.tasks.poses import load_task
@@ -408,13 +408,23 @@ def run(experiment: str, out: Path, mode: str, calibrate: bool, teach: bool, no_
         path = calibrate_robot(settings.seed, settings.sim.gap.preset, out,
                                str(settings_path) if settings_path else None, robot=settings.robot)
         click.echo(f"calibrated the head: {path}")
-        settings = load_settings(settings_path, {**overrides, "perception.calibration": str(path)}, defaults=scene)
+        overrides = {**overrides, "perception.calibration": str(path)}
+        settings = load_settings(settings_path, overrides, defaults=scene)
+    if calibrate_arms:
+        out.mkdir(parents=True, exist_ok=True)
+        head = settings.perception.calibration
+        path = calibrate_arms_robot(settings.seed, settings.sim.gap.preset, out,
+                                    str(settings_path) if settings_path else None, Path(head) if head else None,
+                                    settings.robot)
+        click.echo(f"calibrated the arms: {path}")
+        overrides = {**overrides, "arm_calibration": str(path)}
+        settings = load_settings(settings_path, overrides, defaults=scene)
     if teach:
         out.mkdir(parents=True, exist_ok=True)
         calibration = settings.perception.calibration
         taught = teach_robot(scenario.name, settings.seed, settings.sim.gap.preset, out,
                              str(settings_path) if settings_path else None, Path(calibration) if calibration else None,
-                             mode, settings.robot)
+                             mode, settings.robot, Path(settings.arm_calibration) if settings.arm_calibration else None)
         click.echo(f"taught the poses on this robot: {taught}")
         task_file = str(taught)
     metrics, written = run_and_report(scenario, settings, out, mode=mode, video=not no_video, task_file=task_file,
@@ -435,6 +445,7 @@ def run(experiment: str, out: Path, mode: str, calibrate: bool, teach: bool, no_
 @click.option("--first-seed", type=click.IntRange(min=0), default=0, show_default=True)
 @click.option("--gap", type=click.Choice(GAP_PRESETS), default="default", show_default=True)
 @click.option("--calibrate", is_flag=True, help="Calibrate each robot's head first (II-C).")
+@click.option("--calibrate-arms", is_flag=True, help="Calibrate each robot's arms first (`calibrate arms`).")
 @click.option("--teach", is_flag=True, help="Teach the poses on each robot first (IV-C, the paper's protocol) "
                                             "instead of using the shipped task file.")
 @click.option("--baselines", is_flag=True, help="Also run the objects-once baseline (the open loop).")
@@ -452,9 +463,10 @@ def run(experiment: str, out: Path, mode: str, calibrate: bool, teach: bool, no_
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), required=True)
 @click.option("--resume", is_flag=True, help="Go on with the evaluation in --out: skip the trials it holds.")
 @click.option("--report-only", is_flag=True, help="Run nothing; rebuild the report from the trials stored so far.")
-def evaluate(experiment: str, trials: int, first_seed: int, gap: str, calibrate: bool, teach: bool, baselines: bool,
-             mode_list: str | None, workers: int | None, ray_address: str | None, time_limit: float | None,
-             settings_path: Path | None, robot: str | None, out: Path, resume: bool, report_only: bool) -> None:
+def evaluate(experiment: str, trials: int, first_seed: int, gap: str, calibrate: bool, calibrate_arms: bool,
+             teach: bool, baselines: bool, mode_list: str | None, workers: int | None, ray_address: str | None,
+             time_limit: float | None, settings_path: Path | None, robot: str | None, out: Path, resume: bool,
+             report_only: bool) -> None:
     """Randomized trials: each seed a robot draw, object placement and start, run in every mode.
 
     Writes one JSON file per trial as it ends (trials/), then report.md with plots and summary.json.
@@ -471,7 +483,7 @@ def evaluate(experiment: str, trials: int, first_seed: int, gap: str, calibrate:
             raise DualservoError("--modes and --baselines both choose the modes: give one")
         modes = tuple(m.strip() for m in mode_list.split(",") if m.strip())
     plan = EvaluationPlan(experiment, trials, first_seed, gap, calibrate, modes,
-                          str(settings_path) if settings_path else None, time_limit, teach, robot)
+                          str(settings_path) if settings_path else None, time_limit, teach, robot, calibrate_arms)
     if robot is not None and not report_only:  # a bad robot, or no poses taught on it, before any trial runs
         from dualservo.robot import load_profile
         from dualservo.tasks.poses import load_task
@@ -493,7 +505,8 @@ def evaluate(experiment: str, trials: int, first_seed: int, gap: str, calibrate:
     command = shlex.join(["dualservo", *kept]) \
         if sys.argv[1:2] == ["evaluate"] else \
         f"dualservo evaluate {experiment} --trials {trials} --first-seed {first_seed} --gap {gap}" \
-        f"{' --calibrate' if calibrate else ''}{' --teach' if teach else ''}" \
+        f"{' --calibrate' if calibrate else ''}{' --calibrate-arms' if calibrate_arms else ''}" \
+        f"{' --teach' if teach else ''}" \
         f"{' --robot ' + robot if robot else ''} --out {out}"
     outcome = run_evaluation(plan, out, workers, ray_address, resume, command, report_only=report_only)
     for mode, m in outcome.summary["modes"].items():

@@ -212,21 +212,14 @@ def dumps(obj: Any, header: str = "") -> str:
 
 
 def _table(name: str, table: Any) -> list[str]:
-    """``[name]`` and its entries; a mapping inside it becomes a table of its own, ``[name.key]``."""
-    lines, inner = ["", f"[{name}]"], []
-    for key, value in table.items() if isinstance(table, dict) else _fields(table):
-        if isinstance(value, dict):
-            if value:
-                inner.append((f"{name}.{_key(key)}", value))
-        else:
-            lines.append(f"{_key(key)} = {_toml(value)}")
-    for path, value in inner:
-        lines += _table(path, value)
-    return lines
+    """``[name]`` and its entries; a mapping inside it becomes a table of its own, ``[name.key]`` (if not empty)."""
+    items = list(table.items() if isinstance(table, dict) else _fields(table))
+    lines = ["", f"[{name}]"] + [f"{_key(k)} = {_toml(v)}" for k, v in items if not isinstance(v, dict)]
+    return lines + [line for k, v in items if isinstance(v, dict) and v for line in _table(f"{name}.{_key(k)}", v)]
 
 
 def _key(key: str) -> str:
-    return key if re.fullmatch(r"[A-Za-z0-9_-]+", key) else '"' + key.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    return key if re.fullmatch(r"[A-Za-z0-9_-]+", key) else _toml(key)  # a bare key, or a quoted one
 
 
 def _fields(obj: Any) -> list[tuple[str, Any]]:

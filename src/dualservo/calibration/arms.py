@@ -175,6 +175,13 @@ def seen_balls(perception: Perception, nominal: NominalModel, side: Side, backen
     return BallView(q, balls)
 
 
+def calibrate_arms(backend: RobotBackend, nominal: NominalModel, head_eye: HeadEyeModel,
+                   settings: PerceptionSettings, poses: int, rng: np.random.Generator) -> ArmCalibration:
+    """The whole procedure: ``poses`` configurations of each arm in turn, then the fit."""
+    return fit_arms(nominal, {side: collect_arm_views(backend, nominal, head_eye, settings, side, poses, rng)
+                              for side in SIDES})
+
+
 def collect_arm_views(backend: RobotBackend, nominal: NominalModel, head_eye: HeadEyeModel,
                       settings: PerceptionSettings, side: Side, poses: int, rng: np.random.Generator,
                       ) -> list[BallView]:

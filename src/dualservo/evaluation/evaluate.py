@@ -39,6 +39,7 @@ class EvaluationPlan:
     time_limit_s: float | None = None
     teach: bool = False  # teach the poses on each robot first (the paper's protocol); else the shipped file
     robot: str | None = None  # a robot name or profile path; None: the settings' (ARMAR-III by default)
+    calibrate_arms: bool = False  # calibrate each robot's arms first (`calibrate arms`)
 
     def __post_init__(self) -> None:
         from dualservo.experiments.scenarios import SCENARIOS
@@ -62,11 +63,11 @@ class EvaluationPlan:
     def specs(self) -> list[TrialSpec]:
         """Seed by seed, every mode on the same draw."""
         return [TrialSpec(self.scenario, seed, mode, self.gap, self.calibrate, self.settings_file, self.time_limit_s,
-                          self.teach, self.robot) for seed in self.seeds for mode in self.modes]
+                          self.teach, self.robot, self.calibrate_arms) for seed in self.seeds for mode in self.modes]
 
     def identity(self) -> dict[str, Any]:
         return identity(self.scenario, self.gap, self.calibrate, self.time_limit_s, self.settings_file, self.teach,
-                        self.robot)
+                        self.robot, self.calibrate_arms)
 
 
 @dataclass(frozen=True, slots=True)

@@ -46,7 +46,8 @@ def _fmt(value: Any, digits: int = 1) -> str:
 def _markdown(summary: dict[str, Any], header: dict[str, Any], plots: list[str]) -> str:
     e = header["evaluation"]
     seeds = header["seeds"]
-    how = (", heads calibrated" if e["calibrate"] else "") + (", taught on each robot" if e.get("teach") else "")
+    how = (", heads calibrated" if e["calibrate"] else "") + (", arms calibrated" if e.get("calibrate_arms") else "") \
+        + (", taught on each robot" if e.get("teach") else "")
     lines = [f"# Evaluation: {e['scenario']}, gap `{e['gap']}`{how}", "",
              f"`{header['command']}`", "",
              f"{header['trials']} robot draws (seeds {seeds[0]}–{seeds[1]}), each run in every mode below on the "

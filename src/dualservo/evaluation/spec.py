@@ -26,6 +26,7 @@ class TrialSpec:
     time_limit_s: float | None = None  # stop earlier than the scenario's timeout (tests, smoke runs) [s]
     teach: bool = False  # teach the poses on this robot first (IV-C), as `teach` does; else the shipped file
     robot: str | None = None  # a robot name or profile path; None: the settings' (ARMAR-III by default)
+    calibrate_arms: bool = False  # calibrate this robot's arms first, as `calibrate arms` does
 
     def __post_init__(self) -> None:
         if self.seed < 0:
@@ -49,6 +50,8 @@ class TrialSpec:
             words += ["--mode", self.mode]
         if self.calibrate:
             words.append("--calibrate")
+        if self.calibrate_arms:
+            words.append("--calibrate-arms")
         if self.teach:
             words.append("--teach")
         if self.settings_file is not None:

@@ -25,15 +25,16 @@ INVOCATIONS = "invocations.jsonl"  # one line per invocation that ran trials: ho
 
 
 def identity(scenario: str, gap: str, calibrate: bool, time_limit_s: float | None,
-             settings_file: str | None, teach: bool = False, robot: str | None = None) -> dict[str, Any]:
-    """What makes two sets of trials one evaluation (modes and seeds may grow on resume). ``teach`` and
-    ``robot`` are named only when set, so that evaluations stored before they existed still resume."""
+             settings_file: str | None, teach: bool = False, robot: str | None = None,
+             calibrate_arms: bool = False) -> dict[str, Any]:
+    """What makes two sets of trials one evaluation (modes and seeds may grow on resume). ``teach``, ``robot``
+    and ``calibrate_arms`` are named only when set, so that evaluations stored before they existed still resume."""
     digest = None
     if settings_file is not None:
         digest = hashlib.sha256(Path(settings_file).read_bytes()).hexdigest()[:16]
     return {"scenario": scenario, "gap": gap, "calibrate": calibrate, "time_limit_s": time_limit_s,
             "settings_file": settings_file, "settings_sha256": digest, **({"teach": True} if teach else {}),
-            **({"robot": robot} if robot is not None else {})}
+            **({"robot": robot} if robot is not None else {}), **({"calibrate_arms": True} if calibrate_arms else {})}
 
 
 def write_atomic(path: Path, text: str) -> None:

@@ -24,7 +24,7 @@ from dualservo.evaluation.spec import TrialSpec
 from dualservo.settings import Settings, load_settings
 
 
-def trial_settings(spec: TrialSpec, calibration: Path | None = None) -> Settings:
+def trial_settings(spec: TrialSpec, calibration: Path | None = None, arm_calibration: Path | None = None) -> Settings:
     """The settings of a trial: the scenario's scene, then the settings file, then the seed and the gap."""
     from dualservo.experiments.scenarios import SCENARIOS
 
@@ -35,6 +35,8 @@ def trial_settings(spec: TrialSpec, calibration: Path | None = None) -> Settings
         overrides["robot"] = spec.robot
     if calibration is not None:
         overrides["perception.calibration"] = str(calibration)
+    if arm_calibration is not None:
+        overrides["arm_calibration"] = str(arm_calibration)
     return load_settings(spec.settings_file, overrides, defaults=scenario.scene())
 
 
@@ -92,8 +94,30 @@ def calibrate_robot(seed: int, gap: str, folder: Path, settings_file: str | None
     return run.result.calibration.save(folder / f"head_seed{seed}.toml")
 
 
+def calibrate_arms_robot(seed: int, gap: str, folder: Path, settings_file: str | None = None,
+                         calibration: Path | None = None, robot: str | None = None, poses: int = 30) -> Path:
+    """The arms' calibration of the robot a seed stands for, as `dualservo calibrate arms` does it (nothing on
+    the counter; the head calibration ``calibration`` if there is one)."""
+    from dualservo.calibration.arms import calibrate_arms
+    from dualservo.model import NominalModel
+    from dualservo.perception import load_head_eye
+    from dualservo.sim import SimBackend
+
+    overrides: dict[str, Any] = {"seed": seed, "sim.gap.preset": gap, "scene.objects": {},
+                                 "perception.calibration": str(calibration) if calibration is not None else ""}
+    if robot is not None:
+        overrides["robot"] = robot
+    settings = load_settings(settings_file, overrides)
+    with SimBackend(settings) as backend:
+        nominal = NominalModel(backend.profile)
+        result = calibrate_arms(backend, nominal, load_head_eye(nominal, settings.perception.calibration),
+                                settings.perception, poses, np.random.default_rng(seed))
+    return result.save(folder / f"arms_seed{seed}.toml")
+
+
 def teach_robot(scenario_name: str, seed: int, gap: str, folder: Path, settings_file: str | None = None,
-                calibration: Path | None = None, mode: str = "servo", robot: str | None = None) -> Path:
+                calibration: Path | None = None, mode: str = "servo", robot: str | None = None,
+                arm_calibration: Path | None = None) -> Path:
     """Teach the scenario's poses on the robot a seed stands for (IV-C), as `dualservo teach` does it: the
     paper's protocol, where the person teaches on the robot that will grasp. The teaching layout wins over the
     settings file's scene (a file that draws the wok anywhere still teaches it where the scenario teaches it).
@@ -109,6 +133,8 @@ def teach_robot(scenario_name: str, seed: int, gap: str, folder: Path, settings_
                                  "perception.worker": "inline"}  # one trial per core (see trial_settings)
     if calibration is not None:
         overrides["perception.calibration"] = str(calibration)
+    if arm_calibration is not None:
+        overrides["arm_calibration"] = str(arm_calibration)
     if VISION_MODES[mode].hand_orientation:
         overrides["perception.hand_orientation"] = "vision"
     if robot is not None:
@@ -131,9 +157,11 @@ def run_trial(spec: TrialSpec) -> dict[str, Any]:
         try:
             calibration = calibrate_robot(spec.seed, spec.gap, Path(tmp), spec.settings_file,
                                           robot=spec.robot) if spec.calibrate else None
+            arms = calibrate_arms_robot(spec.seed, spec.gap, Path(tmp), spec.settings_file, calibration,
+                                        spec.robot) if spec.calibrate_arms else None
             taught = teach_robot(spec.scenario, spec.seed, spec.gap, Path(tmp), spec.settings_file, calibration,
-                                 spec.mode, spec.robot) if spec.teach else None
-            run = prepare(SCENARIOS[spec.scenario], trial_settings(spec, calibration), mode=spec.mode,
+                                 spec.mode, spec.robot, arms) if spec.teach else None
+            run = prepare(SCENARIOS[spec.scenario], trial_settings(spec, calibration, arms), mode=spec.mode,
                           task_file=str(taught) if taught is not None else None)
             metrics = execute(run, time_limit_s=spec.time_limit_s)
         except Exception as e:  # the trial failed; the evaluation goes on and reports why

@@ -274,6 +274,7 @@ class Run:
             "hand_orientation": "vision" if self.controller.perception.settings.orientation_from_vision
             else "kinematics",
             "head_calibrated": bool(self.settings.perception.calibration),
+            "arms_calibrated": bool(self.settings.arm_calibration),
             "failure": self.failure,
             "failure_phase": (self.trace.phase[-1] if self.trace.phase else None) if self.failure else None,
             "tcp_error_mm": self.tcp_errors(),

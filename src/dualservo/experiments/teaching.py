@@ -10,7 +10,7 @@ import numpy as np
 from dualservo.experiments.runner import pose_distance_mm_deg
 from dualservo.experiments.scenario import Scenario
 from dualservo.gaze import GazeSearch
-from dualservo.model import NominalModel
+from dualservo.model import load_nominal
 from dualservo.perception import load_head_eye
 from dualservo.robot.profile import SIDES, Side
 from dualservo.settings import Settings
@@ -23,7 +23,7 @@ from dualservo.teaching import TeachingSession, teach
 def teach_scenario(scenario: Scenario, settings: Settings, out: Path | None) -> tuple[TaughtTask, Path, str]:
     with SimBackend(settings) as backend:
         objects, design = scenario.teaching_design(settings.controller, backend.profile)
-        nominal = NominalModel(backend.profile)
+        nominal = load_nominal(backend.profile, settings.arm_calibration)
         guide = TeachingGuide(backend)
 
         def place(side: Side, T_object_tcp: np.ndarray, exact: bool) -> None:
