@@ -113,8 +113,6 @@ class HandEstimator:
         self._p_kin_fixed = np.zeros(3)  # the mean kinematic TCP of the averaged fixes, in the base frame
         # (p_kin, its base-frame coordinates, offset, rotation offset or None) of the fixes at this place
         self._recent: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None]] = []
-        self._fixes = 0  # counts the fixes: an estimate kept for a state's update stays right until the next
-        self._kept: tuple[tuple[int, int, bool], HandEstimate] | None = None
 
     def predicted_marker(self, state: KinematicState) -> np.ndarray:
         """(3,) where the marker should be for the readings of ``state``, with the current offsets."""
@@ -163,13 +161,9 @@ class HandEstimator:
             self._p_kin_fixed = np.mean([p for _, p, _, _ in self._recent], axis=0)
         self.fix_time = capture_time
         self._p_kin_at_fix = p_kin
-        self._fixes += 1
 
     def estimate(self, now: KinematicState, seen_now: bool = False) -> HandEstimate:
         """Eq. (2), as intended: the kinematic pose at the readings ``now``, corrected by the last offset."""
-        key = (now.stamp, self._fixes, seen_now)  # a tick and its frame ask for one state's estimate often
-        if self._kept is not None and self._kept[0] == key:
-            return self._kept[1]
         T_kin = freeze(now.T_world(self.tcp_frame))
         T = T_kin.copy()
         T[:3, 3] -= self.offset
@@ -181,10 +175,8 @@ class HandEstimator:
             T[:3, 3] += R_base @ (self.rotation - np.eye(3)) @ (p_kin_base - self._p_kin_fixed)
         travel = distance(T_kin[:3, 3], self._p_kin_at_fix) if self.fix_time is not None else np.inf
         sigma = self.settings.visual_sigma + self.settings.travel_sigma * travel
-        estimate = HandEstimate(freeze(T), T_kin, self.offset, self.fix_time, travel, sigma, seen_now,
-                                self.rotation is not None)
-        self._kept = (key, estimate)
-        return estimate
+        return HandEstimate(freeze(T), T_kin, self.offset, self.fix_time, travel, sigma, seen_now,
+                            self.rotation is not None)
 
 
 def fit_rigid(points_body: np.ndarray, points_world: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:

@@ -91,7 +91,6 @@ class ObjectTracker:
         self._fitted: _Motion | None = None  # cleared by new observations
         self._confirmed = -np.inf  # capture time of the last hidden view that agreed with the track [s]
         self._hidden_off = 0  # hidden views far from the track since the last used view
-        self._still_parts: tuple[_Motion, dict[str, np.ndarray]] | None = None  # a standing fit's parts, kept
 
     @property
     def seen(self) -> bool:
@@ -187,12 +186,7 @@ class ObjectTracker:
         T = motion.still_pose if motion.still_pose is not None else _predicted(last_pose, motion, horizon)
         # Uncertainty: the observation's, plus half the distance extrapolated, plus growth once stale.
         sigma = self.settings.visual_sigma + 0.5 * motion.speed * horizon + max(age - horizon, 0.0) * 0.05
-        if motion.still_pose is None:
-            parts = {k: T[:3, :3] @ p + T[:3, 3] for k, p in self._parts.items()}
-        else:  # the same for every estimate of this fit (shared: read, not changed)
-            if self._still_parts is None or self._still_parts[0] is not motion:
-                self._still_parts = (motion, {k: freeze(T[:3, :3] @ p + T[:3, 3]) for k, p in self._parts.items()})
-            parts = self._still_parts[1]
+        parts = {k: T[:3, :3] @ p + T[:3, 3] for k, p in self._parts.items()}
         return ObjectEstimate(self.name, T, motion.velocity, motion.yaw_rate, seen, age, sigma, self.misses,
                               parts, len(self._outliers) + self._hidden_off, last_time)
 

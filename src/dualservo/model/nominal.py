@@ -11,8 +11,6 @@ platform frame at start-up. The controller never knows the kitchen frame.
 
 from __future__ import annotations
 
-import itertools
-
 import numpy as np
 import pinocchio as pin
 
@@ -71,9 +69,6 @@ class NominalModel:
         return np.clip(q, self.lower, self.upper)
 
 
-_STAMPS = itertools.count()
-
-
 class KinematicState:
     """Forward kinematics of one joint vector, always up to date (mink's and pink's ``Configuration``).
 
@@ -102,7 +97,6 @@ class KinematicState:
         if q.shape != (self._model.nq,):
             raise ModelError(f"expected a joint vector of {self._model.nq}, got shape {q.shape}")
         self._q = q
-        self.stamp = next(_STAMPS)  # no two updates of any states share one: what was computed for it may be kept
         self._placements_fresh = False
         self._jacobians.clear()
         self._poses.clear()
