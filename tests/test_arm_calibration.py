@@ -8,7 +8,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from dualservo.calibration.arms import BallView, collect_arm_views, fit_arms
+from dualservo.calibration.arms import ArmModelFit, BallView, collect_arm_views, fit_arms
 from dualservo.errors import DualservoError, ModelError, SettingsError
 from dualservo.model import ArmCalibration, ArmKinematics, NominalModel
 from dualservo.perception import HeadEyeModel
@@ -130,6 +130,8 @@ def test_too_few_views_and_a_wrong_robot_are_refused(tmp_path: Path) -> None:
     path = ArmCalibration("pr2").save(tmp_path / "pr2.toml")
     with pytest.raises(ModelError, match="the arm calibration is of pr2, not of armar3"):
         NominalModel(profile, ArmCalibration.load(path))
+    with pytest.raises(DualservoError, match="description's model, not on a calibrated one"):
+        ArmModelFit(NominalModel(profile, ArmCalibration("armar3")), "left")
     with pytest.raises(ModelError, match="elbow_r is not a joint of the left arm"):
         NominalModel(profile, ArmCalibration("armar3", ArmKinematics({"elbow_r": 1.0})))
     bad = tmp_path / "bad.toml"

@@ -105,7 +105,7 @@ def view(settings_path: Path | None, seed: int | None, gap: str | None) -> None:
 @_settings_options
 def perceive(out: Path, settings_path: Path | None, seed: int | None, gap: str | None) -> None:
     """Perceive the first stereo frame and draw what was seen (markers, objects, epipolar lines)."""
-    from dualservo.model import NominalModel
+    from dualservo.model import load_nominal
     from dualservo.perception import Perception, load_head_eye
     from dualservo.perception.debug import debug_image
     from dualservo.sim import SimBackend
@@ -113,7 +113,7 @@ def perceive(out: Path, settings_path: Path | None, seed: int | None, gap: str |
 
     settings = _load(settings_path, seed, gap)
     with SimBackend(settings) as backend:
-        nominal = NominalModel(backend.profile)
+        nominal = load_nominal(backend.profile, settings.arm_calibration)
         perception = Perception(nominal, settings.perception, settings.objects,
                                 load_head_eye(nominal, settings.perception.calibration))
         while backend.read().stereo is None:

@@ -41,7 +41,9 @@ from dualservo.robot.types import Command
 SPREAD_RAD = 0.35  # how far each arm joint moves from where it stands [rad]
 MARGIN_RAD = 0.1  # and never nearer its limits than this [rad]
 NOISE_M = 1e-3  # a triangulated ball's error per axis [m] (arm's length, one still frame pair)
-PRIORS = {"joint": np.radians(1.0), "link": 3e-3, "ball": 1e-3}  # [rad], [m], [m] per axis
+# [rad], [m], [m] per axis: what the arm's tolerances allow. These are the simulator's default gap (its draws'
+# standard deviations); a robot takes them from its datasheet, and under a larger gap they hold the fit back.
+PRIORS = {"joint": np.radians(1.0), "link": 3e-3, "ball": 1e-3}
 REJECT_M = 5e-3  # a configuration whose balls the fit misses by more is out of the model [m]
 FIND_M = 0.04  # a ball is taken within this of where the description puts it [m]
 
@@ -58,6 +60,8 @@ class ArmModelFit:
     """Forward kinematics of one arm's balls and TCP with the calibration's parameters (a flat vector)."""
 
     def __init__(self, nominal: NominalModel, side: Side) -> None:
+        if nominal.arm_calibration is not None:  # the parameters are the description's corrections
+            raise DualservoError("calibrate the arms on the description's model, not on a calibrated one")
         profile = nominal.profile
         arm = profile.arms[side]
         self.side, self.arm = side, arm

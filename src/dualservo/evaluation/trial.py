@@ -103,8 +103,9 @@ def calibrate_arms_robot(seed: int, gap: str, folder: Path, settings_file: str |
     from dualservo.perception import load_head_eye
     from dualservo.sim import SimBackend
 
-    overrides: dict[str, Any] = {"seed": seed, "sim.gap.preset": gap, "scene.objects": {},
-                                 "perception.calibration": str(calibration) if calibration is not None else ""}
+    overrides: dict[str, Any] = {"seed": seed, "sim.gap.preset": gap, "scene.objects": {}}
+    if calibration is not None:  # else the settings file's, as the run's
+        overrides["perception.calibration"] = str(calibration)
     if robot is not None:
         overrides["robot"] = robot
     settings = load_settings(settings_file, overrides)
