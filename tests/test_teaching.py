@@ -71,8 +71,9 @@ def test_a_trial_teaches_on_its_own_robot_in_the_teaching_layout(tmp_path: objec
 
 def test_a_taught_trial_teaches_with_its_calibration_and_grasps_with_what_it_taught(monkeypatch: pytest.MonkeyPatch,
                                                                                    ) -> None:
-    """The wiring of `evaluate --teach --calibrate`: calibrate, then teach with that calibration, then run the
-    taught file (the simulation itself replaced by recorders)."""
+    """The wiring of `evaluate --teach --calibrate [--calibrate-arms]`: calibrate (the head, then the arms through
+    it), then teach with that calibration, then run the taught file (the simulation itself replaced by
+    recorders)."""
     from pathlib import Path
 
     import dualservo.experiments.runner as runner
@@ -85,16 +86,25 @@ def test_a_taught_trial_teaches_with_its_calibration_and_grasps_with_what_it_tau
                   robot: str | None = None) -> Path:
         return folder / f"head{seed}.toml"
 
+    def calibrate_arms(seed: int, gap: str, folder: Path, settings_file: str | None = None,
+                       calibration: Path | None = None, robot: str | None = None) -> Path:
+        calls["arms"] = calibration
+        return folder / f"arms{seed}.toml"
+
     def teach(scenario: str, seed: int, gap: str, folder: Path, settings_file: str | None = None,
-              calibration: Path | None = None, mode: str = "servo", robot: str | None = None) -> Path:
+              calibration: Path | None = None, mode: str = "servo", robot: str | None = None,
+              arm_calibration: Path | None = None) -> Path:
         calls["teach"] = (scenario, seed, gap, calibration, mode)
+        calls["teach_arms"] = arm_calibration
         return folder / f"taught{seed}.toml"
 
     def prepare(scenario: object, settings: object, mode: str = "servo", task_file: str | None = None) -> None:
         calls["prepare"] = (settings.perception.calibration, task_file)  # type: ignore[attr-defined]
+        calls["prepare_arms"] = settings.arm_calibration  # type: ignore[attr-defined]
         raise RuntimeError("recorded")
 
     monkeypatch.setattr(trial, "calibrate_robot", calibrate)
+    monkeypatch.setattr(trial, "calibrate_arms_robot", calibrate_arms)
     monkeypatch.setattr(trial, "teach_robot", teach)
     monkeypatch.setattr(runner, "prepare", prepare)
     result = trial.run_trial(TrialSpec("wok", 11, gap="large", calibrate=True, teach=True))
@@ -103,8 +113,14 @@ def test_a_taught_trial_teaches_with_its_calibration_and_grasps_with_what_it_tau
     assert (scenario, seed, gap, mode) == ("wok", 11, "large", "servo") and Path(calibration).name == "head11.toml"
     head, task_file = calls["prepare"]  # type: ignore[misc]
     assert Path(head).name == "head11.toml" and Path(task_file).name == "taught11.toml"
+    assert calls["teach_arms"] is None and calls["prepare_arms"] == ""  # no --calibrate-arms: the description's
     result = trial.run_trial(TrialSpec("wok", 12))
     assert calls["prepare"][1] is None  # type: ignore[index]  # untaught: the shipped file
+    # --calibrate-arms: the arms calibrated through the calibrated head, then taught and run with both
+    trial.run_trial(TrialSpec("wok", 13, calibrate=True, teach=True, calibrate_arms=True))
+    assert Path(calls["arms"]).name == "head13.toml"  # type: ignore[arg-type]
+    assert Path(calls["teach_arms"]).name == "arms13.toml"  # type: ignore[arg-type]
+    assert Path(calls["prepare_arms"]).name == "arms13.toml"  # type: ignore[arg-type]
 
 
 def test_an_evaluation_stored_before_teaching_existed_is_the_same_evaluation(tmp_path: object) -> None:
