@@ -62,6 +62,8 @@ def _markdown(summary: dict[str, Any], header: dict[str, Any], plots: list[str])
     for mode in summary["modes"]:
         lines.append(f"- **{mode}**: {VISION_MODES[mode].summary}" if mode in VISION_MODES else f"- {mode}")
     for mode, p in summary["paired"].items():
+        if not p["draws"]:  # servo did not run beside it
+            continue
         lines += ["", f"On the same {p['draws']} draws, servo against {mode}: both succeeded {p['both']}, only servo "
                       f"{p['only_servo']}, only {mode} {p['only_baseline']}, neither {p['neither']}."]
     lines += ["", "## Grasp error", "",
