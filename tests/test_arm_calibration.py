@@ -127,6 +127,14 @@ def test_too_few_views_and_a_wrong_robot_are_refused(tmp_path: Path) -> None:
                                  for f in profile.arms["left"].marker_frames]))
     with pytest.raises(DualservoError, match="configurations seen; a calibration needs at least"):
         fit_arms(plain, {"left": [view] * 3})
+    rng = np.random.default_rng(2)  # balls 1 cm off at random in every view: no kinematic model explains them
+    views = []
+    for _ in range(12):
+        q = _near(profile, plain, "left", rng)
+        balls = np.array([plain.state(q).T(profile.base_frame, f)[:3, 3] for f in profile.arms["left"].marker_frames])
+        views.append(BallView(q, balls + rng.normal(0, 0.01, balls.shape)))
+    with pytest.raises(DualservoError, match="configurations fit the arm's model within 5 mm"):
+        fit_arms(plain, {"left": views})
     path = ArmCalibration("pr2").save(tmp_path / "pr2.toml")
     with pytest.raises(ModelError, match="the arm calibration is of pr2, not of armar3"):
         NominalModel(profile, ArmCalibration.load(path))

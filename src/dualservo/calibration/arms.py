@@ -137,10 +137,15 @@ def fit_arms(nominal: NominalModel, views: dict[Side, list[BallView]]) -> ArmCal
             arms[side] = ArmKinematics()
             continue
         fit = ArmModelFit(nominal, side)
-        if len(views[side]) * 3 * len(fit.balls) < fit.sigma.size:
+        needed = int(np.ceil(fit.sigma.size / (3 * len(fit.balls))))
+        if len(views[side]) < needed:
             raise DualservoError(f"{side} arm: {len(views[side])} configurations seen; a calibration needs "
-                                 f"at least {int(np.ceil(fit.sigma.size / (3 * len(fit.balls))))}")
+                                 f"at least {needed}")
         x, kept = fit.fit(views[side])
+        if len(kept) < needed:  # the model does not explain this arm within its priors: no calibration
+            raise DualservoError(f"{side} arm: only {len(kept)} of {len(views[side])} configurations fit the arm's "
+                                 f"model within {REJECT_M * 1e3:.0f} mm (at least {needed} needed); its errors may "
+                                 "be larger than the priors allow")
         arms[side] = fit.kinematics(x, kept)
     return ArmCalibration(nominal.profile.name, arms["left"], arms["right"])
 
