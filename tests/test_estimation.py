@@ -103,14 +103,13 @@ def _record(rig: Rig, truth: SimTruth, side: Side, estimated: list[float], kinem
 def _calibrated(nominal: NominalModel, seed: int, poses: int = 24) -> NominalModel:
     """The nominal model with the arms of the robot ``seed`` draws calibrated as `dualservo calibrate arms` does
     it: nothing on the counter, ``poses`` configurations of each arm."""
-    from dualservo.calibration.arms import collect_arm_views, fit_arms
+    from dualservo.calibration.arms import calibrate_arms
     from dualservo.perception import HeadEyeModel
 
-    rng = np.random.default_rng(seed)
     with SimBackend(settings(seed=seed, **{"scene.objects": {}}), nominal.profile) as backend:
-        views = {side: collect_arm_views(backend, nominal, HeadEyeModel(nominal), backend.settings.perception, side,
-                                         poses, rng) for side in SIDES}
-    return NominalModel(nominal.profile, fit_arms(nominal, views))
+        calibration = calibrate_arms(backend, nominal, HeadEyeModel(nominal), backend.settings.perception, poses,
+                                     np.random.default_rng(seed))
+    return NominalModel(nominal.profile, calibration)
 
 
 @pytest.mark.parametrize(("orientation", "arms_calibrated"), [("kinematics", False), ("vision", False),

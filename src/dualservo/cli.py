@@ -251,7 +251,7 @@ def _arm_errors(backend: Any, truth: Any, nominal: Any, calibrated: Any, rng: An
     platform, in configurations the calibration did not see."""
     import numpy as np
 
-    from dualservo.calibration.arms import MARGIN_RAD, SPREAD_RAD, move_arm
+    from dualservo.calibration.arms import move_arm, near_configuration
     from dualservo.robot import SIDES
 
     profile = backend.profile
@@ -259,10 +259,9 @@ def _arm_errors(backend: Any, truth: Any, nominal: Any, calibrated: Any, rng: An
     for side in SIDES:
         arm, columns = profile.arms[side], profile.index(profile.arms[side].joints)
         start = np.array(backend.read().q)[columns]
-        low, high = nominal.lower[columns] + MARGIN_RAD, nominal.upper[columns] - MARGIN_RAD
         errors: dict[str, list[float]] = {"description": [], "calibrated": []}
         for _ in range(poses):
-            move_arm(backend, side, np.clip(start + rng.uniform(-SPREAD_RAD, SPREAD_RAD, columns.size), low, high))
+            move_arm(backend, side, near_configuration(nominal, side, start, rng))
             q, true_tcp = backend.read().q, truth.T_platform(arm.tcp_frame)[:3, 3]
             for name, model in (("description", nominal), ("calibrated", calibrated)):
                 tcp = model.state(q).T(profile.base_frame, arm.tcp_frame)[:3, 3]

@@ -165,6 +165,14 @@ def move_arm(backend: RobotBackend, side: Side, target: np.ndarray, gain: float 
     backend.send(zero)
 
 
+def near_configuration(nominal: NominalModel, side: Side, start: np.ndarray, rng: np.random.Generator,
+                       ) -> np.ndarray:
+    """(n,) one arm's joints (profile order) within ``SPREAD_RAD`` of ``start``, ``MARGIN_RAD`` inside the limits."""
+    columns = nominal.profile.index(nominal.profile.arms[side].joints)
+    return np.clip(start + rng.uniform(-SPREAD_RAD, SPREAD_RAD, columns.size), nominal.lower[columns] + MARGIN_RAD,
+                   nominal.upper[columns] - MARGIN_RAD)
+
+
 def seen_balls(perception: Perception, nominal: NominalModel, side: Side, backend: RobotBackend) -> BallView | None:
     """Hold still and triangulate the hand's balls (each the one of its colour nearest the description's
     prediction, within ``FIND_M``); None unless all are seen."""
@@ -204,10 +212,9 @@ def collect_arm_views(backend: RobotBackend, nominal: NominalModel, head_eye: He
     ik = FixationIK(nominal, head_eye)
     columns, head = profile.index(profile.arms[side].joints), profile.index(profile.head.joints)
     start = np.array(backend.read().q)
-    low, high = nominal.lower[columns] + MARGIN_RAD, nominal.upper[columns] - MARGIN_RAD
     views = []
     for _ in range(poses):
-        move_arm(backend, side, np.clip(start[columns] + rng.uniform(-SPREAD_RAD, SPREAD_RAD, columns.size), low, high))
+        move_arm(backend, side, near_configuration(nominal, side, start[columns], rng))
         q = np.array(backend.read().q)
         centre = np.mean([nominal.state(q).T_world(f)[:3, 3] for f in profile.arms[side].marker_frames], axis=0)
         move_head(backend, nominal.clip(ik.solve(q, centre).q)[head])

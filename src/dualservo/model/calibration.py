@@ -19,14 +19,14 @@ Jacobian the controller computes is the calibrated one:
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from pathlib import Path
+from typing import ClassVar
 
 import numpy as np
 import pinocchio as pin
 
-from dualservo import config
 from dualservo.errors import ModelError
 from dualservo.robot.profile import SIDES, RobotProfile, Side
+from dualservo.tomlfile import TomlFile
 
 Vector3 = tuple[float, float, float]
 
@@ -44,8 +44,14 @@ class ArmKinematics:
 
 
 @dataclass(frozen=True, slots=True)
-class ArmCalibration:
+class ArmCalibration(TomlFile):
     """A calibration file's content."""
+
+    HEADER: ClassVar[str] = (
+        "Arm calibration written by `dualservo calibrate arms`.\n"
+        "Per arm: each joint's encoder offset [deg] (model angle = reading + offset), each joint's origin\n"
+        "shift in its parent link [mm] and each hand ball's shift on its link [mm]."
+    )
 
     robot: str
     left: ArmKinematics = field(default_factory=ArmKinematics)
@@ -53,19 +59,6 @@ class ArmCalibration:
 
     def arm(self, side: Side) -> ArmKinematics:
         return self.left if side == "left" else self.right
-
-    @classmethod
-    def load(cls, path: Path | str) -> ArmCalibration:
-        return config.build(cls, config.load_toml(Path(path)), source=str(path))
-
-    def save(self, path: Path | str) -> Path:
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        header = ("Arm calibration written by `dualservo calibrate arms`.\n"
-                  "Per arm: each joint's encoder offset [deg] (model angle = reading + offset), each joint's origin\n"
-                  "shift in its parent link [mm] and each hand ball's shift on its link [mm].")
-        path.write_text(config.dumps(self, header))
-        return path
 
 
 def joint_axis(model: pin.Model, joint_id: int) -> np.ndarray:

@@ -9,17 +9,17 @@ the camera poses of a frame follow from the encoder readings at its capture.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from pathlib import Path
+from typing import ClassVar
 
 import numpy as np
 
-from dualservo import config
 from dualservo.errors import SettingsError
 from dualservo.geometry import pose_from_vector, pose_vector
 from dualservo.model.nominal import KinematicState, NominalModel
 from dualservo.perception.camera import PinholeCamera, StereoPair
 from dualservo.robot.profile import SIDES, RobotProfile, Side
 from dualservo.robot.types import freeze
+from dualservo.tomlfile import TomlFile
 
 
 @dataclass(frozen=True, slots=True)
@@ -59,8 +59,15 @@ class EyeCalibration:
 
 
 @dataclass(frozen=True, slots=True)
-class HeadEyeCalibration:
+class HeadEyeCalibration(TomlFile):
     """A calibration file's content."""
+
+    HEADER: ClassVar[str] = (
+        "Head-eye calibration written by `dualservo calibrate head` (paper II-C).\n"
+        "Per eye: the camera's pose on its eye link (translation [m], rotation vector [rad]) "
+        "and intrinsics [px], radial distortion k1, k2 (OpenCV's model);\n"
+        "the head joints' encoder offsets [deg]."
+    )
 
     robot: str
     left: EyeCalibration
@@ -72,20 +79,6 @@ class HeadEyeCalibration:
 
     def eye(self, side: Side) -> EyeCalibration:
         return self.left if side == "left" else self.right
-
-    @classmethod
-    def load(cls, path: Path | str) -> HeadEyeCalibration:
-        return config.build(cls, config.load_toml(Path(path)), source=str(path))
-
-    def save(self, path: Path | str) -> Path:
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        header = ("Head-eye calibration written by `dualservo calibrate head` (paper II-C).\n"
-                  "Per eye: the camera's pose on its eye link (translation [m], rotation vector [rad]) "
-                  "and intrinsics [px], radial distortion k1, k2 (OpenCV's model);\n"
-                  "the head joints' encoder offsets [deg].")
-        path.write_text(config.dumps(self, header))
-        return path
 
 
 class HeadEyeModel:

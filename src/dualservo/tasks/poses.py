@@ -14,13 +14,14 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import ClassVar
 
 import numpy as np
 
-from dualservo import config
 from dualservo.errors import SettingsError, unknown_choice
 from dualservo.geometry import pose_from_vector, pose_vector
 from dualservo.robot.profile import SIDES, Side
+from dualservo.tomlfile import TomlFile
 
 TASKS_DIR = Path(__file__).resolve().parent.parent / "data" / "tasks"
 
@@ -55,8 +56,14 @@ class HandPoses:
 
 
 @dataclass(frozen=True, slots=True)
-class TaughtTask:
+class TaughtTask(TomlFile):
     """What a teaching run stores for a two-handed task."""
+
+    HEADER: ClassVar[str] = (
+        "Object-relative hand poses (paper IV-C, eq. 3-4), measured visually by `dualservo teach`.\n"
+        "Poses: the TCP in the object's frame (translation [m], rotation vector [rad]); approach: the\n"
+        "grasp targets' centre in the platform frame after the platform approach [m]."
+    )
 
     task: str
     robot: str
@@ -87,19 +94,6 @@ class TaughtTask:
         """Eq. (3): (T_world_pre, T_world_grasp) of one hand for the object's pose."""
         hand = self.hand(side)
         return T_world_object @ hand.pre.matrix, T_world_object @ hand.grasp.matrix
-
-    @classmethod
-    def load(cls, path: Path | str) -> TaughtTask:
-        return config.build(cls, config.load_toml(Path(path)), source=str(path))
-
-    def save(self, path: Path | str) -> Path:
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        header = ("Object-relative hand poses (paper IV-C, eq. 3-4), measured visually by `dualservo teach`.\n"
-                  "Poses: the TCP in the object's frame (translation [m], rotation vector [rad]); approach: the\n"
-                  "grasp targets' centre in the platform frame after the platform approach [m].")
-        path.write_text(config.dumps(self, header))
-        return path
 
 
 def shipped_task(name: str, robot: str) -> Path:
