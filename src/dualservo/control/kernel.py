@@ -193,3 +193,22 @@ def servo_step(J: np.ndarray, e: np.ndarray, scalars: np.ndarray, feedforward: n
     for k in range(n):
         qd[k] = min(max(qd[k], low[k]), high[k])
     return True
+
+
+@numba.njit(cache=True)
+def reach_step(J: np.ndarray, columns: np.ndarray, error: np.ndarray, max_step: float, max_turn: float,
+               damping2: float, q: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> None:
+    """One damped least-squares IK step of :class:`~dualservo.tasks.reach.ArmReach`, in place on ``q``: the pose
+    ``error`` (6,) shortened to ``max_step`` [m] and ``max_turn`` [rad], the joints ``columns`` of ``J`` (6, nq)
+    moved by Jc^T (Jc Jc^T + damping2 I)^-1 of it and kept within [``lower``, ``upper``] (per column)."""
+    step = np.empty(6)
+    for start, limit in ((0, max_step), (3, max_turn)):
+        norm = math.sqrt(error[start] ** 2 + error[start + 1] ** 2 + error[start + 2] ** 2)
+        factor = limit / norm if norm > limit else 1.0
+        for i in range(start, start + 3):
+            step[i] = error[i] * factor
+    dq = np.zeros(q.size)
+    _damped_inverse(J, columns, step, damping2, dq)
+    for k in range(columns.size):
+        c = columns[k]
+        q[c] = min(max(q[c] + dq[c], lower[k]), upper[k])

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from dualservo.gaze import kernel
 from dualservo.model.nominal import NominalModel
 from dualservo.perception.head_eye import HeadEyeModel
 from dualservo.robot.profile import SIDES
@@ -60,6 +61,9 @@ class FixationIK:
         self._focal = {side: (head_eye.eyes[side].fx, head_eye.eyes[side].fy) for side in SIDES}
         self._cost_jacobians: dict[bytes, np.ndarray] = {}
         self.verges = self._verges()
+        if jacobian == "analytic":  # the compiled kernel loaded now, not in the first control tick (Numba's cache)
+            self.image_jacobian(self._state.q, self._state.T_world(self.head_eye.eyes["left"].link_frame)[:3, 3]
+                                + [1.0, 0.0, 0.0], np.zeros((2, 2)), self.eyes)
 
     def _verges(self) -> bool:
         """Whether the fixation joints turn the cameras against each other (ARMAR-III's eye pans) or carry both
@@ -76,8 +80,9 @@ class FixationIK:
         return False
 
     def _miss(self, q: np.ndarray, target: np.ndarray, offsets: np.ndarray) -> float:
-        """:attr:`Fixation.residual_px` at ``q``."""
-        e = self._image_error(q, target, offsets)
+        """:attr:`Fixation.residual_px` at ``q`` (analytic: of the pinhole images the steps solve for)."""
+        e = self.image_jacobian(q, target, offsets, self.eyes)[0] if self.jacobian == "analytic" \
+            else self._image_error(q, target, offsets)
         return float(np.max(np.abs(e if self.verges else (e[:2] + e[2:]) / 2)))
 
     def _image_error(self, q: np.ndarray, target: np.ndarray, offsets: np.ndarray) -> np.ndarray:
@@ -102,21 +107,9 @@ class FixationIK:
             link = self._links[side]
             placement = pin.updateFramePlacement(model, data, link)
             J = pin.getFrameJacobian(model, data, link, pin.LOCAL_WORLD_ALIGNED)[:, joints]
-            R_link, origin = placement.rotation, placement.translation
-            R_mount, t_mount = self._mounting[side]
-            R = R_link @ R_mount
-            lever = target - origin
-            point = R.T @ (lever - R_link @ t_mount)
-            z = point[2]
-            x, y = point[0] / z, point[1] / z
-            fx, fy = self._focal[side]
-            errors[2 * k] = fx * x - offsets[k, 0]
-            errors[2 * k + 1] = fy * y - offsets[k, 1]
-            lx, ly, lz = lever
-            lever_x = np.array([[0.0, -lz, ly], [lz, 0.0, -lx], [-ly, lx, 0.0]])
-            motion = R.T @ (lever_x @ J[3:] - J[:3])  # (3, n): d(point in camera)/dq = -R^T (w x lever + v)
-            rows[2 * k] = (fx / z) * (motion[0] - x * motion[2])
-            rows[2 * k + 1] = (fy / z) * (motion[1] - y * motion[2])
+            (R_mount, t_mount), (fx, fy) = self._mounting[side], self._focal[side]
+            kernel.eye_rows(placement.rotation, placement.translation, R_mount, t_mount, J, target, fx, fy,
+                            float(offsets[k, 0]), float(offsets[k, 1]), errors, rows, k)  # compiled: gaze/kernel.py
         return errors, rows
 
     def _linearized(self, q: np.ndarray, target: np.ndarray, offsets: np.ndarray, neck0: np.ndarray | None,
@@ -193,7 +186,7 @@ class FixationIK:
         ``offsets_px`` (2, 2) asks for the point that many pixels off each image centre.
         """
         offsets = np.zeros((2, 2)) if offsets_px is None else np.asarray(offsets_px)
-        target = np.asarray(target_world, dtype=float)
+        target = np.array(target_world, dtype=float)  # a fresh C array: the one layout the kernel is compiled for
         eyes_only = self._solve(q, target, self.eyes, offsets, use_neck=False)
         residual = self._miss(eyes_only, target, offsets)
         lower, upper = self.nominal.lower[self.eyes], self.nominal.upper[self.eyes]

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dualservo.control.gain import saturate
+from dualservo.control import kernel
 from dualservo.geometry import planar_pose, pose_error, wrap_angle
 from dualservo.model.nominal import NominalModel
 from dualservo.perception.table import TableEstimate
@@ -50,6 +50,7 @@ class ArmReach:
         profile = nominal.profile
         self.base = profile.base_frame
         self.tcp = profile.arms[side].tcp_frame
+        self._tcp_id = nominal.frame_id(self.tcp)
         self.columns = profile.index(profile.arms[side].joints)
         self.platform = profile.index(profile.platform.joints)
         margin = math.radians(margin_deg)
@@ -58,6 +59,9 @@ class ArmReach:
         self.state = nominal.state()
         self.iterations = iterations
         self.damping2 = damping**2
+        # the compiled step loaded now, with a real step's argument types, not in the tick of the first plan
+        kernel.reach_step(self.state.frame_jacobian(self._tcp_id), self.columns, np.zeros(6), 0.05, 0.3,
+                          self.damping2, self.state.q.copy(), self.lower, self.upper)
 
     def solve(self, T_platform_target: np.ndarray, seed: np.ndarray) -> Reach:
         """From the joint vector ``seed`` (its arm joints the IK's start; platform joints ignored)."""
@@ -68,13 +72,12 @@ class ArmReach:
         error = np.zeros(6)
         for _ in range(self.iterations):
             self.state.update(q)
-            error = pose_error(self.state.T_world(self.tcp), target)
+            error = kernel.pose_error(target, self.state.T_world(self.tcp))  # geometry.pose_error, compiled
             if error[:3] @ error[:3] < 1e-8 and error[3:] @ error[3:] < 1e-6:
                 break
-            step = np.concatenate((saturate(error[:3], 0.05), saturate(error[3:], 0.3)))  # [m], [rad] per step
-            J = self.state.jacobian(self.tcp, self.columns)
-            dq = J.T @ np.linalg.solve(J @ J.T + self.damping2 * np.eye(6), step)
-            q[self.columns] = np.clip(q[self.columns] + dq, self.lower, self.upper)
+            # at most 5 cm and 0.3 rad a step; damped least squares, compiled (a plan takes a few hundred steps)
+            kernel.reach_step(self.state.frame_jacobian(self._tcp_id), self.columns, error, 0.05, 0.3,
+                              self.damping2, q, self.lower, self.upper)
         self.state.update(q)
         error = pose_error(self.state.T_world(self.tcp), target)
         return Reach(float(np.linalg.norm(error[:3])), float(np.linalg.norm(error[3:])))
