@@ -56,6 +56,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 from scipy.spatial.transform import Rotation
 
@@ -113,6 +114,10 @@ class HandEstimator:
         self._p_kin_fixed = np.zeros(3)  # the mean kinematic TCP of the averaged fixes, in the base frame
         # (p_kin, its base-frame coordinates, offset, rotation offset or None) of the fixes at this place
         self._recent: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None]] = []
+        # the compiled eq. (2) loaded now, with the argument types of the ticks' calls, not in the first tick
+        T_kin, T = freeze(rest.T_world(self.tcp_frame)), np.empty((4, 4))
+        _offset_pose(T_kin, self.offset, T)
+        _turned_pose(T_kin, rest.T_world(self.base_frame), freeze(np.eye(3)), self.offset, self._p_kin_fixed, T)
 
     def predicted_marker(self, state: KinematicState) -> np.ndarray:
         """(3,) where the marker should be for the readings of ``state``, with the current offsets."""
@@ -165,18 +170,40 @@ class HandEstimator:
     def estimate(self, now: KinematicState, seen_now: bool = False) -> HandEstimate:
         """Eq. (2), as intended: the kinematic pose at the readings ``now``, corrected by the last offset."""
         T_kin = freeze(now.T_world(self.tcp_frame))
-        T = T_kin.copy()
-        T[:3, 3] -= self.offset
-        if self.rotation is not None:  # dT T_kin on SE(3), in the base frame (module docstring)
-            T_base = now.T_world(self.base_frame)
-            R_base = T_base[:3, :3]
-            T[:3, :3] = R_base @ self.rotation @ R_base.T @ T_kin[:3, :3]
-            p_kin_base = R_base.T @ (T_kin[:3, 3] - T_base[:3, 3])
-            T[:3, 3] += R_base @ (self.rotation - np.eye(3)) @ (p_kin_base - self._p_kin_fixed)
+        T = np.empty((4, 4))
+        if self.rotation is None:
+            _offset_pose(T_kin, self.offset, T)
+        else:  # dT T_kin on SE(3), in the base frame (module docstring)
+            _turned_pose(T_kin, now.T_world(self.base_frame), self.rotation, self.offset, self._p_kin_fixed, T)
         travel = distance(T_kin[:3, 3], self._p_kin_at_fix) if self.fix_time is not None else np.inf
         sigma = self.settings.visual_sigma + self.settings.travel_sigma * travel
         return HandEstimate(freeze(T), T_kin, self.offset, self.fix_time, travel, sigma, seen_now,
                             self.rotation is not None)
+
+
+# Eq. (2) compiled: it runs for both hands at every tick, and small NumPy calls cost microseconds each.
+# ``tests/test_estimation.py`` holds the estimates to oracles computed apart (dT T_kin by hand, the platform's drive).
+@numba.njit(cache=True)
+def _offset_pose(T_kin: np.ndarray, offset: np.ndarray, T: np.ndarray) -> None:
+    """T = T_kin with its position less ``offset``: p_est = p_kin - dp_kin."""
+    T[:, :] = T_kin
+    for i in range(3):
+        T[i, 3] -= offset[i]
+
+
+@numba.njit(cache=True)
+def _turned_pose(T_kin: np.ndarray, T_base: np.ndarray, rotation: np.ndarray, offset: np.ndarray,
+                 p_kin_fixed: np.ndarray, T: np.ndarray) -> None:
+    """T = dT T_kin: R = R_b dR R_b^T R_kin, p = p_kin - dp_kin + R_b (dR - I) (R_b^T (p_kin - p_b) - p_fixed)."""
+    R_base = np.ascontiguousarray(T_base[:3, :3])  # (BLAS, as NumPy's products)
+    turn = R_base @ rotation @ np.ascontiguousarray(R_base.T)  # dR in world axes
+    T[:3, :3] = turn @ np.ascontiguousarray(T_kin[:3, :3])
+    p_kin_base = np.ascontiguousarray(R_base.T) @ (T_kin[:3, 3] - T_base[:3, 3])
+    moved = R_base @ (rotation - np.eye(3)) @ (p_kin_base - p_kin_fixed)
+    for i in range(3):
+        T[i, 3] = T_kin[i, 3] - offset[i] + moved[i]
+    T[3, :3] = 0.0
+    T[3, 3] = 1.0
 
 
 def fit_rigid(points_body: np.ndarray, points_world: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
