@@ -119,6 +119,39 @@ def test_the_fit_recovers_a_known_arm() -> None:
         assert max(errors) <= 2.0
 
 
+def test_views_of_an_arm_pressed_against_something_do_not_pull_the_fit() -> None:
+    """As above, the left arm, with 8 of 32 configurations in which it was pressed against something: a joint's
+    link stands 8-15 deg from where its motor's encoder reads (the balls are the known robot's at that angle).
+    The first fit is robust, so those views, and only those, are left out (a plain least squares first fit, pulled
+    by them, misses some of the others by more than 5 mm), and the TCP comes out within 2 mm at the median (oracle:
+    the known robot's model)."""
+    profile = load_profile("armar3")
+    plain = NominalModel(profile)
+    rng = np.random.default_rng(12)
+    truth = NominalModel(profile, _drawn(profile, rng))
+    base, arm = profile.base_frame, profile.arms["left"]
+    columns = profile.index(arm.joints)
+    views, pressed = [], []
+    for k in range(32):
+        q = _near(profile, plain, "left", rng)
+        true_q = q.copy()
+        if k % 4 == 0:
+            true_q[columns[rng.integers(0, 4)]] += np.radians(rng.uniform(8.0, 15.0)) * rng.choice([-1.0, 1.0])
+        balls = np.array([truth.state(true_q).T(base, f)[:3, 3] for f in arm.marker_frames])
+        views.append(BallView(q, balls + rng.normal(0, 1e-3, balls.shape)))
+        pressed.append(k % 4 == 0)
+    fit = ArmModelFit(plain, "left")
+    x, kept = fit.fit(views)
+    assert [not any(v is w for w in kept) for v in views] == pressed
+    fitted = NominalModel(profile, fit_arms(plain, {"left": views}))
+    errors = []
+    for _ in range(20):
+        q = _near(profile, plain, "left", rng)
+        tcp = truth.state(q).T(base, arm.tcp_frame)[:3, 3]
+        errors.append(np.linalg.norm(fitted.state(q).T(base, arm.tcp_frame)[:3, 3] - tcp) * 1e3)
+    assert np.median(errors) <= 2.0
+
+
 def test_too_few_views_and_a_wrong_robot_are_refused(tmp_path: Path) -> None:
     profile = load_profile("armar3")
     plain = NominalModel(profile)
@@ -185,3 +218,31 @@ def test_the_robot_calibrates_its_arms_with_its_own_eyes() -> None:
                   f"the description {np.median(before) * 1e3:.1f} mm")
             assert np.median(errors) <= 2.5e-3
             assert np.median(before) >= 4 * np.median(errors)
+
+
+def test_a_guarded_move_backs_off_where_the_hand_meets_the_counter() -> None:
+    """Oracle: simulator truth's contact force on the hand. The encoders read the motors, so a hand pressed
+    into the counter reads where it was sent; the wrist sensor is what tells. PR2 (robot seed 0, whose left hand
+    starts near the counter) is sent to two calibration configurations: the first it reaches untouched, on the
+    way to the second the guarded move stops and goes back, and unguarded the same move ends pressing the
+    counter harder than the force safety's threshold."""
+    from dualservo.calibration.arms import move_arm, near_configuration
+    from dualservo.control.settings import ForceSettings
+
+    profile = load_profile("pr2")
+    plain = NominalModel(profile)
+    columns = profile.index(profile.arms["left"].joints)
+    force = ForceSettings()
+    with SimBackend(settings(seed=0, robot="pr2", **{"scene.objects": {}}), profile) as backend:
+        truth = SimTruth(backend)
+        rng = np.random.default_rng(0)
+        start = np.array(backend.read().q)[columns]
+        free, blocked = (near_configuration(plain, "left", start, rng) for _ in range(2))
+        assert move_arm(backend, "left", free, watch=(plain, force))
+        assert truth.hand_contact_force("left") < 1.0
+        here = np.array(backend.read().q)[columns]
+        assert not move_arm(backend, "left", blocked, watch=(plain, force))
+        assert np.abs(np.array(backend.read().q)[columns] - here).max() < 2e-3  # back where the move started
+        assert truth.hand_contact_force("left") < 1.0
+        move_arm(backend, "left", blocked)  # unguarded
+        assert truth.hand_contact_force("left") > force.safety_threshold

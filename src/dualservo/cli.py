@@ -233,9 +233,11 @@ def calibrate_arms_command(out: Path, poses: int, settings_path: Path | None, se
         nominal = NominalModel(backend.profile)
         head_eye = load_head_eye(nominal, settings.perception.calibration)
         start = backend.read().time
-        calibration = calibrate_arms(backend, nominal, head_eye, settings.perception, poses, rng)
+        calibration = calibrate_arms(backend, nominal, head_eye, settings.perception, poses, rng,
+                                     settings.controller.control.force)
         seconds = backend.read().time - start
-        report = _arm_errors(backend, SimTruth(backend), nominal, NominalModel(backend.profile, calibration), rng)
+        report = _arm_errors(backend, SimTruth(backend), nominal, NominalModel(backend.profile, calibration), rng,
+                             settings.controller.control.force)
     calibration.save(out)
     for side in SIDES:
         arm = calibration.arm(side)
@@ -246,9 +248,10 @@ def calibrate_arms_command(out: Path, poses: int, settings_path: Path | None, se
     click.echo(f"wrote {out}")
 
 
-def _arm_errors(backend: Any, truth: Any, nominal: Any, calibrated: Any, rng: Any, poses: int = 10) -> str:
+def _arm_errors(backend: Any, truth: Any, nominal: Any, calibrated: Any, rng: Any, force: Any, poses: int = 10) -> str:
     """Simulator truth (evaluation only): the TCP against each model's forward kinematics, relative to the
-    platform, in configurations the calibration did not see."""
+    platform, in configurations the calibration did not see (those the hand could not reach untouched left out,
+    as the calibration leaves them out)."""
     import numpy as np
 
     from dualservo.calibration.arms import move_arm, near_configuration
@@ -261,14 +264,15 @@ def _arm_errors(backend: Any, truth: Any, nominal: Any, calibrated: Any, rng: An
         start = np.array(backend.read().q)[columns]
         errors: dict[str, list[float]] = {"description": [], "calibrated": []}
         for _ in range(poses):
-            move_arm(backend, side, near_configuration(nominal, side, start, rng))
+            if not move_arm(backend, side, near_configuration(nominal, side, start, rng), watch=(nominal, force)):
+                continue
             q, true_tcp = backend.read().q, truth.T_platform(arm.tcp_frame)[:3, 3]
             for name, model in (("description", nominal), ("calibrated", calibrated)):
                 tcp = model.state(q).T(profile.base_frame, arm.tcp_frame)[:3, 3]
                 errors[name].append(float(np.linalg.norm(tcp - true_tcp)) * 1e3)
         move_arm(backend, side, start)
-        lines.append(f"  {side:>5} arm: " + ", ".join(f"{name} {np.median(e):.2f} / {max(e):.2f}"
-                                                      for name, e in errors.items()))
+        figures = ", ".join(f"{name} {np.median(e):.2f} / {max(e):.2f}" for name, e in errors.items() if e)
+        lines.append(f"  {side:>5} arm ({len(errors['calibrated'])} of {poses} reached untouched): {figures or '-'}")
     return "\n".join(lines)
 
 

@@ -26,6 +26,8 @@ import pinocchio as pin
 from scipy.optimize import least_squares
 
 from dualservo.calibration.collect import move_head, still_frame
+from dualservo.control.force import ExternalForce
+from dualservo.control.settings import ForceSettings
 from dualservo.errors import DualservoError
 from dualservo.gaze.ik import FixationIK
 from dualservo.model.calibration import ArmCalibration, ArmKinematics
@@ -105,8 +107,11 @@ class ArmModelFit:
         return np.concatenate([*rows, x / self.sigma])
 
     def fit(self, views: list[BallView]) -> tuple[np.ndarray, list[BallView]]:
-        """(the parameters, the views they explain): fitted, then refitted without the views it misses."""
-        x = least_squares(self._residuals, np.zeros(self.sigma.size), args=(views,), x_scale=self.sigma).x
+        """(the parameters, the views they explain): fitted, then refitted without the views it misses. The first
+        fit is robust (a Cauchy loss past ``REJECT_M``): a few views far out of the model, an arm pressed against
+        something, would otherwise pull it away from all the others."""
+        x = least_squares(self._residuals, np.zeros(self.sigma.size), args=(views,), x_scale=self.sigma,
+                          loss="cauchy", f_scale=REJECT_M / NOISE_M).x
         kept = [v for v in views if self.miss(x, v) <= REJECT_M]
         if len(kept) < len(views):
             x = least_squares(self._residuals, x, args=(kept,), x_scale=self.sigma).x
@@ -151,18 +156,41 @@ def fit_arms(nominal: NominalModel, views: dict[Side, list[BallView]]) -> ArmCal
 
 
 def move_arm(backend: RobotBackend, side: Side, target: np.ndarray, gain: float = 3.0, top: float = 0.5,
-             timeout_s: float = 3.0, tolerance: float = 1e-3) -> None:
-    """Drive one arm's joints (profile order) to ``target`` with a clipped P law on the encoders."""
+             timeout_s: float = 3.0, tolerance: float = 1e-3, watch: tuple[NominalModel, ForceSettings] | None = None,
+             ) -> bool:
+    """Drive one arm's joints (profile order) to ``target`` with a clipped P law on the encoders; whether it got
+    there untouched.
+
+    ``watch`` = (model, force settings): the wrist sensor guards the move. The hand's load is tared where the
+    move starts (the arm still) and the change, turned into world axes by the model's kinematics, is the
+    external force (``control/force.py``); beyond the force safety's threshold the hand has met something (the
+    counter, the robot's own body), and the arm goes back to where the move started. The encoders read the
+    motors, so an arm pressed against something reads where it was sent, not where it is.
+    """
     profile = backend.profile
     columns = profile.index(profile.arms[side].joints)
     zero = Command.zero(profile)
+    reading = backend.read()
+    origin = reading.q[columns].copy()
+    force, frame = None, profile.arms[side].ft_frame
+    if watch is not None:
+        force = ExternalForce(watch[1])
+        force.tare(watch[0].state(reading.q).T_world(frame)[:3, :3], np.asarray(reading.wrenches[side].force))
     for _ in range(int(timeout_s / backend.control_period)):
-        error = target - backend.read().q[columns]
+        reading = backend.read()
+        if force is not None and watch is not None:
+            R_sensor = watch[0].state(reading.q).T_world(frame)[:3, :3]
+            if np.linalg.norm(force.update(reading.time, R_sensor, np.asarray(reading.wrenches[side].force))) \
+                    > watch[1].safety_threshold:
+                move_arm(backend, side, origin, gain, top, timeout_s, tolerance)
+                return False
+        error = target - reading.q[columns]
         if np.max(np.abs(error)) < tolerance:
             break
         backend.send(dataclasses.replace(zero, arms={**zero.arms, side: np.clip(gain * error, -top, top)}))
         backend.step()
     backend.send(zero)
+    return True
 
 
 def near_configuration(nominal: NominalModel, side: Side, start: np.ndarray, rng: np.random.Generator,
@@ -193,17 +221,20 @@ def seen_balls(perception: Perception, nominal: NominalModel, side: Side, backen
 
 
 def calibrate_arms(backend: RobotBackend, nominal: NominalModel, head_eye: HeadEyeModel,
-                   settings: PerceptionSettings, poses: int, rng: np.random.Generator) -> ArmCalibration:
-    """The whole procedure: ``poses`` configurations of each arm in turn, then the fit."""
-    return fit_arms(nominal, {side: collect_arm_views(backend, nominal, head_eye, settings, side, poses, rng)
+                   settings: PerceptionSettings, poses: int, rng: np.random.Generator,
+                   force: ForceSettings | None = None) -> ArmCalibration:
+    """The whole procedure: ``poses`` configurations of each arm in turn (``force``: the wrist sensors' guard,
+    the controller's force settings), then the fit."""
+    return fit_arms(nominal, {side: collect_arm_views(backend, nominal, head_eye, settings, side, poses, rng, force)
                               for side in SIDES})
 
 
 def collect_arm_views(backend: RobotBackend, nominal: NominalModel, head_eye: HeadEyeModel,
                       settings: PerceptionSettings, side: Side, poses: int, rng: np.random.Generator,
-                      ) -> list[BallView]:
+                      force: ForceSettings | None = None) -> list[BallView]:
     """Visit ``poses`` seeded configurations of one arm, look at its hand in each, keep the views of its balls.
-    The arm and the head go back to where they stood."""
+    A configuration on the way to which the hand met something (the wrist sensor, :func:`move_arm`) is left
+    out. The arm and the head go back to where they stood."""
     profile = backend.profile
     if len(profile.arms[side].marker_frames) < 3:
         raise DualservoError(f"{side} arm: a calibration needs the hand's wrist marker and two pose markers")
@@ -213,8 +244,10 @@ def collect_arm_views(backend: RobotBackend, nominal: NominalModel, head_eye: He
     columns, head = profile.index(profile.arms[side].joints), profile.index(profile.head.joints)
     start = np.array(backend.read().q)
     views = []
+    watch = (nominal, force if force is not None else ForceSettings())
     for _ in range(poses):
-        move_arm(backend, side, near_configuration(nominal, side, start[columns], rng))
+        if not move_arm(backend, side, near_configuration(nominal, side, start[columns], rng), watch=watch):
+            continue  # pressed against something: the arm is not where its encoders say
         q = np.array(backend.read().q)
         centre = np.mean([nominal.state(q).T_world(f)[:3, 3] for f in profile.arms[side].marker_frames], axis=0)
         move_head(backend, nominal.clip(ik.solve(q, centre).q)[head])

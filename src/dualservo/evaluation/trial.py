@@ -112,7 +112,8 @@ def calibrate_arms_robot(seed: int, gap: str, folder: Path, settings_file: str |
     with SimBackend(settings) as backend:
         nominal = NominalModel(backend.profile)
         result = calibrate_arms(backend, nominal, load_head_eye(nominal, settings.perception.calibration),
-                                settings.perception, poses, np.random.default_rng(seed))
+                                settings.perception, poses, np.random.default_rng(seed),
+                                settings.controller.control.force)
     return result.save(folder / f"arms_seed{seed}.toml")
 
 
