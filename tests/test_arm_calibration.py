@@ -202,7 +202,7 @@ def test_the_robot_calibrates_its_arms_with_its_own_eyes() -> None:
         assert all(len(v) >= 18 for v in views.values())  # nearly every configuration shows all three balls
         calibrated = NominalModel(profile, fit_arms(plain, views))
         truth = SimTruth(backend)
-        from dualservo.calibration.arms import move_arm
+        from dualservo.calibration.collect import move_arm
 
         for side in SIDES:
             arm, columns = profile.arms[side], profile.index(profile.arms[side].joints)
@@ -226,7 +226,8 @@ def test_a_guarded_move_backs_off_where_the_hand_meets_the_counter() -> None:
     starts near the counter) is sent to two calibration configurations: the first it reaches untouched, on the
     way to the second the guarded move stops and goes back, and unguarded the same move ends pressing the
     counter harder than the force safety's threshold."""
-    from dualservo.calibration.arms import move_arm, near_configuration
+    from dualservo.calibration.arms import near_configuration
+    from dualservo.calibration.collect import move_arm
     from dualservo.control.settings import ForceSettings
 
     profile = load_profile("pr2")

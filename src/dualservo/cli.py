@@ -254,7 +254,8 @@ def _arm_errors(backend: Any, truth: Any, nominal: Any, calibrated: Any, rng: An
     as the calibration leaves them out)."""
     import numpy as np
 
-    from dualservo.calibration.arms import move_arm, near_configuration
+    from dualservo.calibration.arms import near_configuration
+    from dualservo.calibration.collect import move_arm
     from dualservo.robot import SIDES
 
     profile = backend.profile

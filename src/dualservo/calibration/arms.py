@@ -25,8 +25,7 @@ import numpy as np
 import pinocchio as pin
 from scipy.optimize import least_squares
 
-from dualservo.calibration.collect import move_head, still_frame
-from dualservo.control.force import ExternalForce
+from dualservo.calibration.collect import move_arm, move_head, still_frame
 from dualservo.control.settings import ForceSettings
 from dualservo.errors import DualservoError
 from dualservo.gaze.ik import FixationIK
@@ -38,7 +37,6 @@ from dualservo.perception.perceiver import Perception
 from dualservo.perception.settings import PerceptionSettings
 from dualservo.robot.backend import RobotBackend
 from dualservo.robot.profile import SIDES, Side
-from dualservo.robot.types import Command
 
 SPREAD_RAD = 0.35  # how far each arm joint moves from where it stands [rad]
 MARGIN_RAD = 0.1  # and never nearer its limits than this [rad]
@@ -153,44 +151,6 @@ def fit_arms(nominal: NominalModel, views: dict[Side, list[BallView]]) -> ArmCal
                                  "be larger than the priors allow")
         arms[side] = fit.kinematics(x, kept)
     return ArmCalibration(nominal.profile.name, arms["left"], arms["right"])
-
-
-def move_arm(backend: RobotBackend, side: Side, target: np.ndarray, gain: float = 3.0, top: float = 0.5,
-             timeout_s: float = 3.0, tolerance: float = 1e-3, watch: tuple[NominalModel, ForceSettings] | None = None,
-             ) -> bool:
-    """Drive one arm's joints (profile order) to ``target`` with a clipped P law on the encoders; whether it got
-    there untouched.
-
-    ``watch`` = (model, force settings): the wrist sensor guards the move. The hand's load is tared where the
-    move starts (the arm still) and the change, turned into world axes by the model's kinematics, is the
-    external force (``control/force.py``); beyond the force safety's threshold the hand has met something (the
-    counter, the robot's own body), and the arm goes back to where the move started. The encoders read the
-    motors, so an arm pressed against something reads where it was sent, not where it is.
-    """
-    profile = backend.profile
-    columns = profile.index(profile.arms[side].joints)
-    zero = Command.zero(profile)
-    reading = backend.read()
-    origin = reading.q[columns].copy()
-    force, frame = None, profile.arms[side].ft_frame
-    if watch is not None:
-        force = ExternalForce(watch[1])
-        force.tare(watch[0].state(reading.q).T_world(frame)[:3, :3], np.asarray(reading.wrenches[side].force))
-    for _ in range(int(timeout_s / backend.control_period)):
-        reading = backend.read()
-        if force is not None and watch is not None:
-            R_sensor = watch[0].state(reading.q).T_world(frame)[:3, :3]
-            if np.linalg.norm(force.update(reading.time, R_sensor, np.asarray(reading.wrenches[side].force))) \
-                    > watch[1].safety_threshold:
-                move_arm(backend, side, origin, gain, top, timeout_s, tolerance)
-                return False
-        error = target - reading.q[columns]
-        if np.max(np.abs(error)) < tolerance:
-            break
-        backend.send(dataclasses.replace(zero, arms={**zero.arms, side: np.clip(gain * error, -top, top)}))
-        backend.step()
-    backend.send(zero)
-    return True
 
 
 def near_configuration(nominal: NominalModel, side: Side, start: np.ndarray, rng: np.random.Generator,

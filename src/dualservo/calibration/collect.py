@@ -1,15 +1,20 @@
-"""Collecting board views: the head moves through seeded configurations and looks.
+"""Collecting views for the calibrations: the head (and for the arms' calibration an arm) moves through seeded
+configurations and looks.
 
-Only the robot boundary is used: head joint velocities out, encoder readings
-and stereo frames in. The board must be in view of the starting gaze.
+Only the robot boundary is used: joint velocities out, encoder readings, wrist
+wrenches and stereo frames in. The board must be in view of the starting gaze.
 """
 
 from __future__ import annotations
+
+import dataclasses
 
 import numpy as np
 
 from dualservo.calibration.board import detect_board
 from dualservo.calibration.head_eye import BoardView
+from dualservo.control.force import ExternalForce
+from dualservo.control.settings import ForceSettings
 from dualservo.errors import DualservoError
 from dualservo.gaze.ik import FixationIK
 from dualservo.model.nominal import NominalModel
@@ -17,7 +22,7 @@ from dualservo.objects import CalibrationBoard
 from dualservo.perception.camera import stereo_from_state
 from dualservo.perception.head_eye import HeadEyeModel
 from dualservo.robot.backend import RobotBackend
-from dualservo.robot.profile import SIDES
+from dualservo.robot.profile import SIDES, Side
 from dualservo.robot.types import Command, StereoFrame
 
 SPREAD_DEG = (15.0, 25.0)  # how far the neck turns from the starting gaze: pitch, yaw [deg]
@@ -40,6 +45,44 @@ def move_head(backend: RobotBackend, target: np.ndarray, tolerance: float = np.r
         backend.step()
     backend.send(zero)
     return np.asarray(backend.read().q[index])
+
+
+def move_arm(backend: RobotBackend, side: Side, target: np.ndarray, gain: float = 3.0, top: float = 0.5,
+             timeout_s: float = 3.0, tolerance: float = 1e-3, watch: tuple[NominalModel, ForceSettings] | None = None,
+             ) -> bool:
+    """Drive one arm's joints (profile order) to ``target`` with a clipped P law on the encoders; whether it got
+    there untouched.
+
+    ``watch`` = (model, force settings): the wrist sensor guards the move. The hand's load is tared where the
+    move starts (the arm still) and the change, turned into world axes by the model's kinematics, is the
+    external force (``control/force.py``); beyond the force safety's threshold the hand has met something (the
+    counter, the robot's own body), and the arm goes back to where the move started. The encoders read the
+    motors, so an arm pressed against something reads where it was sent, not where it is.
+    """
+    profile = backend.profile
+    columns = profile.index(profile.arms[side].joints)
+    zero = Command.zero(profile)
+    reading = backend.read()
+    origin = reading.q[columns].copy()
+    force, frame = None, profile.arms[side].ft_frame
+    if watch is not None:
+        force = ExternalForce(watch[1])
+        force.tare(watch[0].state(reading.q).T_world(frame)[:3, :3], np.asarray(reading.wrenches[side].force))
+    for _ in range(int(timeout_s / backend.control_period)):
+        reading = backend.read()
+        if force is not None and watch is not None:
+            R_sensor = watch[0].state(reading.q).T_world(frame)[:3, :3]
+            if np.linalg.norm(force.update(reading.time, R_sensor, np.asarray(reading.wrenches[side].force))) \
+                    > watch[1].safety_threshold:
+                move_arm(backend, side, origin, gain, top, timeout_s, tolerance)
+                return False
+        error = target - reading.q[columns]
+        if np.max(np.abs(error)) < tolerance:
+            break
+        backend.send(dataclasses.replace(zero, arms={**zero.arms, side: np.clip(gain * error, -top, top)}))
+        backend.step()
+    backend.send(zero)
+    return True
 
 
 def still_frame(backend: RobotBackend, settle_s: float = 0.2, average_s: float = 0.3) -> tuple[StereoFrame, np.ndarray]:
