@@ -185,16 +185,24 @@ def calibrate_arms(backend: RobotBackend, nominal: NominalModel, head_eye: HeadE
                    force: ForceSettings | None = None) -> ArmCalibration:
     """The whole procedure: ``poses`` configurations of each arm in turn (``force``: the wrist sensors' guard,
     the controller's force settings), then the fit."""
-    return fit_arms(nominal, {side: collect_arm_views(backend, nominal, head_eye, settings, side, poses, rng, force)
-                              for side in SIDES})
+    touched = {side: 0 for side in SIDES}
+    views = {side: collect_arm_views(backend, nominal, head_eye, settings, side, poses, rng, force, touched)
+             for side in SIDES}
+    try:
+        return fit_arms(nominal, views)
+    except DualservoError as e:
+        raise DualservoError(f"{e} (of {poses} configurations of each arm the hand met something on the way to "
+                             f"{touched['left']} left, {touched['right']} right: room to move, away from the "
+                             "counter, helps)") from None
 
 
 def collect_arm_views(backend: RobotBackend, nominal: NominalModel, head_eye: HeadEyeModel,
                       settings: PerceptionSettings, side: Side, poses: int, rng: np.random.Generator,
-                      force: ForceSettings | None = None) -> list[BallView]:
+                      force: ForceSettings | None = None, touched: dict[Side, int] | None = None,
+                      ) -> list[BallView]:
     """Visit ``poses`` seeded configurations of one arm, look at its hand in each, keep the views of its balls.
     A configuration on the way to which the hand met something (the wrist sensor, :func:`move_arm`) is left
-    out. The arm and the head go back to where they stood."""
+    out (counted in ``touched``). The arm and the head go back to where they stood."""
     profile = backend.profile
     if len(profile.arms[side].marker_frames) < 3:
         raise DualservoError(f"{side} arm: a calibration needs the hand's wrist marker and two pose markers")
@@ -207,6 +215,8 @@ def collect_arm_views(backend: RobotBackend, nominal: NominalModel, head_eye: He
     watch = (nominal, force if force is not None else ForceSettings())
     for _ in range(poses):
         if not move_arm(backend, side, near_configuration(nominal, side, start[columns], rng), watch=watch):
+            if touched is not None:
+                touched[side] += 1
             continue  # pressed against something: the arm is not where its encoders say
         q = np.array(backend.read().q)
         centre = np.mean([nominal.state(q).T_world(f)[:3, 3] for f in profile.arms[side].marker_frames], axis=0)
