@@ -224,8 +224,9 @@ def test_a_guarded_move_backs_off_where_the_hand_meets_the_counter() -> None:
     """Oracle: simulator truth's contact force on the hand. The encoders read the motors, so a hand pressed
     into the counter reads where it was sent; the wrist sensor is what tells. PR2 (robot seed 0, whose left hand
     starts near the counter) is sent to two calibration configurations: the first it reaches untouched, on the
-    way to the second the guarded move stops and goes back, and unguarded the same move ends pressing the
-    counter harder than the force safety's threshold."""
+    way to the second the hand touches the counter (true contact force; at 0.4 m/s, about 70 N on impact), the
+    guarded move stops and goes back, off the counter within 0.1 s, and unguarded the same move ends pressing it harder
+    than the force safety's threshold."""
     from dualservo.calibration.arms import near_configuration
     from dualservo.calibration.collect import move_arm
     from dualservo.control.settings import ForceSettings
@@ -236,14 +237,27 @@ def test_a_guarded_move_backs_off_where_the_hand_meets_the_counter() -> None:
     force = ForceSettings()
     with SimBackend(settings(seed=0, robot="pr2", **{"scene.objects": {}}), profile) as backend:
         truth = SimTruth(backend)
+        contact: list[float] = []  # [N] truth's contact force on the hand after every step
+        step = backend.step
+
+        def stepped() -> None:
+            step()
+            contact.append(truth.hand_contact_force("left"))
+
+        backend.step = stepped  # type: ignore[method-assign]
         rng = np.random.default_rng(0)
         start = np.array(backend.read().q)[columns]
         free, blocked = (near_configuration(plain, "left", start, rng) for _ in range(2))
         assert move_arm(backend, "left", free, watch=(plain, force))
-        assert truth.hand_contact_force("left") < 1.0
+        assert max(contact) < 1.0  # no false alarm on the way
         here = np.array(backend.read().q)[columns]
+        contact.clear()
         assert not move_arm(backend, "left", blocked, watch=(plain, force))
+        in_contact = int(np.sum(np.array(contact) > 0.0))
+        print(f"\nthe guarded move: {in_contact} ticks in contact, at most {max(contact):.0f} N")
+        assert 1 <= in_contact <= 10  # it did touch, and was off the counter again within 0.1 s
         assert np.abs(np.array(backend.read().q)[columns] - here).max() < 2e-3  # back where the move started
-        assert truth.hand_contact_force("left") < 1.0
+        assert contact[-1] < 1.0
+        contact.clear()
         move_arm(backend, "left", blocked)  # unguarded
-        assert truth.hand_contact_force("left") > force.safety_threshold
+        assert contact[-1] > force.safety_threshold

@@ -326,6 +326,27 @@ def test_compiled_log3_and_singular_values_equal_pinocchio_and_numpy() -> None:
         np.testing.assert_allclose(kernel.singular_values(J), np.linalg.svd(J, compute_uv=False), atol=1e-10)
 
 
+def test_the_compiled_reach_step_is_the_damped_least_squares_step() -> None:
+    """Oracle: the step written with NumPy (saturate, Jc^T (Jc Jc^T + d^2 I)^-1, clip), on random Jacobians of 7 of 12
+    joints, well-conditioned and nearly singular, errors short and long (both saturations)."""
+    from dualservo.control.gain import saturate
+
+    rng = np.random.default_rng(4)
+    columns = np.array([2, 3, 4, 5, 6, 7, 8])
+    for _ in range(300):
+        J = rng.normal(size=(6, 12)) * rng.choice([1.0, 1e-3])
+        error = rng.normal(size=6) * rng.choice([0.01, 1.0])
+        q = rng.uniform(-1.0, 1.0, 12)
+        lower, upper = np.full(7, -0.8), np.full(7, 0.8)
+        Jc = J[:, columns]
+        step = np.concatenate((saturate(error[:3], 0.05), saturate(error[3:], 0.3)))
+        expected = q.copy()
+        expected[columns] = np.clip(q[columns] + Jc.T @ np.linalg.solve(Jc @ Jc.T + 0.0025 * np.eye(6), step),
+                                    lower, upper)
+        kernel.reach_step(J, columns, error, 0.05, 0.3, 0.0025, q, lower, upper)
+        np.testing.assert_allclose(q, expected, atol=1e-10)
+
+
 @pytest.mark.parametrize("held", [False, True])
 def test_feature_jacobians_match_finite_differences(held: bool, profile: RobotProfile, nominal: NominalModel) -> None:
     """dx = J qd for the hand's TCP and for an object held in the hand, against numerical differentiation."""

@@ -105,15 +105,14 @@ class ArmModelFit:
         return np.concatenate([*rows, x / self.sigma])
 
     def fit(self, views: list[BallView]) -> tuple[np.ndarray, list[BallView]]:
-        """(the parameters, the views they explain): fitted, then refitted without the views it misses. The first
-        fit is robust (a Cauchy loss past ``REJECT_M``): a few views far out of the model, an arm pressed against
-        something, would otherwise pull it away from all the others."""
+        """(the parameters, the views they explain): fitted, then refitted (plain MAP least squares) on the views
+        it misses by at most ``REJECT_M``. The first fit is robust (a Cauchy loss past ``REJECT_M`` per coordinate,
+        the priors' residuals included): a few views far out of the model, an arm pressed against something, would
+        otherwise pull it away from all the others."""
         x = least_squares(self._residuals, np.zeros(self.sigma.size), args=(views,), x_scale=self.sigma,
                           loss="cauchy", f_scale=REJECT_M / NOISE_M).x
         kept = [v for v in views if self.miss(x, v) <= REJECT_M]
-        if len(kept) < len(views):
-            x = least_squares(self._residuals, x, args=(kept,), x_scale=self.sigma).x
-        return x, kept
+        return least_squares(self._residuals, x, args=(kept,), x_scale=self.sigma).x, kept
 
     def kinematics(self, x: np.ndarray, views: list[BallView]) -> ArmKinematics:
         """The file's form of ``x``, with the balls' RMS over ``views`` before and after."""
@@ -132,8 +131,10 @@ class ArmModelFit:
                              len(views), rms(x), rms(np.zeros_like(x)))
 
 
-def fit_arms(nominal: NominalModel, views: dict[Side, list[BallView]]) -> ArmCalibration:
-    """The calibration from each arm's views (an arm with none keeps the description's kinematics)."""
+def fit_arms(nominal: NominalModel, views: dict[Side, list[BallView]], touched: dict[Side, int] | None = None,
+             ) -> ArmCalibration:
+    """The calibration from each arm's views (an arm with none keeps the description's kinematics); ``touched``:
+    how many configurations of each arm were left out because the hand met something (for the refusals)."""
     arms = {}
     for side in SIDES:
         if not views.get(side):
@@ -141,14 +142,16 @@ def fit_arms(nominal: NominalModel, views: dict[Side, list[BallView]]) -> ArmCal
             continue
         fit = ArmModelFit(nominal, side)
         needed = int(np.ceil(fit.sigma.size / (3 * len(fit.balls))))
+        why = f" ({touched[side]} more left out: the hand met something on the way; room to move, away from the " \
+            "counter, helps)" if touched and touched.get(side) else ""
         if len(views[side]) < needed:
             raise DualservoError(f"{side} arm: {len(views[side])} configurations seen; a calibration needs "
-                                 f"at least {needed}")
+                                 f"at least {needed}{why}")
         x, kept = fit.fit(views[side])
         if len(kept) < needed:  # the model does not explain this arm within its priors: no calibration
             raise DualservoError(f"{side} arm: only {len(kept)} of {len(views[side])} configurations fit the arm's "
                                  f"model within {REJECT_M * 1e3:.0f} mm (at least {needed} needed); its errors may "
-                                 "be larger than the priors allow")
+                                 f"be larger than the priors allow{why}")
         arms[side] = fit.kinematics(x, kept)
     return ArmCalibration(nominal.profile.name, arms["left"], arms["right"])
 
@@ -188,12 +191,7 @@ def calibrate_arms(backend: RobotBackend, nominal: NominalModel, head_eye: HeadE
     touched = {side: 0 for side in SIDES}
     views = {side: collect_arm_views(backend, nominal, head_eye, settings, side, poses, rng, force, touched)
              for side in SIDES}
-    try:
-        return fit_arms(nominal, views)
-    except DualservoError as e:
-        raise DualservoError(f"{e} (of {poses} configurations of each arm the hand met something on the way to "
-                             f"{touched['left']} left, {touched['right']} right: room to move, away from the "
-                             "counter, helps)") from None
+    return fit_arms(nominal, views, touched)
 
 
 def collect_arm_views(backend: RobotBackend, nominal: NominalModel, head_eye: HeadEyeModel,

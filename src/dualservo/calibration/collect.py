@@ -49,40 +49,51 @@ def move_head(backend: RobotBackend, target: np.ndarray, tolerance: float = np.r
 
 def move_arm(backend: RobotBackend, side: Side, target: np.ndarray, gain: float = 3.0, top: float = 0.5,
              timeout_s: float = 3.0, tolerance: float = 1e-3, watch: tuple[NominalModel, ForceSettings] | None = None,
-             ) -> bool:
-    """Drive one arm's joints (profile order) to ``target`` with a clipped P law on the encoders; whether it got
-    there untouched.
+             settle_s: float = 0.1, acceleration: float = 2.0) -> bool:
+    """Drive one arm's joints (profile order) to ``target`` with a clipped P law on the encoders, each joint's
+    speed changing by at most ``acceleration`` [rad/s^2], until within ``tolerance`` or for ``timeout_s``; False if
+    the hand met something on the way. (A step to full speed from standstill jolts the hand: its inertia reads
+    on the wrist sensor as a push of 9 N on PR2.)
 
-    ``watch`` = (model, force settings): the wrist sensor guards the move. The hand's load is tared where the
-    move starts (the arm still) and the change, turned into world axes by the model's kinematics, is the
-    external force (``control/force.py``); beyond the force safety's threshold the hand has met something (the
-    counter, the robot's own body), and the arm goes back to where the move started. The encoders read the
-    motors, so an arm pressed against something reads where it was sent, not where it is.
+    ``watch`` = (model, force settings): the wrist sensor guards the move. The arm holds still for ``settle_s``,
+    the hand's load is tared, and the change, turned into world axes by the model's kinematics, is the external
+    force (``control/force.py``); beyond the force safety's threshold the hand has met something (the counter, the
+    robot's own body), and the arm goes back to where the move started (that move unguarded: it heads back the way
+    it came, each joint on its own). The encoders read the motors, so an arm pressed against something reads where
+    it was sent, not where it is. A hand already pressed where the move starts has that load tared away.
     """
     profile = backend.profile
     columns = profile.index(profile.arms[side].joints)
     zero = Command.zero(profile)
-    reading = backend.read()
-    origin = reading.q[columns].copy()
-    force, frame = None, profile.arms[side].ft_frame
+    force, model = None, watch[0] if watch is not None else None
     if watch is not None:
+        backend.send(zero)
+        for _ in range(int(round(settle_s / backend.control_period))):
+            backend.step()
         force = ExternalForce(watch[1])
-        force.tare(watch[0].state(reading.q).T_world(frame)[:3, :3], np.asarray(reading.wrenches[side].force))
+        force.tare(_sensor_axes(watch[0], backend, side), np.asarray(backend.read().wrenches[side].force))
+    origin, speed, change = backend.read().q[columns], np.zeros(columns.size), acceleration * backend.control_period
     for _ in range(int(timeout_s / backend.control_period)):
         reading = backend.read()
-        if force is not None and watch is not None:
-            R_sensor = watch[0].state(reading.q).T_world(frame)[:3, :3]
-            if np.linalg.norm(force.update(reading.time, R_sensor, np.asarray(reading.wrenches[side].force))) \
-                    > watch[1].safety_threshold:
-                move_arm(backend, side, origin, gain, top, timeout_s, tolerance)
+        if force is not None and model is not None:
+            wrench = np.asarray(reading.wrenches[side].force)
+            pushed = force.update(reading.time, _sensor_axes(model, backend, side), wrench)
+            if np.linalg.norm(pushed) > force.settings.safety_threshold:
+                move_arm(backend, side, origin, gain, top, timeout_s, tolerance, acceleration=acceleration)
                 return False
         error = target - reading.q[columns]
         if np.max(np.abs(error)) < tolerance:
             break
-        backend.send(dataclasses.replace(zero, arms={**zero.arms, side: np.clip(gain * error, -top, top)}))
+        speed = speed + np.clip(np.clip(gain * error, -top, top) - speed, -change, change)
+        backend.send(dataclasses.replace(zero, arms={**zero.arms, side: speed}))
         backend.step()
     backend.send(zero)
     return True
+
+
+def _sensor_axes(nominal: NominalModel, backend: RobotBackend, side: Side) -> np.ndarray:
+    """(3, 3) the wrist sensor's axes in the world, from the encoders (the model's forward kinematics)."""
+    return nominal.state(backend.read().q).T_world(backend.profile.arms[side].ft_frame)[:3, :3]
 
 
 def still_frame(backend: RobotBackend, settle_s: float = 0.2, average_s: float = 0.3) -> tuple[StereoFrame, np.ndarray]:

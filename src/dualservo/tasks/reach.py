@@ -59,7 +59,8 @@ class ArmReach:
         self.state = nominal.state()
         self.iterations = iterations
         self.damping2 = damping**2
-        # the compiled step loaded now, with a real step's argument types, not in the tick of the first plan
+        # the compiled steps loaded now, with a real step's argument types, not in the tick of the first plan
+        kernel.pose_error(np.eye(4), np.eye(4))
         kernel.reach_step(self.state.frame_jacobian(self._tcp_id), self.columns, np.zeros(6), 0.05, 0.3,
                           self.damping2, self.state.q.copy(), self.lower, self.upper)
 
