@@ -200,7 +200,8 @@ def collect_arm_views(backend: RobotBackend, nominal: NominalModel, head_eye: He
                       ) -> list[BallView]:
     """Visit ``poses`` seeded configurations of one arm, look at its hand in each, keep the views of its balls.
     A configuration on the way to which the hand met something (the wrist sensor, :func:`move_arm`) is left
-    out (counted in ``touched``). The arm and the head go back to where they stood."""
+    out (counted in ``touched``), and the arm goes back to where it stood before the next. The arm and the head
+    go back to where they stood."""
     profile = backend.profile
     if len(profile.arms[side].marker_frames) < 3:
         raise DualservoError(f"{side} arm: a calibration needs the hand's wrist marker and two pose markers")
@@ -215,7 +216,10 @@ def collect_arm_views(backend: RobotBackend, nominal: NominalModel, head_eye: He
         if not move_arm(backend, side, near_configuration(nominal, side, start[columns], rng), watch=watch):
             if touched is not None:
                 touched[side] += 1
-            continue  # pressed against something: the arm is not where its encoders say
+            # pressed against something: the arm is not where its encoders say. It went back, but a finger may
+            # still rest on what it met, and the next move would tare that away: it starts again where it stood
+            move_arm(backend, side, start[columns])
+            continue
         q = np.array(backend.read().q)
         centre = np.mean([nominal.state(q).T_world(f)[:3, 3] for f in profile.arms[side].marker_frames], axis=0)
         move_head(backend, nominal.clip(ik.solve(q, centre).q)[head])
