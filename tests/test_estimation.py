@@ -121,7 +121,7 @@ def test_a_hand_out_of_view_is_estimated_from_its_last_offset(profile: RobotProf
     hand's balls fitted (perception.hand_orientation = "vision") the offset is one on SE(3). The errors that grow
     with the motion are the arm's kinematics', which one offset cannot follow. With the arms calibrated first
     (`dualservo calibrate arms`, 24 configurations of each arm, nothing on the counter) forward kinematics alone
-    is off by about 1.5 mm (15 uncalibrated); the fused estimate's worst case halves, but it carries the fix's view
+    is off by about 1.7 mm (15 uncalibrated); the fused estimate's worst case halves, but it carries the fix's view
     error, and issue 14's bound (at most 3 mm after 10 cm) is still not met (5.7 mm)."""
     rows: dict[int, list[float]] = {0: [], 5: [], 10: []}
     raw: dict[int, list[float]] = {0: [], 5: [], 10: []}
@@ -475,7 +475,7 @@ def test_the_hands_orientation_from_its_balls_against_truth(profile: RobotProfil
     description puts them (``marker_offset_mm = 0``); ``calibrated``: the default gap's 1 mm mounting errors, the
     arms calibrated first (`dualservo calibrate arms`), so that the fit uses the balls where the calibration
     found them. Issue 14's bounds: median <= 0.5 deg, max <= 1.5 deg; calibrated, the max holds and the median is
-    0.7 deg (1.35 deg uncalibrated): a turn of the balls about the last joint's axis is the same to the eyes as that
+    0.8 deg (1.35 deg uncalibrated): a turn of the balls about the last joint's axis is the same to the eyes as that
     joint's offset, and only the priors tell them apart."""
     from dualservo.estimation.hand import fit_rigid
 
