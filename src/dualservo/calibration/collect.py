@@ -65,13 +65,12 @@ def move_arm(backend: RobotBackend, side: Side, target: np.ndarray, gain: float 
     profile = backend.profile
     columns = profile.index(profile.arms[side].joints)
     zero = Command.zero(profile)
-    force, model = None, watch[0] if watch is not None else None
-    if watch is not None:
+    model, force = (watch[0], ExternalForce(watch[1])) if watch is not None else (None, None)
+    if model is not None and force is not None:
         backend.send(zero)
         for _ in range(int(round(settle_s / backend.control_period))):
             backend.step()
-        force = ExternalForce(watch[1])
-        force.tare(_sensor_axes(watch[0], backend, side), np.asarray(backend.read().wrenches[side].force))
+        force.tare(_sensor_axes(model, backend, side), np.asarray(backend.read().wrenches[side].force))
     origin, speed, change = backend.read().q[columns], np.zeros(columns.size), acceleration * backend.control_period
     for _ in range(int(timeout_s / backend.control_period)):
         reading = backend.read()
