@@ -75,7 +75,7 @@ def test_a_seed_names_one_robot(profile: RobotProfile) -> None:
 
 def test_imperfect_eyes_are_the_default_robot_with_its_eyes_drawn_after(profile: RobotProfile) -> None:
     """A seed names the same arms with or without imperfect eyes (their draws come last); only the eyes and the
-    head's encoders differ, and the head's stops sit where its encoders read the description's limits."""
+    head's encoders differ, and every joint's stops sit where its encoder reads the description's limits."""
     from dualservo.sim.gap import apply_gap, draw_gap
     from dualservo.sim.world import build_world
 
@@ -93,9 +93,52 @@ def test_imperfect_eyes_are_the_default_robot_with_its_eyes_drawn_after(profile:
     assert all(default.joint_offsets[j] == 0.0 for j in profile.head.joints) and np.std(head) > 0
     true_model = build_world(scene, profile, np.random.default_rng(0)).model  # a second copy of the description
     apply_gap(eyes, true_model, profile)
-    for joint in profile.head.joints:
+    for joint in (*profile.head.joints, *profile.arms["left"].joints, *profile.arms["right"].joints):
         np.testing.assert_allclose(true_model.joint(joint).range + eyes.joint_offsets[joint],
                                    model.joint(joint).range, atol=1e-12)
     for side in SIDES:
         lens = eyes.lenses[profile.cameras[side].device]
         assert abs(lens.K[0, 0] / profile.cameras[side].K[0, 0] - 1) < 0.05 and lens.margin > 0
+
+
+def test_a_joint_driven_to_its_limit_meets_its_stop_where_its_encoder_reads_the_limit(profile: RobotProfile,
+                                                                                       nominal: NominalModel) -> None:
+    """The stops sit where the encoders read the description's limits, the arms' as the head's: a joint driven to
+    its limit is not pressed on against its stop by a drive that follows the encoder. Against simulator truth, the
+    link stands off its drive at the limit as it does short of it (the sag only), on the arm joint whose offset
+    would have met the stop first: until 2026-12-25 the true stops were the description's in true angles, and
+    this joint (seed 0, upper_arm_l, 3.5 deg of offset) was pressed 3.0 deg on against its stop."""
+    backend = SimBackend(settings(seed=0, **OPEN_FLOOR, **{"scene.objects": {}}), profile)
+    truth = SimTruth(backend)
+    offsets = {j: backend.gap.joint_offsets[j] for s in SIDES for j in profile.arms[s].joints}
+    joint = max(offsets, key=lambda j: abs(offsets[j]))  # encoder - true angle
+    side = next(s for s in SIDES if joint in profile.arms[s].joints)
+    k = profile.arms[side].joints.index(joint)
+    column = profile.index([joint])[0]
+    lower, upper = nominal.lower[column], nominal.upper[column]  # the description's, the encoder's terms
+    # on this side the old stop, the description's limit in the true angle, came before the encoder read the limit
+    towards = 1.0 if offsets[joint] < 0 else -1.0
+    limit = upper if towards > 0 else lower
+
+    def stand_off(target: float) -> float:
+        """[deg] the link's true angle less where its drive holds it, once the encoder stands at ``target``."""
+        for _ in range(1200):
+            q = backend.read().q[column]
+            speed = float(np.clip((target - q) / 0.05, -0.5, 0.5))
+            arms = {s: np.zeros(len(profile.arms[s].joints)) for s in SIDES}
+            arms[side][k] = speed
+            command = Command.zero(profile)
+            backend.send(Command(arms=arms, head=command.head, hip=command.hip,
+                                 platform_twist=command.platform_twist, hands=command.hands))
+            backend.step()
+        q = backend.read().q[column]
+        assert abs(q - np.clip(target, lower, upper)) < np.radians(0.1)  # there (the limit: no farther)
+        return float(np.degrees(truth.q()[column] - (q - offsets[joint])))
+
+    assert abs(offsets[joint]) > np.radians(1.0)
+    short = stand_off(limit - towards * np.radians(5.0))
+    at_limit = stand_off(limit + towards * 0.05)  # asked beyond: the drive stops at the limit
+    print(f"\n{joint}: offset {np.degrees(offsets[joint]):.2f} deg; link less drive, 5 deg short of the limit "
+          f"{short:.3f} deg, at the limit {at_limit:.3f} deg")
+    assert abs(at_limit - short) < 0.2
+    backend.close()

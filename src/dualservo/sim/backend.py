@@ -258,10 +258,10 @@ class SimBackend:
         self._offsets = np.zeros(profile.nq)  # encoder - true angle
         for joint, offset in self.gap.joint_offsets.items():
             self._offsets[profile.index([joint])[0]] = offset
-        # The drives are commanded in encoder terms; the head's true stops were moved by its offsets (apply_gap), so
-        # its drives stop where its encoders read the description's limits.
-        self._lower[self._head_index] += self._offsets[self._head_index]
-        self._upper[self._head_index] += self._offsets[self._head_index]
+        # The drives are commanded in encoder terms; the true stops were moved by the offsets (apply_gap), so the
+        # drives stop where the encoders read the description's limits.
+        self._lower += self._offsets
+        self._upper += self._offsets
         self._hand_open = {side: np.radians(profile.arms[side].hand_open_deg) for side in SIDES}
         self._hand_closed = {side: np.radians(profile.arms[side].hand_closed_deg) for side in SIDES}
         self._ft_sensors: dict[Side, tuple[int, int]] = {}
