@@ -122,7 +122,8 @@ def test_a_hand_out_of_view_is_estimated_from_its_last_offset(profile: RobotProf
     with the motion are the arm's kinematics', which one offset cannot follow. With the arms calibrated first
     (`dualservo calibrate arms`, 24 configurations of each arm, nothing on the counter) forward kinematics alone
     is off by about 1.7 mm (15 uncalibrated); the fused estimate's worst case halves, but it carries the fix's view
-    error, and issue 14's bound (at most 3 mm after 10 cm) is still not met (5.7 mm)."""
+    error, and issue 14's bound (at most 3 mm after 10 cm) is still not met (3.6 mm; 5.7 mm until the arms'
+    stops sat where their encoders read the limits, 2026-12-25: two seeds' shoulders were pressed on at a stop)."""
     rows: dict[int, list[float]] = {0: [], 5: [], 10: []}
     raw: dict[int, list[float]] = {0: [], 5: [], 10: []}
     turned: dict[int, list[float]] = {0: [], 5: [], 10: []}
@@ -166,7 +167,7 @@ def test_a_hand_out_of_view_is_estimated_from_its_last_offset(profile: RobotProf
     if arms_calibrated:  # FK follows the arm now, to what its calibration saw (the eyes: about 2 mm); the fused
         # estimate carries the fix's own view error along, and issue 14's 3 mm after 10 cm is not met (README)
         assert max(np.median(raw[5]), np.median(raw[10])) <= 3.0
-        assert max(rows[10]) <= 8.0  # against 11.3 mm uncalibrated
+        assert max(rows[10]) <= 4.5  # against 8.5 mm uncalibrated (3.6 mm measured)
     else:
         assert np.median(rows[5]) <= 3.0
         assert np.median(raw[5]) > 3 * np.median(rows[5])  # the fix matters: raw kinematics are far worse
