@@ -36,19 +36,6 @@ class MarkerCandidate:
     colour: int = 0  # 0: the wrist marker's colour; k: the k-th pose marker's (perception.pose_markers)
 
 
-def circle_centre(blob: Blob) -> np.ndarray:
-    """(2,) centre of the circle fitted to the blob's outline (algebraic least squares) [px].
-
-    A lit ball's area centroid leans towards its bright side, and differently in
-    the two eyes, which shifts the disparity by tenths of a pixel (millimetres
-    in depth at arm's length); its outline does not depend on the shading.
-    """
-    x, y = blob.contour[:, 0].astype(float), blob.contour[:, 1].astype(float)
-    A = np.c_[x, y, np.ones_like(x)]
-    (a, b, _), *_ = np.linalg.lstsq(A, x * x + y * y, rcond=None)
-    return np.array([a / 2, b / 2])
-
-
 def expected_radius_px(focal: float, radius: float, depth: float) -> float:
     """Apparent radius [px] of a ball of ``radius`` whose centre is ``depth`` in front of a camera."""
     return focal * radius / np.sqrt(max(depth**2 - radius**2, 1e-12))
