@@ -204,13 +204,13 @@ def apply_gap(sample: GapSample, model: mujoco.MjModel, profile: RobotProfile) -
         for joint in arm.hand_joints:
             body = model.joint(joint).bodyid[0]
             model.body_gravcomp[body] = _compensated(model.body_gravcomp[body], sample.parameters)
-    for joint, offset in sample.joint_offsets.items():  # the arms' and the head's joints
+    for joint, encoder_offset in sample.joint_offsets.items():  # the arms' and the head's joints
         # A joint's stops are where its encoder reads the description's limits, as a robot's limits are set in its
         # encoders' terms: the true range moves with the offset. Else a joint whose encoder reads short of its true
         # angle meets its stop while the encoder still reads inside the limits, and its drive, which follows the
         # encoder, presses the link on against the stop: a deflection the encoders cannot see (the arms' until
         # 2026-12-25: 0.5-0.9 deg in most wok runs, 1.5-1.9 deg in the out-of-view test; tests/test_gap.py).
-        model.joint(joint).range -= offset
+        model.joint(joint).range -= encoder_offset
     for side in SIDES:
         camera = profile.cameras[side]
         d_pos, d_rot = sample.eye_offsets[camera.device]
