@@ -201,3 +201,24 @@ def test_analytic_and_numeric_fixation_agree(profile: RobotProfile, nominal: Nom
     assert necks >= 2  # both branches compared
     with pytest.raises(ValueError, match="jacobian"):
         FixationIK(nominal, head_eye, jacobian="symbolic")
+
+
+def test_an_area_the_gaze_cannot_arrive_at_holds_it_only_so_long(nominal: NominalModel,
+                                                                  profile: RobotProfile) -> None:
+    """A hand whose area moves faster than the head may track it and still see never lets the gaze arrive; the
+    other hand gets its turn after ``area_timeout_s`` all the same (found on the large gap: the right hand went
+    unseen through a whole approach and its thumb met the counter). Oracle: the clock; 0 keeps the paper's rule."""
+    ik = FixationIK(nominal, HeadEyeModel(nominal))
+    q = profile.posture("ready")
+    apart = {"left": (np.array([0.45, 0.35, 1.05]), np.array([0.62, 0.38, 0.97])),
+             "right": (np.array([0.45, -0.35, 1.05]), np.array([0.62, -0.38, 0.97]))}
+    for timeout in (1.0, 0.0):
+        planner = AttentionPlanner(ik, GazeSettings(dwell_s=0.3, area_timeout_s=timeout))
+        served = [(k * 0.05, planner.plan(k * 0.05, q, apart, arrived=False).serves) for k in range(60)]
+        switched = [t for (t, a), (_, b) in zip(served, served[1:], strict=False) if a != b]
+        if timeout:
+            assert switched == pytest.approx([1.0, 2.0], abs=0.051)  # each hand held for 1 s, then the other
+        else:
+            assert switched == [] and served[-1][1] == frozenset({"left"})
+    with pytest.raises(ValueError, match="area_timeout_s"):
+        GazeSettings(area_timeout_s=-1.0)

@@ -79,3 +79,46 @@ def test_a_recording_watches_without_changing_the_run(tmp_path: Path) -> None:
     trial = run_trial(spec)["metrics"]
     recorded = {k: v for k, v in json.loads(json.dumps(metrics)).items() if k not in TIMING_KEYS}
     assert recorded == {k: v for k, v in trial.items() if k not in TIMING_KEYS}
+
+
+def test_the_runs_own_limit_check_stops_a_run_beyond_a_limit() -> None:
+    """The experiment's check of every tick (not the controller's): oracle, the profile's limits themselves. A
+    reading 0.2 deg beyond a joint limit is encoder noise, 0.3 deg beyond fails; so does a command over a speed
+    limit, and one at it passes."""
+    from dualservo.experiments.runner import _LimitCheck
+    from dualservo.model import NominalModel
+    from dualservo.records import TickRecord
+    from dualservo.robot import Command
+    from dualservo.robot.profile import load_profile
+    from dualservo.tasks.base import TaskOutput
+
+    profile = load_profile("armar3")
+    nominal = NominalModel(profile)
+    check = _LimitCheck(profile, nominal.lower, nominal.upper)
+    elbow = profile.index(["elbow_l"])[0]
+
+    def tick(q: np.ndarray, command: Command) -> None:
+        check(q, TickRecord(1.0, "grasp", TaskOutput(phase="grasp"), command))
+
+    q, still = np.clip(np.zeros(nominal.model.nq), nominal.lower, nominal.upper), Command.zero(profile)
+    tick(q, still)
+    for beyond, fails in ((0.19, False), (0.3, True)):
+        q_out = q.copy()
+        q_out[elbow] = nominal.upper[elbow] + np.radians(beyond)
+        if fails:
+            with pytest.raises(AssertionError, match="left arm beyond its joint limits"):
+                tick(q_out, still)
+        else:
+            tick(q_out, still)
+    fastest = profile.arm_max_velocity("right")
+    at_limit = Command(arms={"left": np.zeros(7), "right": fastest}, head=still.head, hip=still.hip,
+                       platform_twist=still.platform_twist, hands=still.hands)
+    tick(q, at_limit)
+    over = Command(arms={"left": np.zeros(7), "right": fastest * 1.01}, head=still.head, hip=still.hip,
+                   platform_twist=still.platform_twist, hands=still.hands)
+    with pytest.raises(AssertionError, match="right arm command beyond its velocity limits"):
+        tick(q, over)
+    head = Command(arms=still.arms, head=profile.head_max_velocity * 1.01, hip=still.hip,
+                   platform_twist=still.platform_twist, hands=still.hands)
+    with pytest.raises(AssertionError, match="head command beyond"):
+        tick(q, head)

@@ -356,16 +356,15 @@ def execute(run: Run, on_tick: Any = None, limit_check: bool = True, time_limit_
     """
     backend, controller, trace = run.backend, run.controller, run.trace
     profile = backend.profile
-    lower, upper = controller.nominal.lower, controller.nominal.upper
-    arm_index = {side: profile.index(profile.arms[side].joints) for side in SIDES}
+    check_limits = _LimitCheck(profile, controller.nominal.lower, controller.nominal.upper) if limit_check else None
     controller.pipeline.start()  # the perception process up before the run (the same percepts either way)
     upsets = _ProcessFaults(run) if any(f.kind in PROCESS_FAULTS for f in run.settings.sim.faults) else None
     start = wallclock.perf_counter()
     timeout = run.scenario.timeout_s if time_limit_s is None else min(time_limit_s, run.scenario.timeout_s)
     stopped_at: float | None = None
     for reading, record in control_loop(backend, controller, until=timeout):
-        if limit_check:
-            _check_limits(reading.q, record, lower, upper, arm_index, profile)
+        if check_limits is not None:
+            check_limits(reading.q, record)
         _trace(run, record)
         backend.faults.phase(record.phase, record.time)  # faults timed from a phase (the controller is not told)
         if upsets is not None:
@@ -437,20 +436,30 @@ def _grasp_snapshot(run: Run, q: np.ndarray) -> dict[Side, GraspSnapshot]:
     return shots
 
 
-def _check_limits(q: np.ndarray, record: TickRecord, lower: np.ndarray, upper: np.ndarray,
-                  arm_index: dict[Side, np.ndarray], profile: Any) -> None:
+class _LimitCheck:
     """Every tick: encoders inside the joint limits, commands inside the velocity limits (asserted)."""
-    noise = np.radians(0.2)  # encoder noise may read a joint resting at a limit just beyond it
-    for side in SIDES:
-        index = arm_index[side]
-        if np.any(q[index] < lower[index] - noise) or np.any(q[index] > upper[index] + noise):
-            raise AssertionError(f"{side} arm beyond its joint limits at t={record.time:.2f} s")
-        if np.any(np.abs(record.command.arms[side]) > profile.arm_max_velocity(side) + 1e-9):
-            raise AssertionError(f"{side} arm command beyond its velocity limits at t={record.time:.2f} s")
-    if np.any(np.abs(record.command.head) > profile.head_max_velocity + 1e-9):
-        raise AssertionError(f"head command beyond its velocity limits at t={record.time:.2f} s")
-    if np.any(np.abs(record.command.platform_twist) > profile.platform.max_twist + 1e-9):
-        raise AssertionError(f"platform command beyond its limits at t={record.time:.2f} s")
+
+    def __init__(self, profile: Any, lower: np.ndarray, upper: np.ndarray) -> None:
+        noise = np.radians(0.2)  # encoder noise may read a joint resting at a limit just beyond it
+        self._arms = []  # (side, joint indices, lowest and highest reading, fastest command) [rad, rad/s]
+        for side in SIDES:
+            index = profile.index(profile.arms[side].joints)
+            self._arms.append((side, index, lower[index] - noise, upper[index] + noise,
+                               profile.arm_max_velocity(side) + 1e-9))
+        self._head = profile.head_max_velocity + 1e-9
+        self._twist = profile.platform.max_twist + 1e-9
+
+    def __call__(self, q: np.ndarray, record: TickRecord) -> None:
+        for side, index, low, high, fastest in self._arms:
+            arm = q[index]
+            if (arm < low).any() or (arm > high).any():
+                raise AssertionError(f"{side} arm beyond its joint limits at t={record.time:.2f} s")
+            if (np.abs(record.command.arms[side]) > fastest).any():
+                raise AssertionError(f"{side} arm command beyond its velocity limits at t={record.time:.2f} s")
+        if (np.abs(record.command.head) > self._head).any():
+            raise AssertionError(f"head command beyond its velocity limits at t={record.time:.2f} s")
+        if (np.abs(record.command.platform_twist) > self._twist).any():
+            raise AssertionError(f"platform command beyond its limits at t={record.time:.2f} s")
 
 
 def _trace(run: Run, record: TickRecord) -> None:

@@ -4,7 +4,10 @@ At the start the gaze rests on the central area, to see the whole object
 (initialization). Then each hand has an area: the segment between the hand
 and its target. If both areas fit one view, the gaze fixates their common
 centre and hands and targets are measured in the same stereo pair; otherwise
-the gaze alternates, dwelling on each area once it has arrived there.
+the gaze alternates, dwelling on each area once it has arrived there. An area
+that keeps the gaze from arriving (its hand moving, the head tracking it faster
+than the update gate allows) holds it for at most ``area_timeout_s``: else the
+other hand would go unseen for as long as this one moves.
 """
 
 from __future__ import annotations
@@ -54,6 +57,7 @@ class AttentionPlanner:
         self.settings = settings
         self._current: Side = "left"
         self._arrived_at: float | None = None
+        self._chosen_at: float | None = None  # when the gaze was turned to the current area
         self._verdict: tuple[np.ndarray, bool, np.ndarray] | None = None  # (points, together, centre)
         self._state = ik.nominal.state()  # the fixation's kinematics (a new state costs more than the check)
 
@@ -80,16 +84,20 @@ class AttentionPlanner:
         if len(sides) == 2:
             together, centre = self._fits(q, points)
             if together:
-                self._arrived_at = None
+                self._arrived_at = self._chosen_at = None
                 return AreaOfInterest(centre, frozenset(sides), "both")
         if self._current not in sides:
-            self._current = sides[0]
+            self._current, self._chosen_at = sides[0], None
+        if self._chosen_at is None or len(sides) < 2:  # (one hand's area: its clock starts when both are back)
+            self._chosen_at = time
         if not arrived:
             self._arrived_at = None
         elif self._arrived_at is None:
             self._arrived_at = time
-        elif time - self._arrived_at >= self.settings.dwell_s and len(sides) == 2:
+        dwelt = self._arrived_at is not None and time - self._arrived_at >= self.settings.dwell_s
+        timeout = self.settings.area_timeout_s
+        if len(sides) == 2 and (dwelt or 0 < timeout <= time - self._chosen_at):
             self._current = "right" if self._current == "left" else "left"
-            self._arrived_at = None
+            self._arrived_at, self._chosen_at = None, time
         hand, target = areas[self._current]
         return AreaOfInterest((np.asarray(hand) + np.asarray(target)) / 2, frozenset({self._current}), self._current)

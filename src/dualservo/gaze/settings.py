@@ -28,6 +28,9 @@ class GazeSettings:
     eye_margin_deg: float = 3.0  # eyes closer than this to a limit call for the neck
     fit_margin_px: float = 40.0  # two areas "fit one view" if all their points are this far inside
     dwell_s: float = 0.4  # [s] time to look at an area once arrived, before alternating
+    # [s] the longest the gaze stays on one hand's area when it cannot arrive there (the area moves faster than
+    # the head may track it and still see, update_speed_limit); 0: until it arrives and dwells, however long
+    area_timeout_s: float = 1.5
     arrive_tolerance_deg: float = 0.5  # the gaze has arrived when every gaze joint is this close
     refixate_distance: float = 0.015  # [m] the fixation IK is solved again once the point or platform moves this far
     refixate_yaw_deg: float = 0.5  # ... or the platform turns this far
@@ -43,5 +46,5 @@ class GazeSettings:
                 raise ValueError(f"{name} must be positive")
         if self.ik_jacobian not in ("analytic", "numeric"):
             raise ValueError(f"ik_jacobian must be 'analytic' or 'numeric', not {self.ik_jacobian!r}")
-        if self.settle_s < 0 or self.eye_margin_deg < 0 or self.fit_margin_px < 0:
-            raise ValueError("settle_s, eye_margin_deg and fit_margin_px must not be negative")
+        if self.settle_s < 0 or self.eye_margin_deg < 0 or self.fit_margin_px < 0 or self.area_timeout_s < 0:
+            raise ValueError("settle_s, eye_margin_deg, fit_margin_px and area_timeout_s must not be negative")

@@ -58,8 +58,10 @@ class SimTruth:
         # the hand: everything the wrist sensor carries (ARMAR-III's TCP sits on that body; PR2's on a frame of it)
         self._hand_bodies = {side: _subtree(model, int(model.site_bodyid[model.site(profile.arms[side].ft_frame).id]))
                              for side in SIDES}
-        self._robot_array = np.array(sorted(self._robot_bodies), dtype=int)
-        self._hand_array = {side: np.array(sorted(bodies), dtype=int) for side, bodies in self._hand_bodies.items()}
+        # (nbody,) which bodies are the robot's, and each hand's: a contact's bodies looked up, not searched
+        self._in_robot = np.isin(np.arange(model.nbody), sorted(self._robot_bodies))
+        self._in_hand = {side: np.isin(np.arange(model.nbody), sorted(bodies))
+                         for side, bodies in self._hand_bodies.items()}
 
     @property
     def _data(self) -> mujoco.MjData:
@@ -104,9 +106,9 @@ class SimTruth:
         model, data = self._backend.model, self._data
         if data.ncon == 0:
             return 0.0
-        bodies = model.geom_bodyid[data.contact.geom[: data.ncon]]  # (ncon, 2); found in arrays: the pour has
-        in_hand = np.isin(bodies, self._hand_array[side])  # hundreds of contacts, nearly all of them juice
-        in_robot = np.isin(bodies, self._robot_array)
+        bodies = model.geom_bodyid[data.contact.geom[: data.ncon]]  # (ncon, 2); in arrays: the pour has
+        in_hand = self._in_hand[side][bodies]  # hundreds of contacts, nearly all of them juice
+        in_robot = self._in_robot[bodies]
         touching = (in_hand[:, 0] != in_hand[:, 1]) & ~(in_robot[:, 0] & in_robot[:, 1])
         total = np.zeros(3)
         wrench = np.zeros(6)
