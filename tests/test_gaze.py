@@ -222,3 +222,17 @@ def test_an_area_the_gaze_cannot_arrive_at_holds_it_only_so_long(nominal: Nomina
             assert switched == [] and served[-1][1] == frozenset({"left"})
     with pytest.raises(ValueError, match="area_timeout_s"):
         GazeSettings(area_timeout_s=-1.0)
+
+
+def test_a_dwell_once_begun_is_not_cut_short_by_the_timeout(nominal: NominalModel, profile: RobotProfile) -> None:
+    """The gaze arrives 1.2 s after turning to the left area (its timeout 1.5 s): it still dwells the whole 0.4 s
+    and turns to the right at 1.6 s (at 20 Hz, the tick of 1.6 or 1.65 s). Oracle: the clock."""
+    ik = FixationIK(nominal, HeadEyeModel(nominal))
+    q = profile.posture("ready")
+    apart = {"left": (np.array([0.45, 0.35, 1.05]), np.array([0.62, 0.38, 0.97])),
+             "right": (np.array([0.45, -0.35, 1.05]), np.array([0.62, -0.38, 0.97]))}
+    planner = AttentionPlanner(ik, GazeSettings(dwell_s=0.4, area_timeout_s=1.5))
+    served = [(k * 0.05, planner.plan(k * 0.05, q, apart, arrived=k * 0.05 >= 1.2 - 1e-9).serves)
+              for k in range(40)]
+    first_right = next(t for t, serves in served if serves == frozenset({"right"}))
+    assert 1.6 - 1e-9 <= first_right <= 1.65 + 1e-9  # the tick the dwell ends (cut short, it would be 1.5)

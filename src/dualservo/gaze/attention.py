@@ -6,8 +6,9 @@ and its target. If both areas fit one view, the gaze fixates their common
 centre and hands and targets are measured in the same stereo pair; otherwise
 the gaze alternates, dwelling on each area once it has arrived there. An area
 that keeps the gaze from arriving (its hand moving, the head tracking it faster
-than the update gate allows) holds it for at most ``area_timeout_s``: else the
-other hand would go unseen for as long as this one moves.
+than the update gate allows) holds it for at most ``area_timeout_s``, unless a
+dwell has begun: else the other hand would go unseen for as long as this one
+moves.
 """
 
 from __future__ import annotations
@@ -94,9 +95,11 @@ class AttentionPlanner:
             self._arrived_at = None
         elif self._arrived_at is None:
             self._arrived_at = time
-        dwelt = self._arrived_at is not None and time - self._arrived_at >= self.settings.dwell_s
-        timeout = self.settings.area_timeout_s
-        if len(sides) == 2 and (dwelt or 0 < timeout <= time - self._chosen_at):
+        if self._arrived_at is not None:  # dwelling there (a dwell once begun is not cut short)
+            done = time - self._arrived_at >= self.settings.dwell_s
+        else:  # not there yet: for at most area_timeout_s
+            done = 0 < self.settings.area_timeout_s <= time - self._chosen_at
+        if len(sides) == 2 and done:
             self._current = "right" if self._current == "left" else "left"
             self._arrived_at, self._chosen_at = None, time
         hand, target = areas[self._current]
