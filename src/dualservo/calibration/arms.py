@@ -45,7 +45,8 @@ NOISE_M = 1e-3  # a triangulated ball's error per axis [m] (arm's length, one st
 # standard deviations); a robot takes them from its datasheet, and under a larger gap they hold the fit back.
 PRIORS = {"joint": np.radians(1.0), "link": 3e-3, "ball": 1e-3}
 REJECT_M = 5e-3  # a configuration whose balls the fit misses by more is out of the model [m]
-FIND_M = 0.04  # a ball is taken within this of where the description puts it [m]
+FIND_M = 0.1  # the wrist marker is taken within this of where the description puts it [m] (first_fix_radius)
+PATTERN_M = 0.02  # the other balls within this of where the pattern puts them from it [m] (pose_marker_radius)
 
 
 @dataclass(frozen=True, slots=True)
@@ -165,17 +166,22 @@ def near_configuration(nominal: NominalModel, side: Side, start: np.ndarray, rng
 
 
 def seen_balls(perception: Perception, nominal: NominalModel, side: Side, backend: RobotBackend) -> BallView | None:
-    """Hold still and triangulate the hand's balls (each the one of its colour nearest the description's
-    prediction, within ``FIND_M``); None unless all are seen."""
+    """Hold still and triangulate the hand's balls, found as the estimator finds them: the wrist marker the one of
+    its colour nearest the description's prediction (within ``FIND_M``: an uncalibrated arm may be centimetres
+    off), each other ball the one of its colour nearest where the description's pattern puts it from the marker
+    seen (within ``PATTERN_M``); None unless all are seen."""
     frame, q = still_frame(backend)
     percept = perception.perceive(frame, [])
     state = nominal.state(q)
     base = np.linalg.inv(state.T_world(nominal.profile.base_frame))
-    found = []
-    for colour, name in enumerate(nominal.profile.arms[side].marker_frames):
-        where = state.T_world(name)[:3, 3]
+    predicted = np.array([state.T_world(name)[:3, 3] for name in nominal.profile.arms[side].marker_frames])
+    found: list[np.ndarray] = []
+    for colour, where in enumerate(predicted):
+        if found:  # the pattern carried to the marker seen: the arm's error is mostly the hand's place
+            where = found[0] + where - predicted[0]
+        reach = PATTERN_M if found else FIND_M
         near = [m.position for m in percept.markers
-                if m.colour == colour and np.linalg.norm(m.position - where) < FIND_M]
+                if m.colour == colour and np.linalg.norm(m.position - where) < reach]
         if not near:
             return None
         found.append(min(near, key=lambda p: float(np.linalg.norm(p - where))))
