@@ -261,3 +261,44 @@ def test_a_guarded_move_backs_off_where_the_hand_meets_the_counter() -> None:
         contact.clear()
         move_arm(backend, "left", blocked)  # unguarded
         assert contact[-1] > force.safety_threshold
+
+
+def test_balls_are_found_on_an_arm_centimetres_off_its_description() -> None:
+    """Oracle: simulator truth's ball centres. Arms drawn far beyond the default gap (6 deg per joint, 10 mm per
+    link) put each hand several centimetres from where the description says; the calibration still finds all
+    three balls (the marker near the prediction, the others by their pattern from it) and triangulates each within
+    3 mm of its true centre. (Until 2026-12-25 every ball was looked for within 4 cm of the description's
+    prediction: on the `large` gap 5 of 50 robots kept 2-4 of 30 configurations and could not be calibrated.)"""
+    import dataclasses
+
+    from dualservo.calibration.arms import seen_balls
+    from dualservo.calibration.collect import move_head
+    from dualservo.gaze.ik import FixationIK
+    from dualservo.objects import ObjectCatalog
+    from dualservo.perception import Perception
+
+    profile = load_profile("armar3")
+    plain = NominalModel(profile)
+    head = profile.index(profile.head.joints)
+    gap = {"sim.gap.arm_joint_offset_deg": 6.0, "sim.gap.link_length_mm": 10.0}
+    with SimBackend(settings(seed=3, **{"scene.objects": {}, **gap}), profile) as backend:
+        truth, head_eye = SimTruth(backend), HeadEyeModel(plain)
+        perception = Perception(plain, dataclasses.replace(backend.settings.perception, hand_orientation="vision",
+                                                           focus=False), ObjectCatalog(), head_eye)
+        ik = FixationIK(plain, head_eye)
+        off = []
+        for side in SIDES:
+            frames = profile.arms[side].marker_frames
+            q = np.array(backend.read().q)
+            predicted = np.array([plain.state(q).T(profile.base_frame, f)[:3, 3] for f in frames])
+            centre = np.mean([plain.state(q).T_world(f)[:3, 3] for f in frames], axis=0)
+            move_head(backend, plain.clip(ik.solve(q, centre).q)[head])
+            view = seen_balls(perception, plain, side, backend)
+            true = np.array([truth.T_platform(f)[:3, 3] for f in frames])
+            off.append(float(np.linalg.norm(predicted[0] - true[0])))
+            assert view is not None, f"{side}: the balls were not found ({off[-1] * 1e3:.0f} mm off the description)"
+            errors = np.linalg.norm(view.balls - true, axis=1)
+            print(f"\n{side}: the description {off[-1] * 1e3:.0f} mm off; balls seen within "
+                  f"{errors.max() * 1e3:.1f} mm of the truth")
+            assert errors.max() <= 3e-3
+        assert max(off) > 0.04  # beyond the old 4 cm search: the test would fail on it
