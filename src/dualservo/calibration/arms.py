@@ -28,6 +28,7 @@ from scipy.optimize import least_squares
 from dualservo.calibration.collect import move_arm, move_head, still_frame
 from dualservo.control.settings import ForceSettings
 from dualservo.errors import DualservoError
+from dualservo.estimation.settings import EstimationSettings
 from dualservo.gaze.ik import FixationIK
 from dualservo.model.calibration import ArmCalibration, ArmKinematics
 from dualservo.model.nominal import NominalModel
@@ -45,8 +46,9 @@ NOISE_M = 1e-3  # a triangulated ball's error per axis [m] (arm's length, one st
 # standard deviations); a robot takes them from its datasheet, and under a larger gap they hold the fit back.
 PRIORS = {"joint": np.radians(1.0), "link": 3e-3, "ball": 1e-3}
 REJECT_M = 5e-3  # a configuration whose balls the fit misses by more is out of the model [m]
-FIND_M = 0.1  # the wrist marker is taken within this of where the description puts it [m] (first_fix_radius)
-PATTERN_M = 0.02  # the other balls within this of where the pattern puts them from it [m] (pose_marker_radius)
+# the balls found as the estimator finds a hand never fixed: the wrist marker within this of where the description
+# puts it [m], the other balls within this of where the description's pattern puts them from the marker seen [m]
+FIND_M, PATTERN_M = EstimationSettings().first_fix_radius, EstimationSettings().pose_marker_radius
 
 
 @dataclass(frozen=True, slots=True)

@@ -88,7 +88,7 @@ class AttentionPlanner:
                 self._arrived_at = self._chosen_at = None
                 return AreaOfInterest(centre, frozenset(sides), "both")
         if self._current not in sides:
-            self._current, self._chosen_at = sides[0], None
+            self._current = sides[0]
         if self._chosen_at is None or len(sides) < 2:  # (one hand's area: its clock starts when both are back)
             self._chosen_at = time
         if not arrived:
