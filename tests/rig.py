@@ -7,7 +7,7 @@ import numpy as np
 from dualservo.estimation import StateEstimator
 from dualservo.gaze import FixationIK, HeadVelocityController, UpdateGate
 from dualservo.model import NominalModel
-from dualservo.perception import HeadEyeModel, Perception
+from dualservo.perception import HeadEyeModel, Percept, Perception
 from dualservo.robot import Command, RobotProfile, Side
 from dualservo.sim import SimBackend
 
@@ -36,17 +36,20 @@ class Rig:
         self.fixation: np.ndarray | None = None
         self._last_frame = -1
         self.updates: list[tuple[float, frozenset[Side]]] = []
+        self.percept: Percept | None = None  # of the last frame perceived
 
     def look_at(self, point: np.ndarray) -> None:
         self.fixation = self.ik.solve(self.backend.read().q, point).q
 
     def tick(self, arm_velocities: dict[Side, np.ndarray] | None = None) -> None:
         reading = self.backend.read()
+        self.estimator.readings.add(reading.time, reading.q)
         frame = reading.stereo
         if frame is not None and frame.sequence != self._last_frame:
             self._last_frame = frame.sequence
-            if self.gate.allows(frame.capture_time):
-                percept = self.perception.perceive(frame)
+            if self.gate.allows(frame.capture_time):  # at the capture's configuration, as the controller has it
+                frame = frame.with_readings(self.estimator.readings.at(frame.capture_time, frame.q_capture))
+                percept = self.percept = self.perception.perceive(frame)
                 update = self.estimator.visual_update(percept, self.nominal.state(frame.q_capture))
                 self.updates.append((frame.capture_time, update.hands_fixed))
         head = self.head.command(reading.q, self.fixation) if self.fixation is not None else None
@@ -57,6 +60,14 @@ class Rig:
         self.gate.record(reading.time, velocities[gaze_joints])
         self.backend.send(command)
         self.backend.step()
+
+    def next_percept(self) -> Percept:
+        """Tick, the hands still, until a frame is perceived (the gaze gate let it through); its percept."""
+        perceived = len(self.updates)
+        while len(self.updates) == perceived:
+            self.tick()
+        assert self.percept is not None
+        return self.percept
 
     def run(self, seconds: float, arm_velocities: dict[Side, np.ndarray] | None = None) -> None:
         for _ in range(int(round(seconds / self.backend.control_period))):

@@ -13,7 +13,7 @@ from dualservo.perception import ObjectObservation
 from dualservo.robot import SIDES, Command, RobotProfile, Side
 from dualservo.sim import SimBackend, SimTruth
 from dualservo.sim.operator import SimOperator
-from tests.conftest import next_frame, settings
+from tests.conftest import settings
 from tests.rig import Rig
 
 
@@ -496,9 +496,8 @@ def test_the_hands_orientation_from_its_balls_against_truth(profile: RobotProfil
             markers = [state.T_world(profile.arms[s].marker_frame)[:3, 3] for s in SIDES]
             rig.look_at(np.mean(markers, axis=0) + [0.1, 0.0, -0.05])
             rig.run(1.0)
-            for _ in range(3):
-                frame = next_frame(backend)
-                percept = rig.perception.perceive(frame)
+            for _ in range(3):  # frames perceived as the controller perceives them (the capture's readings fitted)
+                percept = rig.next_percept()
                 for side in SIDES:
                     hand = rig.estimator.hands[side]
                     true_balls = [truth.T_platform(f)[:3, 3]

@@ -1,6 +1,6 @@
 """The controller: from sensor readings to commands, one tick at a time.
 
-    reading ─▶ kinematic state (now; capture of a new frame)
+    reading ─▶ kinematic state (now; a new frame's capture, fitted to the readings round it)
            ─▶ perception (new frame, gaze slow; its percept used a few ticks later, perception/pipeline.py)
            ─▶ estimation ─▶ task ─▶ arms: force behaviour + PBVS (eq. 5)
                                     ├──▶ gaze: fixation IK, velocity law
@@ -61,13 +61,12 @@ class Controller:
         self.table: TableEstimate | None = None
         self._platform = self.profile.index(self.profile.platform.joints)
         self._hip_still = freeze(np.zeros(len(self.profile.hip.joints)))
-        self._last_sequence = -1
         self._wants_table = False  # the task asked for the counter's edge: find it in the next frame
         self.stereo_health = StereoHealth(settings.perception)  # do the eyes agree? (a hint when things go wrong)
         self.pipeline = PerceptionPipeline(self.perception, settings.perception.delay_ticks,
                                            settings.perception.worker, settings.perception.reply_timeout_s)
         self.timing = ControllerTiming()
-        self._ticks = 0
+        self._ticks, self._last_sequence = 0, -1  # ticks so far; the last frame looked at
         self._last_time: float | None = None  # of the last tick's readings [s]
         self._image_seconds = 0.0  # of this tick: drawing the images of a frame before perceiving it
         self._carried: dict[str, tuple[Side, np.ndarray]] = {}  # held objects: (hand, T_tcp_object), last tick
@@ -130,6 +129,7 @@ class Controller:
         return TickRecord(reading.time, output.phase, output, command, safety=status)
 
     def _tick(self, reading: SensorReading) -> TickRecord:
+        self.estimator.readings.add(reading.time, reading.q)
         percept, fixed, gated = self._perceive(reading)
         start = wallclock.perf_counter()
         q, now = reading.q, reading.time
@@ -203,10 +203,10 @@ class Controller:
     def _submit(self, frame: StereoFrame) -> None:
         estimates = self.estimator.object_estimates(frame.capture_time)
         priors = {name: np.array(e.T_world_object) for name, e in estimates.items()}
-        heights = [T[2, 3] for T in priors.values()]
-        table_height = float(np.median(heights)) if self._wants_table and heights else None
+        table_height = float(np.median([T[2, 3] for T in priors.values()])) if self._wants_table and priors else None
         capture = None
-        if self.perception.usable_readings(frame):
+        if self.perception.usable_readings(frame):  # the capture's configuration from the readings round it
+            frame = frame.with_readings(self.estimator.readings.at(frame.capture_time, frame.q_capture))
             self.capture.update(frame.q_capture)
             capture = self.capture
         wanted = self.estimator.wanted()

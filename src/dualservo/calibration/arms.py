@@ -173,7 +173,8 @@ def seen_balls(perception: Perception, nominal: NominalModel, side: Side, backen
     off), each other ball the one of its colour nearest where the description's pattern puts it from the marker
     seen (within ``PATTERN_M``); None unless all are seen."""
     frame, q = still_frame(backend)
-    percept = perception.perceive(frame, [])
+    # the eyes placed by the mean reading, as the arm is (until 2026-12-25 by the one reading the frame carries)
+    percept = perception.perceive(frame.with_readings(q), [])
     state = nominal.state(q)
     base = np.linalg.inv(state.T_world(nominal.profile.base_frame))
     predicted = np.array([state.T_world(name)[:3, 3] for name in nominal.profile.arms[side].marker_frames])

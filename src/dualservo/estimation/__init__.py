@@ -5,6 +5,7 @@ from dualservo.estimation.estimator import Estimate, StateEstimator, VisualUpdat
 from dualservo.estimation.hand import HandEstimate, HandEstimator
 from dualservo.estimation.modes import VISION_MODES, VisionMode, vision_mode
 from dualservo.estimation.objects import ObjectEstimate, ObjectTracker
+from dualservo.estimation.readings import ReadingHistory
 from dualservo.estimation.settings import EstimationSettings
 
 __all__ = [
@@ -15,6 +16,7 @@ __all__ = [
     "HandEstimator",
     "ObjectEstimate",
     "ObjectTracker",
+    "ReadingHistory",
     "StateEstimator",
     "VISION_MODES",
     "VisionMode",

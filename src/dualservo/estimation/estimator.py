@@ -3,8 +3,10 @@
 Two entry points: :meth:`StateEstimator.visual_update` with a perceived
 frame that the gaze gate let through and the kinematic state of its capture,
 and :meth:`StateEstimator.estimate` every control tick with the state of the
-current readings. Its :class:`~dualservo.estimation.modes.VisionMode` says
-which visual feedback it takes (the paper's, or a baseline's).
+current readings; the readings themselves go into :attr:`StateEstimator.readings`,
+which gives a frame's capture configuration from those round it
+(``estimation/readings.py``). Its :class:`~dualservo.estimation.modes.VisionMode`
+says which visual feedback it takes (the paper's, or a baseline's).
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ from dualservo.estimation.allocation import Allocation, allocate
 from dualservo.estimation.hand import HandEstimate, HandEstimator
 from dualservo.estimation.modes import VISION_MODES, VisionMode
 from dualservo.estimation.objects import ObjectEstimate, ObjectTracker
+from dualservo.estimation.readings import ReadingHistory
 from dualservo.estimation.settings import EstimationSettings
 from dualservo.model.nominal import KinematicState, NominalModel
 from dualservo.perception.objects import HeldView
@@ -55,6 +58,7 @@ class StateEstimator:
         self.objects = {name: ObjectTracker(name, settings) for name in objects}
         self._fixed_now: set[Side] = set()
         self.held_views: dict[str, HeldView] = {}  # per held object, its latest view (vision's check of the grip)
+        self.readings = ReadingHistory(settings.capture_window_s)  # a frame's capture configuration from them
 
     def wanted(self) -> list[str]:
         """The objects to perceive in the next frame (``objects-once``: only those not yet located)."""

@@ -33,6 +33,9 @@ class EstimationSettings:
     # farther than this from where the marker just seen and the hand's orientation estimate put it is not the hand's
     pose_marker_radius: float = 0.02  # [m]
     pose_fit_rms: float = 0.002  # [m] the balls fitted as a rigid body with a larger RMS residual give no orientation
+    # [s] a frame's capture configuration is a line fitted to the encoder readings within this of its capture
+    # (estimation/readings.py); 0: the one reading the frame carries (the controller before 2026-12-25)
+    capture_window_s: float = 0.05
 
     def __post_init__(self) -> None:
         for name in ("allocation_radius", "visual_sigma", "object_window_s", "max_prediction_s", "pose_marker_radius",
@@ -43,6 +46,8 @@ class EstimationSettings:
             raise ValueError("velocity_min_observations must be at least 3 and velocity_min_span_s positive")
         if self.first_fix_radius < 0 or self.occlusion_radius < 0:
             raise ValueError("first_fix_radius and occlusion_radius must not be negative")
+        if self.capture_window_s < 0:
+            raise ValueError("capture_window_s must not be negative")
         if self.average_radius < 0 or self.average_fixes < 1:
             raise ValueError("average_radius must not be negative and average_fixes at least 1")
         if self.travel_sigma < 0 or self.velocity_deadband < 0 or not 0 <= self.object_min_quality <= 1:

@@ -96,6 +96,14 @@ class StereoFrame:
         frame._set(capture_time, q_capture, sequence, None, draw)
         return frame
 
+    def with_readings(self, q_capture: np.ndarray) -> StereoFrame:
+        """The same images with another estimate of the capture's readings (several readings fitted round the
+        capture, say); a deferred frame's images are drawn once, for both."""
+        frame = type(self).__new__(type(self))
+        frame._set(self.capture_time, q_capture, self.sequence, self._images,
+                   None if self._images is not None else self._pair)
+        return frame
+
     def _set(self, capture_time: float, q_capture: np.ndarray, sequence: int,
              images: tuple[np.ndarray, np.ndarray] | None, draw: Callable[[], tuple[np.ndarray, np.ndarray]] | None,
              ) -> None:
