@@ -34,6 +34,25 @@ def test_accuracy_over_30_seeded_scenes() -> None:
         assert np.median(errors.hand_orientation_deg) <= 0.5 and max(errors.hand_orientation_deg) <= 1.5
 
 
+def test_the_capture_configuration_fitted_to_the_readings_cuts_the_marker_error() -> None:
+    """The scenes above, each perceived at the next frame captured after it settled: at the one encoder reading
+    the frame carries, and at the capture configuration fitted to the readings round it, as the controller
+    perceives (estimation/readings.py). The head's encoder noise (0.02 deg a reading) is most of a marker's error
+    at these depths: 0.02 deg of an eye's pan moves its image 0.2 px, which at half a metre is a millimetre of
+    depth. The fitted readings cut the red markers' median error by at least a third and the ball fits' (the
+    hands' orientation) too; nothing else moves enough to matter (objects: within 1 mm at the median)."""
+    vision = settings(**{"perception.hand_orientation": "vision"})
+    one = evaluate(vision, trials_per_seed=5, seeds=range(6), capture_window_s=0.0)
+    fitted = evaluate(vision, trials_per_seed=5, seeds=range(6), capture_window_s=0.05)
+    print("\nat the frame's own reading\n" + one.table() + "\nat the capture fitted to the readings round it\n"
+          + fitted.table())
+    assert len(fitted.marker_mm) == len(one.marker_mm) >= 10
+    assert np.median(fitted.marker_mm) <= 2 / 3 * np.median(one.marker_mm)
+    assert np.median(fitted.hand_orientation_deg) <= 2 / 3 * np.median(one.hand_orientation_deg)
+    assert abs(np.median(fitted.wok_position_mm) - np.median(one.wok_position_mm)) <= 1.0
+    assert fitted.false_markers == fitted.false_objects == 0
+
+
 def test_accuracy_on_pr2_over_30_seeded_scenes() -> None:
     """The same scenes on PR2 (its pan-tilt head fixating a random point over the counter, the wide stereo pair:
     f 320 px, so a pixel of disparity is 22 mm of depth at 0.8 m). Measured: markers 1.7 mm median; the wok

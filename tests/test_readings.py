@@ -7,6 +7,7 @@ from collections.abc import Callable
 import numpy as np
 
 from dualservo.estimation import ReadingHistory
+from dualservo.estimation.readings import LATENCY_S
 from dualservo.robot import StereoFrame
 
 PERIOD = 0.01  # [s] the control ticks' readings
@@ -67,12 +68,13 @@ def test_without_enough_readings_the_frames_own_are_kept() -> None:
 
 
 def test_old_readings_are_dropped() -> None:
-    """Readings older than twice the window are not kept (a capture comes at most a latency before the loop
-    has its frame): the fit at a capture long past has none left and keeps the frame's own."""
+    """Readings too old for a frame still to come (``LATENCY_S`` before the window) are not kept: the fit at a
+    capture long past has none left and keeps the frame's own; one 0.2 s ago still has its readings."""
     history = ReadingHistory(0.05)
     _fed(history, lambda t: np.zeros(2), 5.0)
     assert history.at(1.0, np.ones(2))[0] == 1.0
-    assert history.at(5.0, np.ones(2))[0] < 0.2
+    assert history.at(5.0 + LATENCY - 0.2, np.ones(2))[0] < 0.2
+    assert len(history._readings) <= (LATENCY_S + 0.05) / PERIOD + 1
 
 
 def test_a_frame_with_other_readings_keeps_its_images_drawn_once() -> None:

@@ -18,6 +18,7 @@ import numpy as np
 from dualservo.robot.types import freeze
 
 MIN_READINGS = 3  # fewer in the window (the frame's own among them): the frame's own readings are kept
+LATENCY_S = 0.25  # [s] readings are kept for frames captured up to this long ago (latencies are 33-66 ms)
 
 
 class ReadingHistory:
@@ -31,11 +32,11 @@ class ReadingHistory:
         self._readings: deque[tuple[float, np.ndarray]] = deque()
 
     def add(self, time: float, q: np.ndarray) -> None:
-        """Keep a reading (a finite one) of ``time`` [s]; those older than the window before it are dropped."""
+        """Keep a reading (a finite one) of ``time`` [s]; those too old for any frame still to come are dropped."""
         if self.window_s == 0 or not np.isfinite(q).all():
             return
         self._readings.append((time, q))
-        while self._readings[0][0] < time - 2 * self.window_s:  # the window round a capture a latency ago
+        while self._readings[0][0] < time - LATENCY_S - self.window_s:
             self._readings.popleft()
 
     def at(self, capture_time: float, q_capture: np.ndarray) -> np.ndarray:

@@ -3,7 +3,12 @@
 Each trial puts the objects, the arms and the head somewhere new (seeded),
 lets the scene settle, perceives one stereo frame and compares with truth:
 marker centres, wok pose, cup and carton positions, carton yaw. Detections
-with no true counterpart nearby count as false detections.
+with no true counterpart nearby count as false detections. With
+``capture_window_s`` the frame is the next one captured after the scene
+settled, the encoder readings are taken at every tick meanwhile, and it is
+perceived at the capture configuration fitted to those within that window, as
+the controller perceives its frames (``estimation/readings.py``; 0: at the one
+reading the frame carries); without, the frame delivered when it settled.
 """
 
 from __future__ import annotations
@@ -12,10 +17,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from dualservo.estimation import ReadingHistory
 from dualservo.geometry import planar_pose, rotation_angle, wrap_angle, yaw
 from dualservo.model import NominalModel
 from dualservo.perception import HeadEyeModel, Perception, PinholeCamera
-from dualservo.robot import SIDES, Command
+from dualservo.robot import SIDES, Command, StereoFrame
 from dualservo.settings import Settings
 from dualservo.sim import SimBackend, SimTruth
 from dualservo.sim.operator import SimOperator
@@ -105,9 +111,25 @@ def _in_view(camera: PinholeCamera, point: np.ndarray, margin: float = 15.0) -> 
     return bool(camera.in_view(point[None], margin)[0])
 
 
+def _next_frame(backend: SimBackend, window_s: float) -> StereoFrame:
+    """Hold still, reading the encoders at every tick, until a frame captured from now on has come; that frame at
+    the capture configuration fitted to the readings (as the controller perceives it)."""
+    history, start = ReadingHistory(window_s), backend.time
+    while True:
+        backend.send(Command.zero(backend.profile))
+        backend.step()
+        reading = backend.read()
+        history.add(reading.time, reading.q)
+        frame = reading.stereo
+        if frame is not None and frame.capture_time > start:
+            return frame.with_readings(history.at(frame.capture_time, frame.q_capture))
+
+
 def evaluate(settings: Settings, trials_per_seed: int, seeds: range, head_eye: dict[int, HeadEyeModel] | None = None,
-             errors: PerceptionErrors | None = None) -> PerceptionErrors:
-    """Run ``trials_per_seed`` random scenes for each seed; ``head_eye`` may give a calibration per seed."""
+             errors: PerceptionErrors | None = None, capture_window_s: float | None = None) -> PerceptionErrors:
+    """Run ``trials_per_seed`` random scenes for each seed; ``head_eye`` may give a calibration per seed;
+    ``capture_window_s``: perceive the next frame at the capture configuration fitted to the readings within
+    it, as the controller does (0: at the frame's own reading; module docstring)."""
     import dataclasses
 
     errors = errors if errors is not None else PerceptionErrors()
@@ -120,7 +142,7 @@ def evaluate(settings: Settings, trials_per_seed: int, seeds: range, head_eye: d
         rng = np.random.default_rng(seed)
         for _ in range(trials_per_seed):
             random_scene(backend, nominal, rng)
-            frame = backend.read().stereo
+            frame = _next_frame(backend, capture_window_s) if capture_window_s is not None else backend.read().stereo
             assert frame is not None
             percept = perception.perceive(frame)
             errors.trials += 1
