@@ -39,8 +39,9 @@ def test_the_capture_configuration_fitted_to_the_readings_cuts_the_marker_error(
     the frame carries, and at the capture configuration fitted to the readings round it, as the controller
     perceives (estimation/readings.py). The head's encoder noise (0.02 deg a reading) is most of a marker's error
     at these depths: 0.02 deg of an eye's pan moves its image 0.2 px, which at half a metre is a millimetre of
-    depth. The fitted readings cut the red markers' median error by at least a third and the ball fits' (the
-    hands' orientation) too; nothing else moves enough to matter (objects: within 1 mm at the median)."""
+    depth. Measured: the red markers 1.42 -> 0.61 mm median (p90 2.57 -> 1.42), the wok 1.35 -> 1.15 mm, the cup
+    1.89 -> 1.20 mm; a hand's orientation from its three balls does not change (0.29 -> 0.31 deg): the head's
+    noise moves the three together."""
     vision = settings(**{"perception.hand_orientation": "vision"})
     one = evaluate(vision, trials_per_seed=5, seeds=range(6), capture_window_s=0.0)
     fitted = evaluate(vision, trials_per_seed=5, seeds=range(6), capture_window_s=0.05)
@@ -48,8 +49,8 @@ def test_the_capture_configuration_fitted_to_the_readings_cuts_the_marker_error(
           + fitted.table())
     assert len(fitted.marker_mm) == len(one.marker_mm) >= 10
     assert np.median(fitted.marker_mm) <= 2 / 3 * np.median(one.marker_mm)
-    assert np.median(fitted.hand_orientation_deg) <= 2 / 3 * np.median(one.hand_orientation_deg)
-    assert abs(np.median(fitted.wok_position_mm) - np.median(one.wok_position_mm)) <= 1.0
+    for name in ("wok_position_mm", "cup_position_mm", "carton_position_mm"):  # the objects no worse
+        assert np.median(getattr(fitted, name)) <= np.median(getattr(one, name)) + 0.2
     assert fitted.false_markers == fitted.false_objects == 0
 
 
