@@ -121,9 +121,10 @@ def test_a_hand_out_of_view_is_estimated_from_its_last_offset(profile: RobotProf
     hand's balls fitted (perception.hand_orientation = "vision") the offset is one on SE(3). The errors that grow
     with the motion are the arm's kinematics', which one offset cannot follow. With the arms calibrated first
     (`dualservo calibrate arms`, 24 configurations of each arm, nothing on the counter) forward kinematics alone
-    is off by about 1.7 mm (15 uncalibrated); the fused estimate's worst case halves, but it carries the fix's view
-    error, and issue 14's bound (at most 3 mm after 10 cm) is still not met (3.6 mm; 5.7 mm until the arms'
-    stops sat where their encoders read the limits, 2026-12-25: two seeds' shoulders were pressed on at a stop)."""
+    is off by about 1.3 mm (15 uncalibrated); the fused estimate's worst case after 10 cm falls from 8.8 to 2.8 mm,
+    within issue 14's bound of 3 mm (3.6 mm until the calibration triangulated its balls at the mean reading and
+    the frames were perceived at the capture fitted to the readings round it, 2026-12-25; 5.7 mm until the arms'
+    stops sat where their encoders read the limits: two seeds' shoulders were pressed on at a stop)."""
     rows: dict[int, list[float]] = {0: [], 5: [], 10: []}
     raw: dict[int, list[float]] = {0: [], 5: [], 10: []}
     turned: dict[int, list[float]] = {0: [], 5: [], 10: []}
@@ -164,10 +165,10 @@ def test_a_hand_out_of_view_is_estimated_from_its_last_offset(profile: RobotProf
         print(f"  {total:>2} cm   median {np.median(e):5.2f}  max {e.max():5.2f}   median {np.median(a):4.2f}"
               f"  max {a.max():4.2f}     median {np.median(r):5.1f}  max {r.max():5.1f}")
     assert np.median(rows[10]) <= 6.0
-    if arms_calibrated:  # FK follows the arm now, to what its calibration saw (the eyes: about 2 mm); the fused
-        # estimate carries the fix's own view error along, and issue 14's 3 mm after 10 cm is not met (README)
+    if arms_calibrated:  # FK follows the arm now, to what its calibration saw; the fused estimate carries the
+        # fix's own view error along: issue 14's bound, at most 3 mm after 10 cm (2.76 mm measured)
         assert max(np.median(raw[5]), np.median(raw[10])) <= 3.0
-        assert max(rows[10]) <= 4.5  # against 8.5 mm uncalibrated (3.6 mm measured)
+        assert max(rows[10]) <= 3.0
     else:
         assert np.median(rows[5]) <= 3.0
         assert np.median(raw[5]) > 3 * np.median(rows[5])  # the fix matters: raw kinematics are far worse
@@ -475,8 +476,9 @@ def test_the_hands_orientation_from_its_balls_against_truth(profile: RobotProfil
     where they start and then moved 20 cm forwards (0.44-0.54 m from the eyes). ``ideal``: the balls where the
     description puts them (``marker_offset_mm = 0``); ``calibrated``: the default gap's 1 mm mounting errors, the
     arms calibrated first (`dualservo calibrate arms`), so that the fit uses the balls where the calibration
-    found them. Issue 14's bounds: median <= 0.5 deg, max <= 1.5 deg; calibrated, the max holds and the median is
-    0.8 deg (1.35 deg uncalibrated): a turn of the balls about the last joint's axis is the same to the eyes as that
+    found them. Frames are perceived as the controller perceives them (the capture fitted to the readings round
+    it). Issue 14's bounds: median <= 0.5 deg, max <= 1.5 deg; calibrated, the max holds and the median is 0.62 deg
+    (1.35 deg uncalibrated): a turn of the balls about the last joint's axis is the same to the eyes as that
     joint's offset, and only the priors tell them apart."""
     from dualservo.estimation.hand import fit_rigid
 
