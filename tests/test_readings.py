@@ -34,21 +34,36 @@ def test_joints_moving_steadily_are_read_exactly_at_the_capture() -> None:
 
 
 def test_the_noise_of_one_reading_becomes_that_of_several() -> None:
-    """Still joints, readings with independent noise (sigma 1): over 2000 seeded captures the fitted configuration
-    is off by at most 0.4 sigma (standard deviation; about a dozen readings fall in the window), the frame's own
-    reading by sigma."""
+    """Still joints, readings with independent noise (sigma 0.02 deg, the default gap's): over 2000 seeded captures
+    the fitted configuration is off by at most 0.4 sigma (standard deviation; about a dozen readings fall in the
+    window), the frame's own reading by sigma."""
     rng = np.random.default_rng(7)
+    sigma = np.radians(0.02)
     errors, own = [], []
     for k in range(2000):
         history = ReadingHistory(0.05)
         capture = 1.0 + 0.003 * (k % 10)
-        _fed(history, lambda t: np.zeros(4), capture, 1.0, rng)
-        q_capture = rng.normal(0.0, 1.0, 4)
+        _fed(history, lambda t: np.zeros(4), capture, sigma, rng)
+        q_capture = rng.normal(0.0, sigma, 4)
         errors.append(history.at(capture, q_capture))
         own.append(q_capture)
-    assert 0.9 <= np.std(own) <= 1.1
-    assert np.std(errors) <= 0.4
-    assert abs(np.mean(errors)) <= 0.02
+    assert 0.9 * sigma <= np.std(own) <= 1.1 * sigma
+    assert np.std(errors) <= 0.4 * sigma
+    assert abs(np.mean(errors)) <= 0.02 * sigma
+
+
+def test_a_joint_that_jumped_keeps_the_frames_own_reading() -> None:
+    """A joint whose readings jump inside the window (a person placing the arm while teaching) is no line: it keeps
+    the frame's own reading, while the joints that moved steadily are fitted (a line through the jump would put
+    the capture between the two poses)."""
+    def joint(t: float) -> np.ndarray:
+        return np.array([0.1 + 0.2 * t, 0.5 if t < 0.985 else 0.9])
+    capture = 1.0
+    history = ReadingHistory(0.05)
+    _fed(history, joint, capture)
+    q_capture = joint(capture) + [0.001, 0.001]
+    q = history.at(capture, q_capture)
+    assert abs(q[0] - joint(capture)[0]) <= 1e-3 / 5 and q[1] == q_capture[1]
 
 
 def test_without_enough_readings_the_frames_own_are_kept() -> None:
@@ -72,8 +87,9 @@ def test_old_readings_are_dropped() -> None:
     capture long past has none left and keeps the frame's own; one 0.2 s ago still has its readings."""
     history = ReadingHistory(0.05)
     _fed(history, lambda t: np.zeros(2), 5.0)
-    assert history.at(1.0, np.ones(2))[0] == 1.0
-    assert history.at(5.0 + LATENCY - 0.2, np.ones(2))[0] < 0.2
+    own = np.full(2, 1e-3)
+    assert history.at(1.0, own)[0] == 1e-3
+    assert history.at(5.0 + LATENCY - 0.2, own)[0] < 0.2e-3
     assert len(history._readings) <= (LATENCY_S + 0.05) / PERIOD + 1
 
 

@@ -6,7 +6,9 @@ arm it is the hand's kinematic pose at the fix (eq. 1). The frame comes a latenc
 controller has read the encoders several times round the capture by then: a straight line fitted to each joint
 over those readings and the frame's own, evaluated at the capture, has the noise of several readings, and follows a
 joint that moves steadily exactly (the gaze lets frames through only while the head is slow). A reading that is
-not finite is left out; with too few readings the frame's own are kept.
+not finite is left out; with too few readings the frame's own are kept, and so is a joint whose readings the line
+misses by more than ``LINE_TOLERANCE`` (RMS): it jumped (a person placing the arm while teaching: a line through
+the jump put PR2's hand 6 cm off at its fix, and no later marker was close enough to be its) or turned sharply.
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ from dualservo.robot.types import freeze
 
 MIN_READINGS = 3  # fewer in the window (the frame's own among them): the frame's own readings are kept
 LATENCY_S = 0.25  # [s] readings are kept for frames captured up to this long ago (latencies are 33-66 ms)
+LINE_TOLERANCE = np.radians(0.3)  # [rad, or m] RMS off the line: no line (the noise: 0.02-0.05 deg a reading)
 
 
 class ReadingHistory:
@@ -46,5 +49,7 @@ class ReadingHistory:
         if len(near) + 1 < MIN_READINGS or not np.isfinite(q_capture).all():
             return q_capture
         times = np.array([t for t, _ in near] + [0.0])
-        coefficients = np.polynomial.polynomial.polyfit(times, np.vstack([*(q for _, q in near), q_capture]), 1)
-        return freeze(coefficients[0])  # the line's value at the capture
+        readings = np.vstack([*(q for _, q in near), q_capture])
+        (value, rate), (residuals, *_) = np.polynomial.polynomial.polyfit(times, readings, 1, full=True)
+        lines = residuals <= times.size * LINE_TOLERANCE**2  # the joints whose readings a line follows
+        return freeze(np.where(lines, value, q_capture))  # the line's value at the capture
