@@ -9,6 +9,12 @@ joint that moves steadily exactly (the gaze lets frames through only while the h
 not finite is left out; with too few readings the frame's own are kept, and so is a joint whose readings the line
 misses by more than ``LINE_TOLERANCE`` (RMS): it jumped (a person placing the arm while teaching: a line through
 the jump put PR2's hand 6 cm off at its fix, and no later marker was close enough to be its) or turned sharply.
+
+Off by default (``estimation.capture_window_s = 0``). On still frames it halves a marker's error (1.42 -> 0.61 mm
+median, ``tests/test_perception.py``), but where the head slows at the end of a gaze shift, the gaze gate already
+open, the line misses the knee of the motion by 0.1 deg (one frame's marker 12 mm off, below the tolerance above),
+and the eq. (1) fixes, which average up to ten frames of a still hand, took it in: on the out-of-view protocol the
+fitted readings were worse (at most 3.1 against 2.2 mm after 10 cm), and the wok's grasp did not change.
 """
 
 from __future__ import annotations

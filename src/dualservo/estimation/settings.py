@@ -34,8 +34,10 @@ class EstimationSettings:
     pose_marker_radius: float = 0.02  # [m]
     pose_fit_rms: float = 0.002  # [m] the balls fitted as a rigid body with a larger RMS residual give no orientation
     # [s] a frame's capture configuration is a line fitted to the encoder readings within this of its capture
-    # (estimation/readings.py); 0: the one reading the frame carries (the controller before 2026-12-25)
-    capture_window_s: float = 0.05
+    # (estimation/readings.py); 0, the default: the one reading the frame carries. 0.05 cuts a still frame's marker
+    # error by half, but where the head slows at the end of a gaze shift the line misses the knee (one frame's
+    # marker 12 mm off), and in the closed loop it gave nothing measurable (README, Estimation)
+    capture_window_s: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ("allocation_radius", "visual_sigma", "object_window_s", "max_prediction_s", "pose_marker_radius",
