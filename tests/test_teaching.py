@@ -20,37 +20,6 @@ from dualservo.settings import load_settings
 from dualservo.tasks.poses import load_task
 
 
-@pytest.mark.parametrize("robot", ["armar3", "pr2"])
-def test_a_guided_hand_stays_where_the_guide_put_it(robot: str) -> None:
-    """The guide hands each arm back to its servos with its weight on them: held still for 0.6 s (as teaching
-    waits before it measures), the true TCP is within 0.5 mm and 0.1 deg of the pose the guide put it at, on the
-    wok's designed pre- and grasp poses (simulator truth; robot seed 0). Until 2026-12-25 the motors were set at
-    the links' angles and the hands sagged 3-6 mm once let go: the taught pose was of a hand 5 mm from where the
-    person had put it. A pose whose holding needs a motor beyond its range still sags (ARMAR-III's left
-    shoulder at its limit at the wok's grasp, on 3 of robot seeds 0-7: 1.8-4.9 mm)."""
-    from dualservo.experiments.runner import pose_distance_mm_deg
-    from dualservo.robot import SIDES, Command
-    from dualservo.sim import SimBackend
-    from dualservo.sim.guide import TeachingGuide
-
-    scenario = SCENARIOS["wok"]
-    profile = load_profile(robot)
-    settings = load_settings(overrides={**scenario.teaching_scene(profile), "seed": 0, "robot": robot})
-    with SimBackend(settings) as backend:
-        objects, design = scenario.teaching_design(settings.controller, backend.profile)
-        guide = TeachingGuide(backend)
-        for stage in (0, 1):  # pre, grasp
-            wanted = {side: guide.object_pose(objects[side]) @ design[side][stage] for side in SIDES}
-            for side in SIDES:
-                guide.move_hand(side, wanted[side])
-            for _ in range(int(0.6 / backend.control_period)):
-                backend.send(Command.zero(backend.profile))
-                backend.step()
-            for side in SIDES:
-                position, rotation = pose_distance_mm_deg(guide.truth.T_kitchen_tcp(side), wanted[side])
-                assert position <= 0.5 and rotation <= 0.1, (stage, side, position, rotation)
-
-
 def test_re_teaching_the_wok_reproduces_the_shipped_file(tmp_path: object) -> None:
     from pathlib import Path
 

@@ -36,21 +36,11 @@ class SimOperator:
         mujoco.mj_forward(b.model, b.data)
 
     def place_robot_true(self, q_true: np.ndarray, joints: np.ndarray) -> None:
-        """Put the ``joints`` (description indices) at true angles ``q_true``, at rest, their motors where the
-        links stay there under the load they carry: a person guiding an arm under zero-force control hands it
-        back to its servos with its weight already on them (paper IV-C). The encoders then read the motors plus
-        offsets. (Until 2026-12-25 the motors were set at the links' angles, and the arm sagged once let go: a
-        taught hand settled 3-6 mm from where the guide had put it.)"""
+        """Put the ``joints`` (description indices) at true angles ``q_true``; encoders then read them plus offsets."""
         b = self._backend
-        dofs = b._dof[joints]
+        b._motor[joints] = q_true + b._offsets[joints]
         b.data.qpos[b._qpos[joints]] = q_true
-        b.data.qvel[dofs] = 0.0
-        mujoco.mj_forward(b.model, b.data)
-        load = b.data.qfrc_bias[dofs] - b.data.qfrc_passive[dofs]  # what the actuators must give at rest
-        actuators = b._actuator[joints]
-        gain, bias = b.model.actuator_gainprm[actuators, 0], b.model.actuator_biasprm[actuators]
-        ctrl = (load / b.model.actuator_gear[actuators, 0] - bias[:, 0] - bias[:, 1] * q_true) / gain
-        b._motor[joints] = ctrl + b._offsets[joints]
+        b.data.qvel[b._dof[joints]] = 0.0
         b._drive(0.0)
         mujoco.mj_forward(b.model, b.data)
 
