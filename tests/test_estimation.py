@@ -121,10 +121,10 @@ def test_a_hand_out_of_view_is_estimated_from_its_last_offset(profile: RobotProf
     hand's balls fitted (perception.hand_orientation = "vision") the offset is one on SE(3). The errors that grow
     with the motion are the arm's kinematics', which one offset cannot follow. With the arms calibrated first
     (`dualservo calibrate arms`, 24 configurations of each arm, nothing on the counter) forward kinematics alone
-    is off by about 1.3 mm (15 uncalibrated); the fused estimate's worst case after 10 cm falls from 8.8 to 2.8 mm,
-    within issue 14's bound of 3 mm (3.6 mm until the calibration triangulated its balls at the mean reading and
-    the frames were perceived at the capture fitted to the readings round it, 2026-12-25; 5.7 mm until the arms'
-    stops sat where their encoders read the limits: two seeds' shoulders were pressed on at a stop)."""
+    is off by about 1.3 mm (15 uncalibrated); the fused estimate's worst case after 10 cm falls from 8.5 to 2.2 mm,
+    within issue 14's bound of 3 mm (3.6 mm until the calibration triangulated its balls at the mean reading,
+    2026-12-25; 5.7 mm until the arms' stops sat where their encoders read the limits: two seeds' shoulders were
+    pressed on at a stop)."""
     rows: dict[int, list[float]] = {0: [], 5: [], 10: []}
     raw: dict[int, list[float]] = {0: [], 5: [], 10: []}
     turned: dict[int, list[float]] = {0: [], 5: [], 10: []}
@@ -166,7 +166,7 @@ def test_a_hand_out_of_view_is_estimated_from_its_last_offset(profile: RobotProf
               f"  max {a.max():4.2f}     median {np.median(r):5.1f}  max {r.max():5.1f}")
     assert np.median(rows[10]) <= 6.0
     if arms_calibrated:  # FK follows the arm now, to what its calibration saw; the fused estimate carries the
-        # fix's own view error along: issue 14's bound, at most 3 mm after 10 cm (2.76 mm measured)
+        # fix's own view error along: issue 14's bound, at most 3 mm after 10 cm (2.21 mm measured)
         assert max(np.median(raw[5]), np.median(raw[10])) <= 3.0
         assert max(rows[10]) <= 3.0
     else:
@@ -476,10 +476,9 @@ def test_the_hands_orientation_from_its_balls_against_truth(profile: RobotProfil
     where they start and then moved 20 cm forwards (0.44-0.54 m from the eyes). ``ideal``: the balls where the
     description puts them (``marker_offset_mm = 0``); ``calibrated``: the default gap's 1 mm mounting errors, the
     arms calibrated first (`dualservo calibrate arms`), so that the fit uses the balls where the calibration
-    found them. Frames are perceived as the controller perceives them (the capture fitted to the readings round
-    it). Issue 14's bounds: median <= 0.5 deg, max <= 1.5 deg; calibrated, the max holds and the median is 0.62 deg
-    (1.35 deg uncalibrated): a turn of the balls about the last joint's axis is the same to the eyes as that
-    joint's offset, and only the priors tell them apart."""
+    found them. Issue 14's bounds: median <= 0.5 deg, max <= 1.5 deg; calibrated, the max holds and the median is
+    0.66 deg (1.35 deg uncalibrated): a turn of the balls about the last joint's axis is the same to the eyes as
+    that joint's offset, and only the priors tell them apart."""
     from dualservo.estimation.hand import fit_rigid
 
     errors, depths = [], []

@@ -36,12 +36,12 @@ def test_accuracy_over_30_seeded_scenes() -> None:
 
 def test_the_capture_configuration_fitted_to_the_readings_cuts_the_marker_error() -> None:
     """The scenes above, each perceived at the next frame captured after it settled: at the one encoder reading
-    the frame carries (the controller's default), and at the capture configuration fitted to the readings round it
-    (estimation/readings.py, ``estimation.capture_window_s = 0.05``). The head's encoder noise (0.02 deg a reading) is most of a marker's error
-    at these depths: 0.02 deg of an eye's pan moves its image 0.2 px, which at half a metre is a millimetre of
-    depth. Measured: the red markers 1.42 -> 0.61 mm median (p90 2.57 -> 1.42), the wok 1.35 -> 1.15 mm, the cup
-    1.89 -> 1.20 mm; a hand's orientation from its three balls does not change (0.29 -> 0.31 deg): the head's
-    noise moves the three together."""
+    the frame carries (the controller's default), and at the capture configuration fitted to the readings round
+    it (estimation/readings.py, ``estimation.capture_window_s = 0.05``). The head's encoder noise (0.02 deg a
+    reading) is most of a marker's error at these depths: 0.02 deg of an eye's pan moves its image 0.2 px, which
+    at half a metre is a millimetre of depth. Measured: the red markers 1.42 -> 0.61 mm median (p90 2.57 -> 1.42),
+    the wok 1.35 -> 1.15 mm, the cup 1.89 -> 1.20 mm; a hand's orientation from its three balls does not change
+    (0.29 -> 0.31 deg): the head's noise moves the three together."""
     vision = settings(**{"perception.hand_orientation": "vision"})
     one = evaluate(vision, trials_per_seed=5, seeds=range(6), capture_window_s=0.0)
     fitted = evaluate(vision, trials_per_seed=5, seeds=range(6), capture_window_s=0.05)
