@@ -1,6 +1,6 @@
 """The controller: from sensor readings to commands, one tick at a time.
 
-    reading ─▶ kinematic state (now; a new frame's capture, fitted to the readings round it)
+    reading ─▶ kinematic state (now; a new frame's capture: its readings, or a line through those round it)
            ─▶ perception (new frame, gaze slow; its percept used a few ticks later, perception/pipeline.py)
            ─▶ estimation ─▶ task ─▶ arms: force behaviour + PBVS (eq. 5)
                                     ├──▶ gaze: fixation IK, velocity law
@@ -205,7 +205,7 @@ class Controller:
         priors = {name: np.array(e.T_world_object) for name, e in estimates.items()}
         table_height = float(np.median([T[2, 3] for T in priors.values()])) if self._wants_table and priors else None
         capture = None
-        if self.perception.usable_readings(frame):  # the capture's configuration from the readings round it
+        if self.perception.usable_readings(frame):  # fitted to the readings round it if capture_window_s > 0
             frame = frame.with_readings(self.estimator.readings.at(frame.capture_time, frame.q_capture))
             self.capture.update(frame.q_capture)
             capture = self.capture

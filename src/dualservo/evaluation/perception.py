@@ -7,8 +7,9 @@ with no true counterpart nearby count as false detections. With
 ``capture_window_s`` the frame is the next one captured after the scene
 settled, the encoder readings are taken at every tick meanwhile, and it is
 perceived at the capture configuration fitted to those within that window, as
-the controller perceives its frames (``estimation/readings.py``; 0: at the one
-reading the frame carries); without, the frame delivered when it settled.
+the controller does with ``estimation.capture_window_s`` (``estimation/readings.py``;
+0: at the one reading the frame carries); without, the frame delivered when it
+settled.
 """
 
 from __future__ import annotations
@@ -113,7 +114,7 @@ def _in_view(camera: PinholeCamera, point: np.ndarray, margin: float = 15.0) -> 
 
 def _next_frame(backend: SimBackend, window_s: float) -> StereoFrame:
     """Hold still, reading the encoders at every tick, until a frame captured from now on has come; that frame at
-    the capture configuration fitted to the readings (as the controller perceives it)."""
+    the capture configuration fitted to the readings (as the controller does with a capture window)."""
     history, start = ReadingHistory(window_s), backend.time
     while True:
         backend.send(Command.zero(backend.profile))
@@ -129,7 +130,7 @@ def evaluate(settings: Settings, trials_per_seed: int, seeds: range, head_eye: d
              errors: PerceptionErrors | None = None, capture_window_s: float | None = None) -> PerceptionErrors:
     """Run ``trials_per_seed`` random scenes for each seed; ``head_eye`` may give a calibration per seed;
     ``capture_window_s``: perceive the next frame at the capture configuration fitted to the readings within
-    it, as the controller does (0: at the frame's own reading; module docstring)."""
+    it (0: at the frame's own reading; module docstring)."""
     import dataclasses
 
     errors = errors if errors is not None else PerceptionErrors()
