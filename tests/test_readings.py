@@ -105,3 +105,4 @@ def test_a_frame_with_other_readings_keeps_its_images_drawn_once() -> None:
     assert other.capture_time == 1.5 and other.sequence == 7 and np.array_equal(other.q_capture, np.ones(3))
     assert np.array_equal(other.right, np.ones((4, 6, 3))) and frame.right is other.right and len(draws) == 1
     assert np.array_equal(frame.q_capture, np.zeros(3))
+    assert frame.with_readings(frame.q_capture) is frame  # nothing fitted (the default): no new frame

@@ -56,6 +56,6 @@ class ReadingHistory:
             return q_capture
         times = np.array([t for t, _ in near] + [0.0])
         readings = np.vstack([*(q for _, q in near), q_capture])
-        (value, rate), (residuals, *_) = np.polynomial.polynomial.polyfit(times, readings, 1, full=True)
+        (value, _), (residuals, *_) = np.polynomial.polynomial.polyfit(times, readings, 1, full=True)
         lines = residuals <= times.size * LINE_TOLERANCE**2  # the joints whose readings a line follows
         return freeze(np.where(lines, value, q_capture))  # the line's value at the capture

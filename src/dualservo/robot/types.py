@@ -98,7 +98,9 @@ class StereoFrame:
 
     def with_readings(self, q_capture: np.ndarray) -> StereoFrame:
         """The same images with another estimate of the capture's readings (several readings fitted round the
-        capture, say); a deferred frame's images are drawn once, for both."""
+        capture, say); a deferred frame's images are drawn once, for both. The same readings: this frame."""
+        if q_capture is self.q_capture:
+            return self
         frame = type(self).__new__(type(self))
         frame._set(self.capture_time, q_capture, self.sequence, self._images,
                    None if self._images is not None else self._pair)
