@@ -67,6 +67,7 @@ class _Motion(NamedTuple):
     anchor_yaw: float  # fitted yaw there [rad]
     speed: float  # |velocity| [m/s]
     still_pose: np.ndarray | None = None  # (4, 4) read-only: the pose at every time, for a standing object
+    still_parts: dict[str, np.ndarray] | None = None  # its parts there, read-only (W) [m]
 
 
 def _predicted(last_pose: np.ndarray, motion: _Motion, horizon: float) -> np.ndarray:
@@ -186,7 +187,7 @@ class ObjectTracker:
         T = motion.still_pose if motion.still_pose is not None else _predicted(last_pose, motion, horizon)
         # Uncertainty: the observation's, plus half the distance extrapolated, plus growth once stale.
         sigma = self.settings.visual_sigma + 0.5 * motion.speed * horizon + max(age - horizon, 0.0) * 0.05
-        parts = {k: T[:3, :3] @ p + T[:3, 3] for k, p in self._parts.items()}
+        parts = dict(motion.still_parts) if motion.still_parts is not None else self._parts_at(T)
         return ObjectEstimate(self.name, T, motion.velocity, motion.yaw_rate, seen, age, sigma, self.misses,
                               parts, len(self._outliers) + self._hidden_off, last_time)
 
@@ -194,8 +195,14 @@ class ObjectTracker:
         velocity, yaw_rate, anchor, anchor_yaw = self._least_squares(last_time, last_pose)
         motion = _Motion(freeze(np.array(velocity)), yaw_rate, anchor, anchor_yaw, float(np.linalg.norm(velocity)))
         if yaw_rate == 0.0 and not velocity.any():
-            motion = motion._replace(still_pose=_predicted(last_pose, motion, 0.0))
+            still = _predicted(last_pose, motion, 0.0)
+            parts = {k: freeze(p) for k, p in self._parts_at(still).items()}
+            motion = motion._replace(still_pose=still, still_parts=parts)
         return motion
+
+    def _parts_at(self, T: np.ndarray) -> dict[str, np.ndarray]:
+        """Every part seen, where the object's pose ``T`` puts it (W) [m]."""
+        return {k: T[:3, :3] @ p + T[:3, 3] for k, p in self._parts.items()}
 
     def _least_squares(self, last_time: float, last_pose: np.ndarray) -> tuple[np.ndarray, float, np.ndarray, float]:
         """Velocity and yaw rate by least squares over the window; the fitted pose at the last time.
