@@ -12,9 +12,7 @@ savings, which change results slightly (the controller as it was before 2026-12-
 new platform plan at every sighting of the counter's edge, segmenting the whole of every image, one allocation
 radius for every hand, and each percept used in the tick its frame came; and it draws every geom, also those
 outside the eye's view (``sim.cull = False``, the same images), the robot's round parts at 48 slices, not 24
-(``sim.slices``; the cup and the wok are meshes of 48 either way), and leaves its thread where the operating
-system puts it (``sim.cores = "shared"``; the others keep the loop's thread on its core and the helper processes
-on the other, ``processes.apart``; "on_demand, cores shared" is the default but for that). The simulator alone is the backend
+(``sim.slices``; the cup and the wok are meshes of 48 either way). The simulator alone is the backend
 stepping a held command at the same rates, drawing every pair. The breakdown is the run's ``wall_breakdown_s``.
 """
 
@@ -50,11 +48,11 @@ def simulator_alone(seconds: float) -> float:
 
 BEFORE = {"gaze.ik_jacobian": "numeric", "tasks.approach.replan_edge_distance": 0.0, "perception.focus": False,
           "estimation.first_fix_radius": 0.0, "perception.delay_ticks": 0, "sim.cull": False,
-          "sim.slices": 48, "sim.cores": "shared"}
+          "sim.slices": 48}
 
 
-def experiment(seed: int, frames: str, before: bool = False, inline: bool = False, cores: str = "apart") -> dict:
-    overrides = {"seed": seed, "sim.frames": frames, "sim.cores": cores, **(BEFORE if before else {}),
+def experiment(seed: int, frames: str, before: bool = False, inline: bool = False) -> dict:
+    overrides = {"seed": seed, "sim.frames": frames, **(BEFORE if before else {}),
                  **({"perception.worker": "inline"} if inline else {})}
     run = prepare(WOK, load_settings(overrides=overrides, defaults=WOK.scene()))
     metrics = execute(run)
@@ -64,14 +62,13 @@ def experiment(seed: int, frames: str, before: bool = False, inline: bool = Fals
     return metrics
 
 
-PATHS = {  # name: (frames, the controller as before, perceived in the loop, sim.cores)
-    "every, controller as before (the serial path)": ("every", True, False, "shared"),
-    "every": ("every", False, False, "apart"),
-    "on_demand": ("on_demand", False, False, "apart"),
-    "on_demand, cores shared": ("on_demand", False, False, "shared"),
-    "ahead": ("ahead", False, False, "apart"),
-    "on_demand, perceived in the loop": ("on_demand", False, True, "apart"),
-    "ahead, perceived in the loop": ("ahead", False, True, "apart"),
+PATHS = {  # name: (frames, the controller as before, perceived in the loop)
+    "every, controller as before (the serial path)": ("every", True, False),
+    "every": ("every", False, False),
+    "on_demand": ("on_demand", False, False),
+    "ahead": ("ahead", False, False),
+    "on_demand, perceived in the loop": ("on_demand", False, True),
+    "ahead, perceived in the loop": ("ahead", False, True),
 }
 
 
@@ -81,8 +78,8 @@ def main(seed: int, seconds: float, rounds: int) -> None:
           f"{alone:.2f}x")
     runs: dict[str, list[dict]] = {name: [] for name in PATHS}
     for _ in range(rounds):  # interleaved, so that the machine's drift falls on every path alike
-        for name, (frames, before, inline, cores) in PATHS.items():
-            runs[name].append(experiment(seed, frames, before, inline, cores))
+        for name, (frames, before, inline) in PATHS.items():
+            runs[name].append(experiment(seed, frames, before, inline))
     print(f"each path {rounds} times, interleaved; medians, then every run's wall time and controller's share")
     walls = {name: float(np.median([m["wall_time_s"] for m in ms])) for name, ms in runs.items()}
     for name, ms in runs.items():
@@ -92,8 +89,7 @@ def main(seed: int, seconds: float, rounds: int) -> None:
         print(f"whole wok experiment, frames {name}: {m['sim_time_s']:.1f} s simulated in {walls[name]:.1f} s, "
               f"real-time factor {m['sim_time_s'] / walls[name]:.2f}x "
               f"({m['sim_time_s'] / walls[name] / alone:.2f} of the simulator alone); "
-              f"success {all(r['success'] for r in ms)}; {drawn} of {captured} pairs drawn; "
-              f"loop pinned {all(r['loop_pinned'] for r in ms)}")
+              f"success {all(r['success'] for r in ms)}; {drawn} of {captured} pairs drawn")
         print(f"  wall time: physics {parts['physics']:.1f} s, rendering {parts['rendering']:.1f} s, perception "
               f"{parts['perception']:.1f} s, control {parts['control']:.1f} s, other {parts['other']:.1f} s; "
               f"the controller's share {parts['controller_share']:.1%} (goal <= 15 %)")

@@ -173,14 +173,10 @@ def test_where_frames_are_drawn_and_perceived_changes_nothing_in_a_run() -> None
     """Oracle: the serial path that draws every frame at capture and perceives it in the loop. The first 14 s of
     a run (search, drive, the grasp begun) must give the same command at every tick when frames are drawn on
     demand (far fewer of them), when they are drawn ahead in a second process, and when they are perceived in
-    a process of their own (the default); drawn ahead, only the frames the commands said are wanted. The serial
-    path leaves its thread where the OS puts it; the others keep the loop on one core, their helpers on the other
-    (``sim.cores``, on a machine with two)."""
-    import os
-
+    a process of their own (the default); drawn ahead, only the frames the commands said are wanted."""
     from dualservo.settings import load_settings
 
-    paths = {"every": {"sim.frames": "every", "perception.worker": "inline", "sim.cores": "shared"},
+    paths = {"every": {"sim.frames": "every", "perception.worker": "inline"},
              "on_demand": {"sim.frames": "on_demand"}, "ahead": {"sim.frames": "ahead"}}
     runs, commands = {}, {}
     for path, overrides in paths.items():
@@ -209,5 +205,3 @@ def test_where_frames_are_drawn_and_perceived_changes_nothing_in_a_run() -> None
     # ahead, only the frames the controller said it would look at are drawn: about those it looks at
     assert stats["on_demand"].frames_drawn <= stats["ahead"].frames_drawn <= 1.1 * stats["on_demand"].frames_drawn
     assert runs["on_demand"].controller.pipeline.in_process and not runs["every"].controller.pipeline.in_process
-    two_cores = len(os.sched_getaffinity(0)) >= 2
-    assert (runs["every"].pinned, runs["on_demand"].pinned, runs["ahead"].pinned) == (False, two_cores, two_cores)

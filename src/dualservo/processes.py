@@ -8,14 +8,12 @@ microseconds more per message).
 
 from __future__ import annotations
 
-import contextlib
 import math
 import os
 import pickle
 import subprocess
 import sys
 import time
-from collections.abc import Iterator, Sequence
 from multiprocessing.connection import Connection
 from typing import Any
 
@@ -94,43 +92,3 @@ def send(connection: Connection, message: Any) -> None:
 
 def receive(connection: Connection) -> Any:
     return pickle.loads(connection.recv_bytes())
-
-
-def current_cpu() -> int | None:
-    """The CPU the calling thread runs on now (Linux: ``/proc/thread-self/stat``); None where that is unknown."""
-    try:
-        with open("/proc/thread-self/stat") as stat:
-            return int(stat.read().rsplit(")", 1)[1].split()[36])  # field 39, "processor"
-    except (OSError, ValueError, IndexError):
-        return None
-
-
-@contextlib.contextmanager
-def apart(helpers: Sequence[int]) -> Iterator[bool]:
-    """The calling thread (a control loop) kept on the CPU it runs on, the ``helpers`` (process ids) on the others,
-    for the ``with`` block; yields whether it did (Linux, two CPUs or more, and helpers to keep apart).
-
-    A real-time loop is pinned to its core so that its caches stay its own and no helper it wakes takes its core
-    (the OS puts a woken process beside its waker, and a perception process woken by the loop's request then
-    preempts the loop for milliseconds). Threads the loop's thread starts from now on share its CPU: Mesa's
-    llvmpipe, creating its context in the block, sees one CPU and draws in the loop's thread rather than in
-    threads of its own on the helpers' cores. Two such loops on one machine could pick the same CPU; a run's
-    ``sim.cores = "shared"`` leaves the placement to the OS.
-    """
-    allowed = os.sched_getaffinity(0) if hasattr(os, "sched_getaffinity") else set()
-    cpu = current_cpu()
-    if not helpers or len(allowed) < 2 or cpu not in allowed:
-        yield False
-        return
-    others = allowed - {cpu}
-    for pid in helpers:
-        with contextlib.suppress(OSError):  # a helper gone already: nothing to place
-            os.sched_setaffinity(pid, others)
-    os.sched_setaffinity(0, {cpu})
-    try:
-        yield True
-    finally:
-        os.sched_setaffinity(0, allowed)
-        for pid in helpers:
-            with contextlib.suppress(OSError):
-                os.sched_setaffinity(pid, allowed)

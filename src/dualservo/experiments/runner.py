@@ -22,7 +22,6 @@ from dualservo.experiments.scenario import Scenario
 from dualservo.geometry import pose_distance
 from dualservo.model import load_nominal
 from dualservo.perception import load_head_eye
-from dualservo.processes import apart
 from dualservo.robot.loop import control_loop
 from dualservo.robot.profile import SIDES, Side, load_profile
 from dualservo.runtime import Controller, TickRecord, compose
@@ -87,7 +86,6 @@ class Run:
     failure: str | None = None
     done: bool = False
     wall_seconds: float = 0.0
-    pinned: bool = False  # the loop's thread ran on a core of its own, apart from its helpers (sim.cores)
     start_heights: dict[str, float] = field(default_factory=dict)
     events: dict[str, Any] = field(default_factory=dict)
     grasp_snapshot: dict[Side, GraspSnapshot] | None = None  # truth when the fingers began to close
@@ -287,7 +285,6 @@ class Run:
             "wall_time_s": round(self.wall_seconds, 3),
             "realtime_factor": round(sim_time / max(self.wall_seconds, 1e-9), 3),
             "wall_breakdown_s": self.wall_breakdown(),
-            "loop_pinned": self.pinned,  # the loop's thread on a core of its own, its helpers on the others
             "velocity_clips": self.backend.stats.velocity_clips,
             "position_clips": self.backend.stats.position_clips,  # physics steps a motor was stopped at a limit
             "visual_updates": {"used": self.controller.gaze.gate.passed, "blocked": self.controller.gaze.gate.blocked},
@@ -357,30 +354,13 @@ def execute(run: Run, on_tick: Any = None, limit_check: bool = True, time_limit_
 
     ``time_limit_s`` stops the run earlier than the scenario's timeout (short runs for tests and smoke checks).
     """
-    backend, controller = run.backend, run.controller
+    backend, controller, trace = run.backend, run.controller, run.trace
     profile = backend.profile
     check_limits = _LimitCheck(profile, controller.nominal.lower, controller.nominal.upper) if limit_check else None
     controller.pipeline.start()  # the perception process up before the run (the same percepts either way)
-    helpers = [pid for pid in (controller.pipeline.pid,) if pid is not None] + backend.helpers()
     upsets = _ProcessFaults(run) if any(f.kind in PROCESS_FAULTS for f in run.settings.sim.faults) else None
     start = wallclock.perf_counter()
     timeout = run.scenario.timeout_s if time_limit_s is None else min(time_limit_s, run.scenario.timeout_s)
-    with apart(helpers if run.settings.sim.cores == "apart" else []) as run.pinned:
-        _drive(run, timeout, check_limits, upsets, on_tick)
-    run.wall_seconds = wallclock.perf_counter() - start
-    if upsets is not None:
-        upsets.end()
-    controller.close()
-    hint = controller.stereo_health.hint() if run.failure is not None else None
-    if hint is not None:
-        run.failure = f"{run.failure}; {hint}"
-    return run.metrics()
-
-
-def _drive(run: Run, timeout: float, check_limits: _LimitCheck | None, upsets: _ProcessFaults | None,
-           on_tick: Any) -> None:
-    """The control loop to the end: done, failure, a safe stop that lasted, or ``timeout``."""
-    backend, controller, trace = run.backend, run.controller, run.trace
     stopped_at: float | None = None
     for reading, record in control_loop(backend, controller, until=timeout):
         if check_limits is not None:
@@ -408,6 +388,14 @@ def _drive(run: Run, timeout: float, check_limits: _LimitCheck | None, upsets: _
     else:
         phase = trace.phase[-1] if trace.phase else "?"
         run.failure = f"timed out after {timeout:.0f} s (phase {phase})"
+    run.wall_seconds = wallclock.perf_counter() - start
+    if upsets is not None:
+        upsets.end()
+    controller.close()
+    hint = controller.stereo_health.hint() if run.failure is not None else None
+    if hint is not None:
+        run.failure = f"{run.failure}; {hint}"
+    return run.metrics()
 
 
 class _ProcessFaults:

@@ -106,10 +106,6 @@ class AheadRenderer:
             raise DualservoError("the eye-drawing process could not draw (sim.frames = 'ahead'); "
                                  "try sim.frames = 'on_demand'")
 
-    @property
-    def pid(self) -> int:
-        return self._helper.process.pid
-
     def submit(self, sequence: int, qpos: np.ndarray, offsets: list[tuple[int, int]]) -> None:
         """Draw the scene at joint positions ``qpos`` as frame ``sequence`` (sequences increase; some may be
         left out, to be drawn by the looking process if it looks at them)."""

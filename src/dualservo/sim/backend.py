@@ -209,11 +209,6 @@ class SimBackend:
         self._unfrozen: StereoFrame | None = None  # the last frame captured outside a freeze_frames fault
         self._cameras()
 
-    def helpers(self) -> list[int]:
-        """The process ids of the simulator's helpers, started now if they are not yet (the drawing process, with
-        ``sim.frames = "ahead"``): up before a run, as the controller's perception process is."""
-        return [self._drawing_process().pid] if self.settings.sim.frames == "ahead" else []
-
     def close(self) -> None:
         if self._renderer is not None:
             self._renderer.close()

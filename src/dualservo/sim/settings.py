@@ -118,11 +118,6 @@ class SimSettings:
     # pair is drawn at capture in a second process, while physics and control go on (for a single run on a machine
     # with a core to spare)
     frames: str = "on_demand"
-    # where a run's processes go (processes.apart): "apart", the loop's thread (physics, drawing, the controller)
-    # stays on the core it starts on and the helper processes (perceiving, drawing ahead) run on the others, when
-    # the run has helpers and the machine two cores or more; "shared": the operating system places them all, as
-    # before 2026-12-25 (the benchmark's serial path)
-    cores: str = "apart"
     # geoms wholly outside an eye's view are left out of its drawing (the same pixels, less time);
     # False: every geom is drawn, as before 2026-12-17 (the benchmark's serial path)
     cull: bool = True
@@ -146,8 +141,6 @@ class SimSettings:
             raise InvalidFieldError("settle_s", "must not be negative")
         if not self.command_timeout_s >= 1.0 / self.control_rate_hz:
             raise InvalidFieldError("command_timeout_s", "must be at least one control period")
-        if self.cores not in ("apart", "shared"):
-            raise InvalidFieldError("cores", f"must be 'apart' or 'shared', not {self.cores!r}")
         if self.frames not in ("on_demand", "every", "ahead"):
             raise InvalidFieldError("frames", f"must be 'on_demand', 'every' or 'ahead', not {self.frames!r}")
         if self.solver not in SOLVERS:
