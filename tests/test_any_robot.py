@@ -153,6 +153,9 @@ def test_pr2_grasps_and_lifts_the_wok_it_was_taught_on() -> None:
     assert metrics["success"], metrics["failure"]
     assert all(held["fingers"] and held["thumb"] for held in metrics["handles_held"].values())
     assert metrics["lift_height_mm"] >= 80.0
+    for errors in metrics["grasp_error"].values():  # where the error comes from (each figure rounded to 1 um)
+        assert errors["taught_mm"] <= errors["servo_mm"] + errors["estimate_mm"] + 0.002
+        assert errors["teaching_mm"] < 10.0 and 0.0 < errors["sag_mm"] < 15.0
 
 
 @pytest.mark.parametrize("robot", ["armar3", "pr2"])

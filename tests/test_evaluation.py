@@ -16,6 +16,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 
 from dualservo.errors import DualservoError
@@ -189,3 +190,40 @@ def test_a_part_of_an_evaluation_records_the_whole_evaluation_s_command() -> Non
     words = ["evaluate", "wok", "--trials", "200", "--modes", "servo", "--teach", "--modes=kinematic-hands", "--out",
              "DIR"]
     assert _without_modes(words) == ["evaluate", "wok", "--trials", "200", "--teach", "--out", "DIR"]
+
+
+def test_the_grasp_error_s_breakdown_names_each_injected_error() -> None:
+    """Poses made with known errors: the estimated hand-on-object 1 mm and 2 deg from the taught pose (servo),
+    the true one 2 mm from the estimated (estimate), the object's track 3 mm off (object), the taught pose 1.5 mm
+    from the true hand when taught (teaching), that 4 mm from the design (sag)."""
+    from scipy.spatial.transform import Rotation
+
+    from dualservo.experiments.runner import GraspSnapshot, grasp_breakdown, pose_distance_mm_deg
+
+    def pose(rotvec_deg: tuple[float, float, float], p_mm: tuple[float, float, float]) -> np.ndarray:
+        T = np.eye(4)
+        T[:3, :3] = Rotation.from_rotvec(np.radians(rotvec_deg)).as_matrix()
+        T[:3, 3] = np.array(p_mm) / 1e3
+        return T
+
+    taught = pose((5, -10, 80), (20, 140, 30))
+    estimated_rel = taught @ pose((2, 0, 0), (0, 0, 0)) @ pose((0, 0, 0), (1, 0, 0))
+    true_rel = estimated_rel.copy()
+    true_rel[:3, 3] += [0.0, 0.002, 0.0]
+    K_platform, P_object = pose((0, 0, 40), (900, -300, 0)), pose((0, 0, -15), (650, 20, 920))
+    P_object_estimated = P_object @ pose((0, 0, 0), (0, 0, 3))
+    shot = GraspSnapshot(K_platform @ P_object @ true_rel, K_platform @ P_object, P_object @ true_rel,
+                         np.eye(4), P_object, P_object_estimated @ estimated_rel, P_object_estimated)
+    teaching = taught @ pose((0, 0, 0), (0, 1.5, 0))
+    design = teaching @ pose((0, 0, 0), (0, 0, -4))
+    rows = grasp_breakdown(shot, taught, teaching, design)
+    expected = {"servo": (1.0, 2.0), "estimate": (2.0, 0.0), "object": (3.0, 0.0), "teaching": (1.5, 0.0),
+                "sag": (4.0, 0.0)}
+    for name, (mm, deg) in expected.items():
+        assert rows[name] == pytest.approx((mm, deg), abs=1e-6), name
+    hand = np.linalg.norm((P_object_estimated @ estimated_rel)[:3, 3] - (P_object @ true_rel)[:3, 3]) * 1e3
+    assert rows["hand"][0] == pytest.approx(hand, abs=1e-9)
+    total = pose_distance_mm_deg(true_rel, taught)[0]
+    assert total <= rows["servo"][0] + rows["estimate"][0] + 1e-9
+    unseen = GraspSnapshot(shot.T_kitchen_tcp, shot.T_kitchen_object, shot.T_platform_tcp_true, np.eye(4))
+    assert grasp_breakdown(unseen, taught) == {}  # no estimates and not taught in the trial: nothing to say

@@ -93,7 +93,7 @@ def test_a_taught_trial_teaches_with_its_calibration_and_grasps_with_what_it_tau
 
     def teach(scenario: str, seed: int, gap: str, folder: Path, settings_file: str | None = None,
               calibration: Path | None = None, mode: str = "servo", robot: str | None = None,
-              arm_calibration: Path | None = None) -> Path:
+              arm_calibration: Path | None = None, truth_out: dict | None = None) -> Path:
         calls["teach"] = (scenario, seed, gap, calibration, mode)
         calls["teach_arms"] = arm_calibration
         return folder / f"taught{seed}.toml"

@@ -58,9 +58,11 @@ class TeachingSession:
     """Runs the measuring loop on a backend while a guide places the hands."""
 
     def __init__(self, backend: RobotBackend, nominal: NominalModel, settings: ControllerSettings,
-                 objects: dict[Side, str], head_eye: HeadEyeModel | None = None) -> None:
+                 objects: dict[Side, str], head_eye: HeadEyeModel | None = None,
+                 on_measured: Callable[[], None] | None = None) -> None:
         self.backend = backend
         self.objects = objects
+        self.on_measured = on_measured  # told when the hands were measured (a simulator records its truth)
         self.task = LookTask(tuple(dict.fromkeys(objects.values())),
                              {s: nominal.profile.arms[s].tcp_frame for s in SIDES}, nominal)
         self.controller = Controller(nominal, settings, self.task, head_eye)
@@ -103,6 +105,8 @@ class TeachingSession:
         """Look at the hands; average T_object_tcp over the frames in which both hands were fixed."""
         hands_W, frames = self.hands(seconds)
         relative = {s: np.linalg.solve(objects_W[self.objects[s]], hands_W[s]) for s in SIDES}
+        if self.on_measured is not None:
+            self.on_measured()
         return Measurement(relative, frames)
 
     def hands(self, seconds: float = 1.5) -> tuple[dict[Side, np.ndarray], int]:

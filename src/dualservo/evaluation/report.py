@@ -18,7 +18,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from dualservo.evaluation.store import write_atomic  # noqa: E402
-from dualservo.evaluation.summary import POUR_FIELDS, by_mode, grasp_error_values  # noqa: E402
+from dualservo.evaluation.summary import BREAKDOWN, POUR_FIELDS, by_mode, grasp_error_values  # noqa: E402
 from dualservo.runtime import VISION_MODES  # noqa: E402
 
 SIDES = ("left", "right")
@@ -41,6 +41,29 @@ def write_report(folder: Path, results: Sequence[dict[str, Any]], summary: dict[
 
 def _fmt(value: Any, digits: int = 1) -> str:
     return "–" if value is None else f"{value:.{digits}f}"
+
+
+def _breakdown(summary: dict[str, Any]) -> list[str]:
+    """The table of where the grasp error comes from, if the trials have it (runner.grasp_breakdown)."""
+    present = [name for name in BREAKDOWN if any(m["grasp_error"][side][f"{name}_mm"]["n"]
+                                                 for m in summary["modes"].values() for side in SIDES)]
+    if not present:
+        return []
+    lines = ["", "Where it comes from (median / p90, mm and °): *servo*, the hand's estimated pose on the estimated "
+             "object against the taught pose (what the law had left when the fingers closed); *estimate*, that "
+             "estimated relative pose against the true one, made of the errors of the fused *hand* (eq. 2) and of "
+             "the *object*'s track, each against the truth relative to the platform; *teaching*, the taught pose "
+             "against where the hand truly was when it was measured, and *sag*, where it truly was against where "
+             "the person put it (it settles when let go). The error against the taught pose is at most servo + "
+             "estimate.", "",
+             "| mode | hand | n | " + " | ".join(present) + " |", "|---|---|---|" + "---|" * len(present)]
+    for mode, m in summary["modes"].items():
+        for side in SIDES:
+            g = m["grasp_error"][side]
+            cells = [f"{_fmt(g[f'{n}_mm']['median'])} / {_fmt(g[f'{n}_mm']['p90'])} mm, "
+                     f"{_fmt(g[f'{n}_deg']['median'], 2)} / {_fmt(g[f'{n}_deg']['p90'], 2)}°" for n in present]
+            lines.append(f"| {mode} | {side} | {g[f'{present[0]}_mm']['n']} | " + " | ".join(cells) + " |")
+    return lines
 
 
 def _markdown(summary: dict[str, Any], header: dict[str, Any], plots: list[str]) -> str:
@@ -84,6 +107,7 @@ def _markdown(summary: dict[str, Any], header: dict[str, Any], plots: list[str])
             cells = [" / ".join(_fmt(g[f][k]) for k in ("median", "p90", "max")) for f in
                      ("taught_mm", "taught_deg", "design_mm", "design_deg", "fk_mm", "fk_deg")]
             lines.append(f"| {mode} | {side} | {g['taught_mm']['n']} | " + " | ".join(cells) + " |")
+    lines += _breakdown(summary)
     if any("pour" in m for m in summary["modes"].values()):
         lines += ["", "## The pour", "",
                   "Per trial, from the simulator's count of the juice's particles at the end: *poured fraction* = in "

@@ -16,7 +16,10 @@ from scipy.stats import binomtest
 from dualservo.evaluation.spec import TrialSpec
 from dualservo.runtime import VISION_MODES
 
-ERROR_FIELDS = ("taught_mm", "taught_deg", "design_mm", "design_deg", "fk_mm", "fk_deg")
+# where the grasp error comes from (runner.grasp_breakdown); trials from before 2026-12-25 do not have them
+BREAKDOWN = ("servo", "estimate", "hand", "object", "teaching", "sag")
+ERROR_FIELDS = ("taught_mm", "taught_deg", "design_mm", "design_deg", "fk_mm", "fk_deg",
+                *(f"{name}_{unit}" for name in BREAKDOWN for unit in ("mm", "deg")))
 POUR_FIELDS = ("poured_fraction", "in_cup", "spilled", "in_carton", "cup_max_tilt_deg", "max_slip_mm")  # the pour's
 
 
@@ -37,11 +40,11 @@ def _stats(values: Sequence[float]) -> dict[str, float | int | None]:
 
 
 def grasp_error_values(results: Sequence[dict[str, Any]], side: str, name: str) -> list[float]:
-    """One error field of one hand over the trials that reached the grasp (closed the fingers)."""
+    """One error field of one hand over the trials that reached the grasp (closed the fingers) and have it."""
     values = []
     for result in results:
         errors = result["metrics"].get("grasp_error")
-        if errors is not None:
+        if errors is not None and name in errors[side]:
             values.append(float(errors[side][name]))
     return values
 

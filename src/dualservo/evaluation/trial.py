@@ -21,6 +21,7 @@ import numpy as np
 from dualservo import __version__, config
 from dualservo.estimation.modes import VISION_MODES
 from dualservo.evaluation.spec import TrialSpec
+from dualservo.robot.profile import Side
 from dualservo.settings import Settings, load_settings
 
 
@@ -119,11 +120,12 @@ def calibrate_arms_robot(seed: int, gap: str, folder: Path, settings_file: str |
 
 def teach_robot(scenario_name: str, seed: int, gap: str, folder: Path, settings_file: str | None = None,
                 calibration: Path | None = None, mode: str = "servo", robot: str | None = None,
-                arm_calibration: Path | None = None) -> Path:
+                arm_calibration: Path | None = None, truth_out: dict[Side, np.ndarray] | None = None) -> Path:
     """Teach the scenario's poses on the robot a seed stands for (IV-C), as `dualservo teach` does it: the
     paper's protocol, where the person teaches on the robot that will grasp. The teaching layout wins over the
     settings file's scene (a file that draws the wok anywhere still teaches it where the scenario teaches it).
-    A ``mode`` that takes the hands' orientation from vision measures the taught poses with it too."""
+    A ``mode`` that takes the hands' orientation from vision measures the taught poses with it too.
+    ``truth_out`` gets each hand's true T_object_tcp when its grasp pose was measured."""
     from dualservo.experiments.scenarios import SCENARIOS
     from dualservo.experiments.teaching import teach_scenario
     from dualservo.robot import load_profile
@@ -143,7 +145,7 @@ def teach_robot(scenario_name: str, seed: int, gap: str, folder: Path, settings_
         overrides["robot"] = robot
     own.pop("scene", None)  # the file's scene is for the run; the rest of it (perception, control) teaches too
     _, path, _ = teach_scenario(scenario, load_settings(overrides=overrides, defaults=own),
-                                folder / f"taught_seed{seed}.toml")
+                                folder / f"taught_seed{seed}.toml", truth_out)
     return path
 
 
@@ -161,10 +163,12 @@ def run_trial(spec: TrialSpec) -> dict[str, Any]:
                                           robot=spec.robot) if spec.calibrate else None
             arms = calibrate_arms_robot(spec.seed, spec.gap, Path(tmp), spec.settings_file, calibration,
                                         spec.robot) if spec.calibrate_arms else None
+            teaching: dict[Side, np.ndarray] = {}  # the true taught grasp, for the error's breakdown
             taught = teach_robot(spec.scenario, spec.seed, spec.gap, Path(tmp), spec.settings_file, calibration,
-                                 spec.mode, spec.robot, arms) if spec.teach else None
+                                 spec.mode, spec.robot, arms, teaching) if spec.teach else None
             run = prepare(SCENARIOS[spec.scenario], trial_settings(spec, calibration, arms), mode=spec.mode,
                           task_file=str(taught) if taught is not None else None)
+            run.teaching_truth = teaching or None
             metrics = execute(run, time_limit_s=spec.time_limit_s)
         except Exception as e:  # the trial failed; the evaluation goes on and reports why
             metrics = _crashed(run, spec, e)

@@ -56,12 +56,41 @@ class Trace:
 
 @dataclass(frozen=True, slots=True)
 class GraspSnapshot:
-    """One hand when the fingers began to close: true poses and the robot's own kinematics (evaluation only)."""
+    """One hand when the fingers began to close: true poses, the robot's own kinematics and estimates (evaluation
+    only). Relative to the platform: the true poses to the true platform, the robot's to its model's."""
 
     T_kitchen_tcp: np.ndarray  # (4, 4) true TCP, K
     T_kitchen_object: np.ndarray  # (4, 4) true object, K
     T_platform_tcp_true: np.ndarray  # (4, 4) true TCP relative to the true platform
     T_platform_tcp_fk: np.ndarray  # (4, 4) the nominal model's TCP from the encoders, relative to the platform
+    T_platform_object_true: np.ndarray | None = None  # (4, 4) the true object, relative to the true platform
+    T_platform_tcp_estimated: np.ndarray | None = None  # (4, 4) the fused hand (eq. 2) the servo law used
+    T_platform_object_estimated: np.ndarray | None = None  # (4, 4) the object's track (None: not tracked)
+
+
+def grasp_breakdown(shot: GraspSnapshot, taught: np.ndarray, teaching: np.ndarray | None = None,
+                    design: np.ndarray | None = None) -> dict[str, tuple[float, float]]:
+    """Where a hand's grasp error (true T_object_tcp against the ``taught`` one) comes from, as (mm, deg) each:
+    *servo*, the estimated T_object_tcp against the taught one (what the law had left when the fingers closed);
+    *estimate*, the estimated T_object_tcp against the true one; within it *hand* and *object*, each estimate
+    against the truth relative to the platform; with the true T_object_tcp of the hand when it was taught
+    (``teaching``), *teaching*, the taught pose against it (the robot's measurement), and with the pose the
+    person put the hand at (``design``), *sag*, where the hand truly was against it (it settled before it was
+    measured). The total is at most servo + estimate (a triangle)."""
+    rows: dict[str, tuple[float, float]] = {}
+    if shot.T_platform_tcp_estimated is not None and shot.T_platform_object_estimated is not None \
+            and shot.T_platform_object_true is not None:
+        estimated = np.linalg.solve(shot.T_platform_object_estimated, shot.T_platform_tcp_estimated)
+        true = np.linalg.solve(shot.T_kitchen_object, shot.T_kitchen_tcp)
+        rows["servo"] = pose_distance_mm_deg(estimated, taught)
+        rows["estimate"] = pose_distance_mm_deg(estimated, true)
+        rows["hand"] = pose_distance_mm_deg(shot.T_platform_tcp_estimated, shot.T_platform_tcp_true)
+        rows["object"] = pose_distance_mm_deg(shot.T_platform_object_estimated, shot.T_platform_object_true)
+    if teaching is not None:
+        rows["teaching"] = pose_distance_mm_deg(taught, teaching)
+        if design is not None:
+            rows["sag"] = pose_distance_mm_deg(teaching, design)
+    return rows
 
 
 def pose_distance_mm_deg(T_a: np.ndarray, T_b: np.ndarray) -> tuple[float, float]:
@@ -89,6 +118,8 @@ class Run:
     start_heights: dict[str, float] = field(default_factory=dict)
     events: dict[str, Any] = field(default_factory=dict)
     grasp_snapshot: dict[Side, GraspSnapshot] | None = None  # truth when the fingers began to close
+    # the true T_object_tcp of each hand's grasp pose when it was measured in teaching (taught in this trial)
+    teaching_truth: dict[Side, np.ndarray] | None = None
 
     # --- truth ---------------------------------------------------------------------------
 
@@ -138,7 +169,8 @@ class Run:
 
     def grasp_errors(self) -> dict[str, Any] | None:
         """True grasp error per hand when the fingers began to close: against the taught pose on the true
-        object, against the pose the teaching was designed for, and the robot's own FK error there."""
+        object, against the pose the teaching was designed for, and the robot's own FK error there; then where
+        it comes from (:func:`grasp_breakdown`)."""
         if self.grasp_snapshot is None:
             return None
         _, design = self.scenario.teaching_design(self.settings.controller, self.backend.profile)
@@ -149,6 +181,8 @@ class Run:
             rows = {"taught": pose_distance_mm_deg(shot.T_kitchen_tcp, taught),
                     "design": pose_distance_mm_deg(shot.T_kitchen_tcp, designed),
                     "fk": pose_distance_mm_deg(shot.T_platform_tcp_fk, shot.T_platform_tcp_true)}
+            teaching = self.teaching_truth.get(side) if self.teaching_truth is not None else None
+            rows.update(grasp_breakdown(shot, self.taught.hand(side).grasp.matrix, teaching, design[side][1]))
             out[side] = {f"{name}_{unit}": round(value, 3) for name, (mm, deg) in rows.items()
                          for unit, value in (("mm", mm), ("deg", deg))}
         return out
@@ -372,7 +406,7 @@ def execute(run: Run, on_tick: Any = None, limit_check: bool = True, time_limit_
         if on_tick is not None:
             on_tick(run, record)
         if record.phase == "close" and run.grasp_snapshot is None:
-            run.grasp_snapshot = _grasp_snapshot(run, reading.q)
+            run.grasp_snapshot = _grasp_snapshot(run, reading.q, record)
         if record.safety is not None and record.safety.stopped:
             stopped_at = record.time if stopped_at is None else stopped_at
             if record.time - stopped_at >= STOP_LINGER_S - 1e-9:
@@ -424,15 +458,23 @@ class _ProcessFaults:
             os.kill(self.pid, signal.SIGCONT)
 
 
-def _grasp_snapshot(run: Run, q: np.ndarray) -> dict[Side, GraspSnapshot]:
+def _grasp_snapshot(run: Run, q: np.ndarray, record: TickRecord) -> dict[Side, GraspSnapshot]:
+    """Each hand at the tick the fingers began to close (the truth after its step, the robot's at its readings)."""
     truth, profile = run.truth, run.backend.profile
     state = run.controller.nominal.state(q)
     T_W_platform = state.T_world(profile.base_frame)
+    T_K_platform = truth.T_kitchen_platform()
     shots = {}
     for side in SIDES:
-        tcp = profile.arms[side].tcp_frame
-        shots[side] = GraspSnapshot(truth.T_kitchen_tcp(side), truth.T_kitchen_object(run.taught.hand(side).object),
-                                    truth.T_platform(tcp), np.linalg.solve(T_W_platform, state.T_world(tcp)))
+        tcp, name = profile.arms[side].tcp_frame, run.taught.hand(side).object
+        T_K_object = truth.T_kitchen_object(name)
+        estimate = record.estimate
+        track = estimate.objects.get(name) if estimate is not None else None
+        shots[side] = GraspSnapshot(
+            truth.T_kitchen_tcp(side), T_K_object, truth.T_platform(tcp),
+            np.linalg.solve(T_W_platform, state.T_world(tcp)), np.linalg.solve(T_K_platform, T_K_object),
+            np.linalg.solve(T_W_platform, estimate.hands[side].T_world_tcp) if estimate is not None else None,
+            np.linalg.solve(T_W_platform, track.T_world_object) if track is not None else None)
     return shots
 
 
