@@ -219,6 +219,10 @@ def test_the_grasp_error_s_breakdown_names_each_injected_error() -> None:
     rows = grasp_breakdown(shot, taught, teaching, design)
     expected = {"servo": (1.0, 2.0), "estimate": (2.0, 0.0), "object": (3.0, 0.0), "teaching": (1.5, 0.0),
                 "sag": (4.0, 0.0)}
+    # the true grasp against the true taught hand: from the poses' own translations and rotations
+    offset = np.linalg.solve(teaching, true_rel)
+    expected["demonstrated"] = (np.linalg.norm(true_rel[:3, 3] - teaching[:3, 3]) * 1e3,
+                                np.degrees(Rotation.from_matrix(offset[:3, :3]).magnitude()))
     for name, (mm, deg) in expected.items():
         assert rows[name] == pytest.approx((mm, deg), abs=1e-6), name
     hand = np.linalg.norm((P_object_estimated @ estimated_rel)[:3, 3] - (P_object @ true_rel)[:3, 3]) * 1e3

@@ -52,8 +52,10 @@ def _breakdown(summary: dict[str, Any]) -> list[str]:
     lines = ["", "Where it comes from (median / p90, mm and °): *servo*, the hand's estimated pose on the estimated "
              "object against the taught pose (what the law had left when the fingers closed); *estimate*, that "
              "estimated relative pose against the true one, made of the errors of the fused *hand* (eq. 2) and of "
-             "the *object*'s track, each against the truth relative to the platform; *teaching*, the taught pose "
-             "against where the hand truly was when it was measured, and *sag*, where it truly was against where "
+             "the *object*'s track, each against the truth relative to the platform; *demonstrated*, the true "
+             "grasp against where the hand truly was when it was taught (what teach-and-repeat reproduces: a bias of "
+             "the robot's own measurement that is the same then and now does not count); *teaching*, the taught "
+             "pose against where the hand truly was when it was measured, and *sag*, where it truly was against where "
              "the person put it (it settles when let go). The error against the taught pose is at most servo + "
              "estimate.", "",
              "| mode | hand | n | " + " | ".join(present) + " |", "|---|---|---|" + "---|" * len(present)]

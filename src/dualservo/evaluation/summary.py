@@ -17,7 +17,7 @@ from dualservo.evaluation.spec import TrialSpec
 from dualservo.runtime import VISION_MODES
 
 # where the grasp error comes from (runner.grasp_breakdown); trials from before 2026-12-25 do not have them
-BREAKDOWN = ("servo", "estimate", "hand", "object", "teaching", "sag")
+BREAKDOWN = ("servo", "estimate", "hand", "object", "demonstrated", "teaching", "sag")
 ERROR_FIELDS = ("taught_mm", "taught_deg", "design_mm", "design_deg", "fk_mm", "fk_deg",
                 *(f"{name}_{unit}" for name in BREAKDOWN for unit in ("mm", "deg")))
 POUR_FIELDS = ("poured_fraction", "in_cup", "spilled", "in_carton", "cup_max_tilt_deg", "max_slip_mm")  # the pour's

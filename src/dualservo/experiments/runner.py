@@ -76,7 +76,10 @@ def grasp_breakdown(shot: GraspSnapshot, taught: np.ndarray, teaching: np.ndarra
     against the truth relative to the platform; with the true T_object_tcp of the hand when it was taught
     (``teaching``), *teaching*, the taught pose against it (the robot's measurement), and with the pose the
     person put the hand at (``design``), *sag*, where the hand truly was against it (it settled before it was
-    measured). The total is at most servo + estimate (a triangle)."""
+    measured). With ``teaching`` too, *demonstrated*: the true T_object_tcp against the true one when taught (the
+    grasp the person showed, as the robot saw it: what teach-and-repeat should reproduce; biases of the robot's
+    measurement that are the same when taught and when grasping do not count here, and do in the error against
+    the taught pose). The error against the taught pose is at most servo + estimate (a triangle)."""
     rows: dict[str, tuple[float, float]] = {}
     if shot.T_platform_tcp_estimated is not None and shot.T_platform_object_estimated is not None \
             and shot.T_platform_object_true is not None:
@@ -87,6 +90,8 @@ def grasp_breakdown(shot: GraspSnapshot, taught: np.ndarray, teaching: np.ndarra
         rows["hand"] = pose_distance_mm_deg(shot.T_platform_tcp_estimated, shot.T_platform_tcp_true)
         rows["object"] = pose_distance_mm_deg(shot.T_platform_object_estimated, shot.T_platform_object_true)
     if teaching is not None:
+        rows["demonstrated"] = pose_distance_mm_deg(np.linalg.solve(shot.T_kitchen_object, shot.T_kitchen_tcp),
+                                                    teaching)
         rows["teaching"] = pose_distance_mm_deg(taught, teaching)
         if design is not None:
             rows["sag"] = pose_distance_mm_deg(teaching, design)
