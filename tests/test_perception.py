@@ -270,3 +270,74 @@ def test_a_held_object_is_seen_against_its_held_pose_hidden_parts_aside(profile:
         covered = StereoFrame(hidden[0], hidden[1], frame.capture_time, frame.q_capture, frame.sequence)
         assert perception.perceive(covered, held={name: T}).held[name].outside_m < 0.003, name
     backend.close()
+
+
+def _capsule_image(rng: np.random.Generator, radius: float, half: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A green capsule on beige at a random sub-pixel place and angle, each pixel green when its centre lies inside
+    (as the renderer decides); its tips (2, 2) [px] and its centre (2,)."""
+    centre = np.array([80.0, 60.0]) + rng.uniform(-1, 1, 2)
+    angle = rng.uniform(-0.4, 0.4)
+    direction = np.array([np.cos(angle), np.sin(angle)])
+    ys, xs = np.mgrid[0:120, 0:160]
+    offset = np.stack([xs - centre[0], ys - centre[1]], axis=-1)
+    along = np.clip(offset @ direction, -half, half)
+    inside = np.linalg.norm(offset - along[..., None] * direction, axis=-1) <= radius
+    image = np.empty((120, 160, 3), np.uint8)
+    image[:] = (240, 225, 200)
+    image[inside] = (30, 200, 60)
+    tips = np.array([centre + (half + radius) * direction, centre - (half + radius) * direction])
+    return image, tips, centre
+
+
+def test_a_round_end_is_measured_to_a_tenth_of_a_pixel_where_its_outermost_pixel_falls_short() -> None:
+    """A handle's tip from its blob (``HandleFeatures.tip``) against the true end of a capsule drawn at random
+    sub-pixel places (the oracle: the drawn geometry). The outermost pixel falls short of the outline by a random
+    part of a pixel; the area measure does not. Measured: the area tip +0.005 px mean, 0.25 px at most; the
+    outermost pixel -0.26 px mean (both ends, 200 capsules of radius 6-11 px)."""
+    from dualservo.perception.objects.handle import HandleFeatures
+
+    rng = np.random.default_rng(7)
+    colour = settings().perception.wok_handle
+    measured, outermost = [], []
+    for _ in range(200):
+        radius = rng.uniform(6.0, 11.0)
+        image, tips, centre = _capsule_image(rng, radius, 4 * radius)
+        blobs = Segmentation(image).blobs(colour, 20.0)
+        assert len(blobs) == 1
+        handle = HandleFeatures(blobs[0])
+        for tip, other in zip(tips, tips[::-1], strict=True):
+            outwards = (tip - centre) / np.linalg.norm(tip - centre)
+            measured.append(float((handle.tip(other, radius) - tip) @ outwards))  # the end away from the other
+            end = min(handle.ends, key=lambda e: float(np.linalg.norm(e - tip)))
+            outermost.append(float((end - tip) @ outwards))
+    measured_, outermost_ = np.array(measured), np.array(outermost)
+    print(f"\narea tip {measured_.mean():+.3f} px mean, {np.abs(measured_).max():.3f} at most; outermost pixel "
+          f"{outermost_.mean():+.3f} px mean")
+    assert abs(measured_.mean()) <= 0.03 and np.abs(measured_).max() <= 0.3
+    assert outermost_.mean() <= -0.1  # the bias the area measure removes
+
+
+def test_the_wok_is_located_without_bias_by_perfect_eyes() -> None:
+    """With the gap off (perfect eyes and arms, no noise) the wok's position over the seeded scenes of the accuracy
+    test has no common offset: the mean error vector is within 0.4 mm (measured 0.14, -0.03, -0.24 mm in x, y, z).
+    Until the handles' tips were measured by area against their round outline, on handles drawn as fine meshes,
+    the wok was seen 1.2 mm nearer the eyes (-0.47, 0.10, +1.12 mm)."""
+    from dualservo.evaluation import perception as evaluation
+
+    errors: list[np.ndarray] = []
+    score = evaluation._score
+
+    def recording(percept: object, truth: object, backend: SimBackend, found: object) -> None:
+        observation = percept.objects.get("wok")  # type: ignore[attr-defined]
+        if observation is not None and observation.T_world_object is not None and len(observation.images) == 2:
+            T_W = np.linalg.inv(truth.T_kitchen_platform()) @ truth.T_kitchen_object("wok")  # type: ignore[attr-defined]
+            errors.append(observation.T_world_object[:3, 3] - T_W[:3, 3])
+        score(percept, truth, backend, found)  # type: ignore[arg-type]
+
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(evaluation, "_score", recording)
+        evaluate(settings(**{"sim.gap.preset": "off"}), trials_per_seed=5, seeds=range(6))
+    mean = np.mean(errors, axis=0) * 1e3
+    print(f"\nwok position error over {len(errors)} views, mean (x, y, z) {np.round(mean, 2)} mm")
+    assert len(errors) >= 8
+    assert np.linalg.norm(mean) <= 0.4

@@ -82,14 +82,24 @@ def add_wok(spec: mujoco.MjSpec, body: mujoco.MjsBody, wok: WokModel, name: str 
     spec.add_mesh(name=f"{name}_lining", uservert=vertices.ravel().tolist(), userface=faces.ravel().tolist())
     body.add_geom(name=f"{name}_lining", type=mujoco.mjtGeom.mjGEOM_MESH, meshname=f"{name}_lining",
                   rgba=[0.42, 0.42, 0.44, 1], contype=0, conaffinity=0, mass=0)
+    # The handles: capsules for physics, and for the eyes a capsule mesh of ROUND_SEGMENTS slices (MuJoCo's own
+    # capsule at sim.slices has caps of a few stacks, whose outline perception read as ends a quarter of a pixel
+    # short: the wok a millimetre nearer the eyes).
     handle_mass = wok.mass * 0.15 / 2
+    inner, outer = wok.handle_span
+    half = (outer - inner) / 2 - wok.handle_radius  # half the capsule's axis
+    vertices, faces = capsule_mesh(wok.handle_radius, half)
+    spec.add_mesh(name=f"{name}_handle", uservert=vertices.ravel().tolist(), userface=faces.ravel().tolist())
+    along_y = _quat(Rotation.from_euler("x", -90, degrees=True))  # the mesh's z axis along the handle
     for part, sign in (("left", 1.0), ("right", -1.0)):
-        inner, outer = wok.handle_span
         y0, y1 = sign * (inner + wok.handle_radius), sign * (outer - wok.handle_radius)  # capsule axis ends
         _add_geom(body, f"{name}_handle_{part}", type=mujoco.mjtGeom.mjGEOM_CAPSULE,
                   fromto=[0, y0, wok.handle_height, 0, y1, wok.handle_height],
-                  size=[wok.handle_radius, 0, 0], rgba=_rgba(wok.handle_rgb), mass=handle_mass,
+                  size=[wok.handle_radius, 0, 0], rgba=[0, 0, 0, 0], group=3, mass=handle_mass,
                   friction=[1.0, 0.01, 0.0001], condim=4)
+        body.add_geom(name=f"{name}_handle_{part}_look", type=mujoco.mjtGeom.mjGEOM_MESH, meshname=f"{name}_handle",
+                      pos=[0, (y0 + y1) / 2, wok.handle_height], quat=along_y, rgba=_rgba(wok.handle_rgb),
+                      mass=0, contype=0, conaffinity=0)
 
 
 CUP_SEGMENTS = 20  # the cup's wall, as boxes round its axis
@@ -108,6 +118,32 @@ def cylinder_mesh(radius: float, half_height: float, segments: int = ROUND_SEGME
         k1 = (k + 1) % segments
         faces += [(k, k1, segments + k1), (k, segments + k1, segments + k), (bottom, k1, k),
                   (top, segments + k, segments + k1)]
+    return vertices, np.array(faces)
+
+
+def capsule_mesh(radius: float, half_length: float, segments: int = ROUND_SEGMENTS) -> tuple[np.ndarray, np.ndarray]:
+    """Vertices (N, 3) and faces (M, 3) of a capsule about z (its axis from -``half_length`` to +``half_length``),
+    ``segments`` slices round it and ``segments // 2`` stacks in each round end; faces wind counter-clockwise seen
+    from outside."""
+    stacks = segments // 2
+    phi = 2 * np.pi * np.arange(segments) / segments
+    latitudes = np.linspace(-np.pi / 2, np.pi / 2, 2 * stacks + 1)[1:-1]  # poles apart, the equator once
+    rings = []
+    for k, theta in enumerate(latitudes):  # the equator twice: once for each end of the straight part
+        for z in ((-half_length,) if k < stacks - 1 else (half_length,) if k > stacks - 1
+                  else (-half_length, half_length)):
+            rings.append(np.c_[radius * np.cos(theta) * np.cos(phi), radius * np.cos(theta) * np.sin(phi),
+                               np.full(segments, z + radius * np.sin(theta))])
+    n = len(rings)
+    vertices = np.vstack([*rings, [[0.0, 0.0, -half_length - radius], [0.0, 0.0, half_length + radius]]])
+    bottom, top = n * segments, n * segments + 1
+    faces = []
+    for k in range(segments):
+        k1 = (k + 1) % segments
+        faces += [(bottom, k1, k), (top, (n - 1) * segments + k, (n - 1) * segments + k1)]
+        for ring in range(n - 1):
+            a, b = ring * segments, (ring + 1) * segments
+            faces += [(a + k, a + k1, b + k1), (a + k, b + k1, b + k)]
     return vertices, np.array(faces)
 
 

@@ -2,7 +2,7 @@
 
 A large wok rarely fits one view, so it is decomposed into its handles, which
 are easy to track. Each handle blob gives an image line (its major axis) and
-its outer tip. With both handles the wok pose (x, y, z, yaw) is fitted to all
+its outer tip (``handle.py``). With both handles the wok pose (x, y, z, yaw) is fitted to all
 lines and tips in both images: the handles' separation, known from the model,
 pins the distance, and their common axis the yaw. With one handle, the handle's
 position is still returned; the pose follows only from a prior yaw.
@@ -18,7 +18,7 @@ import numpy as np
 
 from dualservo.geometry import yaw
 from dualservo.objects import WokModel
-from dualservo.perception.camera import StereoPair
+from dualservo.perception.camera import PinholeCamera, StereoPair
 from dualservo.perception.objects.base import (
     ObjectLocalizer,
     ObjectObservation,
@@ -26,28 +26,13 @@ from dualservo.perception.objects.base import (
     pose_from_parameters,
     quality,
 )
+from dualservo.perception.objects.handle import HandleFeatures
 from dualservo.perception.regions import Extent
-from dualservo.perception.segmentation import Blob, Segmentation
+from dualservo.perception.segmentation import Segmentation
 from dualservo.perception.settings import PerceptionSettings
 from dualservo.robot.profile import SIDES, Side
 
 HANDLES = ("handle_left", "handle_right")  # +y and -y of the wok frame
-
-
-class HandleFeatures:
-    """A handle blob reduced to its centroid, major axis and two ends [px]."""
-
-    def __init__(self, blob: Blob) -> None:
-        self.blob = blob
-        self.centroid = blob.centroid
-        self.axis, _, _ = blob.axis()
-        along = (blob.contour - blob.centroid) @ self.axis
-        self.ends = (self.centroid + along.min() * self.axis, self.centroid + along.max() * self.axis)
-
-    def tip(self, away_from: np.ndarray) -> np.ndarray:
-        """The end farther from ``away_from`` (the wok's centre in the image)."""
-        d0, d1 = (np.linalg.norm(end - away_from) for end in self.ends)
-        return self.ends[0] if d0 > d1 else self.ends[1]
 
 
 class WokLocalizer(ObjectLocalizer):
@@ -59,8 +44,11 @@ class WokLocalizer(ObjectLocalizer):
         sign = {"handle_left": 1.0, "handle_right": -1.0}
         h = model.handle_height
         inner, outer = model.handle_span  # the handle's round ends; the inner one shows above the rim
+        r = model.handle_radius
         self.inner_O = {k: np.array([0.0, sign[k] * inner, h]) for k in HANDLES}
         self.tip_O = {k: np.array([0.0, sign[k] * outer, h]) for k in HANDLES}
+        self.end_O = {k: np.array([0.0, sign[k] * (outer - r), h]) for k in HANDLES}  # the round end's centre
+        self.axis_O = {k: np.array([0.0, sign[k], 0.0]) for k in HANDLES}  # outwards along the handle
         self.centre_O = {k: c for k, c in zip(HANDLES, model.handle_centres_O, strict=True)}
 
     def extent(self) -> Extent:
@@ -120,9 +108,13 @@ class WokLocalizer(ObjectLocalizer):
         """Every handle blob as long as the fitted model's visible handle, within the tolerance."""
         for side in SIDES:
             camera = stereo.camera(side)
-            for name, handle in observed[side].items():
-                ends = np.array([T[:3, :3] @ v + T[:3, 3] for v in (self.inner_O[name], self.tip_O[name])])
-                predicted = float(np.linalg.norm(np.diff(camera.project(ends), axis=0)))
+            names = list(observed[side])
+            if not names:
+                continue
+            inner, tip = self._image_ends(T, self._model(names), camera)
+            for name, i, t in zip(names, inner, tip, strict=True):
+                handle = observed[side][name]
+                predicted = float(np.linalg.norm(t - i))
                 measured = float(np.linalg.norm(handle.ends[1] - handle.ends[0]))
                 if abs(measured / max(predicted, 1e-9) - 1.0) > self.settings.handle_length_tolerance:
                     return False
@@ -197,9 +189,33 @@ class WokLocalizer(ObjectLocalizer):
         centre = (left + right) / 2 - np.array([0.0, 0.0, self.model.handle_height])
         return np.r_[centre, heading]
 
+    def _model(self, names: list[str]) -> np.ndarray:
+        """(3, N, 3) per handle in O: the inner end, the round outer end's centre, the outward axis."""
+        return np.array([[self.inner_O[k] for k in names], [self.end_O[k] for k in names],
+                         [self.axis_O[k] for k in names]])
+
+    def _image_ends(self, T: np.ndarray, model: np.ndarray, camera: PinholeCamera) -> tuple[np.ndarray, np.ndarray]:
+        """(N, 2) each handle's inner end and outer tip in the image at pose ``T`` [px].
+
+        The tip a blob shows is its round end's outline, where a ray from the eye grazes the end's sphere in the
+        plane of the ray and the handle; seen obliquely, the axis's end lies inside it (by about half a pixel at
+        the wok's usual view, at both handles at once: a wok read a millimetre nearer the eyes).
+        """
+        R, t = T[:3, :3], T[:3, 3]
+        inner, centre, axis = model[0] @ R.T + t, model[1] @ R.T + t, model[2] @ R.T
+        ray = centre - camera.T_world_camera[:3, 3]
+        distance = np.sqrt(np.sum(ray * ray, axis=1, keepdims=True))
+        ray /= distance
+        across = axis - np.sum(axis * ray, axis=1, keepdims=True) * ray
+        across /= np.sqrt(np.sum(across * across, axis=1, keepdims=True)) + 1e-12
+        sine = self.model.handle_radius / distance
+        tip = centre + self.model.handle_radius * (np.sqrt(1.0 - sine**2) * across - sine * ray)
+        uv = camera.project(np.concatenate([inner, tip]))
+        return uv[: len(inner)], uv[len(inner):]
+
     def _features(self, observed: dict[Side, dict[str, HandleFeatures]], stereo: StereoPair,
                   T: np.ndarray) -> dict[Side, tuple[np.ndarray, np.ndarray, np.ndarray]]:
-        """Per image: model points (inner, tip per handle), observed centroids and tips.
+        """Per image: the model (``_model``), observed centroids and tips.
 
         Which blob end is the tip is decided once, at the initial pose: the one
         farther from where the handle meets the rim.
@@ -209,22 +225,22 @@ class WokLocalizer(ObjectLocalizer):
             names = list(observed[side])
             if not names:
                 continue
-            model = np.array([v for k in names for v in (self.inner_O[k], self.tip_O[k])])
-            inner = stereo.camera(side).project(model @ T[:3, :3].T + T[:3, 3])[0::2]
+            model, camera = self._model(names), stereo.camera(side)
+            inner, _ = self._image_ends(T, model, camera)
+            depth = camera.to_camera(model[1] @ T[:3, :3].T + T[:3, 3])[:, 2]
+            radii = camera.K[0, 0] * self.model.handle_radius / np.maximum(depth, 1e-6)  # the round ends [px]
             centroids = np.array([observed[side][k].centroid for k in names])
-            tips = np.array([observed[side][k].tip(away_from=i) for k, i in zip(names, inner, strict=True)])
+            tips = np.array([observed[side][k].tip(i, r) for k, i, r in zip(names, inner, radii, strict=True)])
             features[side] = (model, centroids, tips)
         return features
 
-    @staticmethod
-    def _residuals(p: np.ndarray, features: dict[Side, tuple[np.ndarray, np.ndarray, np.ndarray]],
+    def _residuals(self, p: np.ndarray, features: dict[Side, tuple[np.ndarray, np.ndarray, np.ndarray]],
                    stereo: StereoPair) -> np.ndarray:
         """Per image and handle: centroid and tip across the predicted handle line, tip along it [px]."""
         T = pose_from_parameters(p)
         out = []
         for side, (model, centroids, tips) in features.items():
-            uv = stereo.camera(side).project(model @ T[:3, :3].T + T[:3, 3])
-            inner, tip = uv[0::2], uv[1::2]
+            inner, tip = self._image_ends(T, model, stereo.camera(side))
             along = tip - inner
             along /= np.sqrt(np.sum(along * along, axis=1, keepdims=True)) + 1e-12
             d_centroid, d_tip = centroids - tip, tips - tip
