@@ -57,7 +57,8 @@ def test_the_capture_configuration_fitted_to_the_readings_cuts_the_marker_error(
 def test_accuracy_on_pr2_over_30_seeded_scenes() -> None:
     """The same scenes on PR2 (its pan-tilt head fixating a random point over the counter, the wide stereo pair:
     f 320 px, so a pixel of disparity is 22 mm of depth at 0.8 m). Measured: markers 1.7 mm median; the wok
-    1.9 mm median, 4.5 mm at most. One marker in ten is 5 mm or more off (26 mm at most; not looked into further).
+    1.7 mm median, 4.4 mm at most (2.0 / 4.5 before the handles' tips were measured by area). One marker in ten
+    is 5 mm or more off (26 mm at most; not looked into further).
     No cup or carton is measured in these views (the test checks neither). PR2's profile takes the hands'
     orientation from vision: its balls fitted give it 0.73 deg median, 1.38 deg p90 (9.4 deg at most, with the
     marker outliers; issue 14's bounds, 0.5 / 1.5 deg, hold for ARMAR-III's f 540 px eyes, not PR2's f 320 px)."""
@@ -330,7 +331,8 @@ def test_the_wok_is_located_without_bias_by_perfect_eyes() -> None:
     def recording(percept: object, truth: object, backend: SimBackend, found: object) -> None:
         observation = percept.objects.get("wok")  # type: ignore[attr-defined]
         if observation is not None and observation.T_world_object is not None and len(observation.images) == 2:
-            T_W = np.linalg.inv(truth.T_kitchen_platform()) @ truth.T_kitchen_object("wok")  # type: ignore[attr-defined]
+            T_K_W = truth.T_kitchen_platform()  # type: ignore[attr-defined]
+            T_W = np.linalg.inv(T_K_W) @ truth.T_kitchen_object("wok")  # type: ignore[attr-defined]
             errors.append(observation.T_world_object[:3, 3] - T_W[:3, 3])
         score(percept, truth, backend, found)  # type: ignore[arg-type]
 

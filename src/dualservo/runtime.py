@@ -171,8 +171,8 @@ class Controller:
         """(the percept used this tick, the hands it fixed, whether a new frame was dropped by the gaze gate).
 
         A new frame the gaze gate lets through is perceived at its capture's kinematics; its percept is used
-        ``perception.delay_ticks`` ticks later (:class:`PerceptionPipeline`), or when the next frame comes.
-        """
+        ``perception.delay_ticks`` ticks later (:class:`PerceptionPipeline`), or when the next frame comes."""
+        self.pipeline.watch(self._ticks)  # a perceiving process that died is noticed even while no percept is owed
         frame = reading.stereo
         if frame is None or frame.sequence == self._last_sequence:
             frame, gated = None, False

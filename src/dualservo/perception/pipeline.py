@@ -12,9 +12,10 @@ delivered its frame, and the work is always inline.
 
 One frame is in flight at a time: a frame that comes while one is still in
 flight first takes that one's percept (earlier than its due tick, with either
-worker). A process that died, or that does not answer within
-``reply_timeout_s`` of wall time, raises ``HelperStoppedError`` (the
-controller's safety monitor then stops the robot).
+worker). A process that died (looked for every ``WATCH_TICKS`` ticks and when a
+percept is taken), or that does not answer within ``reply_timeout_s`` of wall
+time, raises ``HelperStoppedError`` (the controller's safety monitor then stops
+the robot).
 """
 
 from __future__ import annotations
@@ -32,6 +33,8 @@ from dualservo.perception.regions import Focus
 from dualservo.perception.settings import PERCEPTION_WORKERS
 from dualservo.perception.worker import PerceptionProcess
 from dualservo.robot.types import StereoFrame
+
+WATCH_TICKS = 5  # how often the loop looks whether the perceiving process lives (a system call, about 2 us)
 
 
 @dataclass(slots=True)
@@ -95,6 +98,13 @@ class PerceptionPipeline:
             percept = self.perception.perceive(frame, wanted, priors, capture, table_height, focus, held)
         self.loop_seconds += time.perf_counter() - start
         self._in_flight = _InFlight(tick + self.delay_ticks, percept, capture)
+
+    def watch(self, tick: int) -> None:
+        """Every ``WATCH_TICKS`` ticks, whether the perceiving process still lives (else ``HelperStoppedError``):
+        one that died is then noticed within 50 ms, not only when a percept it owes is taken; while the gaze
+        gate turns frames away none is owed (a wok run's process killed at 5.0 s went unnoticed for 0.67 s)."""
+        if self._process is not None and tick % WATCH_TICKS == 0:
+            self._process.check()
 
     def due(self, tick: int) -> bool:
         return self._in_flight is not None and tick >= self._in_flight.due

@@ -123,6 +123,11 @@ class PerceptionProcess:
     def pid(self) -> int:
         return self._helper.process.pid
 
+    def check(self) -> None:
+        """``HelperStoppedError`` if the process has stopped (while it is open)."""
+        if self._images is not None and self._helper.process.poll() is not None:
+            raise HelperStoppedError(f"{self._helper.what} stopped (exit status {self._helper.process.returncode})")
+
     def result(self, timeout_s: float | None = None) -> Percept:
         """The percept of the frame last submitted (waiting at most ``timeout_s``: else HelperStoppedError)."""
         reply = self._helper.receive(timeout_s)
