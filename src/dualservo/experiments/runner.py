@@ -81,17 +81,16 @@ def grasp_breakdown(shot: GraspSnapshot, taught: np.ndarray, teaching: np.ndarra
     measurement that are the same when taught and when grasping do not count here, and do in the error against
     the taught pose). The error against the taught pose is at most servo + estimate (a triangle)."""
     rows: dict[str, tuple[float, float]] = {}
+    true = np.linalg.solve(shot.T_kitchen_object, shot.T_kitchen_tcp)
     if shot.T_platform_tcp_estimated is not None and shot.T_platform_object_estimated is not None \
             and shot.T_platform_object_true is not None:
         estimated = np.linalg.solve(shot.T_platform_object_estimated, shot.T_platform_tcp_estimated)
-        true = np.linalg.solve(shot.T_kitchen_object, shot.T_kitchen_tcp)
         rows["servo"] = pose_distance_mm_deg(estimated, taught)
         rows["estimate"] = pose_distance_mm_deg(estimated, true)
         rows["hand"] = pose_distance_mm_deg(shot.T_platform_tcp_estimated, shot.T_platform_tcp_true)
         rows["object"] = pose_distance_mm_deg(shot.T_platform_object_estimated, shot.T_platform_object_true)
     if teaching is not None:
-        rows["demonstrated"] = pose_distance_mm_deg(np.linalg.solve(shot.T_kitchen_object, shot.T_kitchen_tcp),
-                                                    teaching)
+        rows["demonstrated"] = pose_distance_mm_deg(true, teaching)
         rows["teaching"] = pose_distance_mm_deg(taught, teaching)
         if design is not None:
             rows["sag"] = pose_distance_mm_deg(teaching, design)
