@@ -10,6 +10,7 @@ import pytest
 
 from dualservo.calibration.arms import ArmModelFit, BallView, collect_arm_views, fit_arms
 from dualservo.errors import DualservoError, ModelError, SettingsError
+from dualservo.geometry import rotation_angle
 from dualservo.model import ArmCalibration, ArmKinematics, NominalModel
 from dualservo.perception import HeadEyeModel
 from dualservo.robot import SIDES, RobotProfile, Side, load_profile
@@ -117,6 +118,82 @@ def test_the_fit_recovers_a_known_arm() -> None:
         assert np.median(before) > 5 * np.median(errors)
         assert np.median(errors) <= 1.0
         assert max(errors) <= 2.0
+
+
+def test_a_still_wrist_sensor_reads_the_hands_weight_as_the_fit_predicts_it() -> None:
+    """Oracle: MuJoCo's force sensor on the true robot, the gap off (no noise, no offsets). Held still in the start
+    posture and in three calibration configurations, each of ARMAR-III's wrist sensors reads as its mean force what
+    the fit's model (the description's hand below the sensor, 6.4 N, turned into the sensor's axes by forward
+    kinematics, no bias) predicts, within 0.02 N. (PR2's sensor reads its hand's weight 7 % lighter: its
+    description's palm link hangs on the wrist roll joint with the roll link above the sensor; the fit takes the
+    weight as a parameter.)"""
+    from dualservo.calibration.arms import near_configuration
+    from dualservo.calibration.collect import move_arm, still_view
+
+    profile = load_profile("armar3")
+    plain = NominalModel(profile)
+    rng = np.random.default_rng(4)
+    with SimBackend(settings(seed=0, **{"scene.objects": {}, "sim.gap.preset": "off"}), profile) as backend:
+        start = np.array(backend.read().q)
+        for k in range(4):
+            for side in SIDES:
+                if k:
+                    columns = profile.index(profile.arms[side].joints)
+                    assert move_arm(backend, side, near_configuration(plain, side, start[columns], rng))
+            _, q, forces = still_view(backend)
+            for side in SIDES:
+                fit = ArmModelFit(plain, side)
+                predicted = fit.force(np.zeros(fit.sigma.size), q)
+                assert 6.3 <= np.linalg.norm(predicted) <= 6.5
+                np.testing.assert_allclose(forces[side], predicted, atol=0.02)
+
+
+def test_the_hands_weight_on_the_wrist_sensor_pins_the_hands_orientation() -> None:
+    """A turn of the balls on the hand about the last joint's axis looks to the eyes like that joint's offset;
+    the wrist sensor, held still, reads the hand's weight in its own axes, which turn with the joint, not with the
+    balls. Six robots with known errors (as above; the balls measured with 0.3 mm noise, each sensor with a 2 N
+    bias and 0.04 N noise, each hand up to 10 % off its description's weight), 24 configurations of each arm: in
+    20 new ones the TCP's orientation against the known robot's (oracle), per arm's median, is over the 12 arms
+    median 0.29 deg and at worst 0.61 deg with the weight, 0.45 and 2.03 deg from the balls alone; the position
+    no worse (0.80 against 0.91 mm). (PR2 on the same draws, not in the test: 0.14 / 0.40 against 0.50 / 1.04 deg.)"""
+    profile = load_profile("armar3")
+    plain = NominalModel(profile)
+    base = profile.base_frame
+    turned: dict[str, list[float]] = {"balls": [], "weight": []}
+    moved: dict[str, list[float]] = {"balls": [], "weight": []}
+    for seed in range(20, 26):
+        rng = np.random.default_rng(seed)
+        truth = NominalModel(profile, _drawn(profile, rng))
+        views: dict[Side, list[BallView]] = {}
+        for side in SIDES:
+            arm = profile.arms[side]
+            weight, bias = ArmModelFit(plain, side).weight * rng.uniform(0.9, 1.1), rng.normal(0, 2.0, 3)
+            views[side] = []
+            for _ in range(24):
+                q = _near(profile, plain, side, rng)
+                state = truth.state(q)
+                balls = np.array([state.T(base, f)[:3, 3] for f in arm.marker_frames]) + rng.normal(0, 3e-4, (3, 3))
+                force = state.T_world(arm.ft_frame)[:3, :3][2] * weight + bias + rng.normal(0, 0.04, 3)
+                views[side].append(BallView(q, balls, force))
+        for name in turned:
+            used = views if name == "weight" else {s: [BallView(v.q, v.balls) for v in views[s]] for s in SIDES}
+            fitted = NominalModel(profile, fit_arms(plain, used))
+            for side in SIDES:
+                tcp, check = profile.arms[side].tcp_frame, np.random.default_rng(5)
+                angles, distances = [], []
+                for _ in range(20):
+                    q = _near(profile, plain, side, check)
+                    T_true, T_fit = truth.state(q).T(base, tcp), fitted.state(q).T(base, tcp)
+                    angles.append(np.degrees(rotation_angle(T_fit[:3, :3], T_true[:3, :3])))
+                    distances.append(np.linalg.norm(T_fit[:3, 3] - T_true[:3, 3]) * 1e3)
+                turned[name].append(float(np.median(angles)))
+                moved[name].append(float(np.median(distances)))
+    for name in turned:
+        print(f"\n{name}: orientation median {np.median(turned[name]):.2f} deg, worst arm {max(turned[name]):.2f} "
+              f"deg; position median {np.median(moved[name]):.2f} mm")
+    assert np.median(turned["weight"]) <= 0.75 * np.median(turned["balls"])
+    assert max(turned["weight"]) <= 0.5 * max(turned["balls"])
+    assert np.median(moved["weight"]) <= np.median(moved["balls"]) + 0.2
 
 
 def test_views_of_an_arm_pressed_against_something_do_not_pull_the_fit() -> None:

@@ -476,9 +476,10 @@ def test_the_hands_orientation_from_its_balls_against_truth(profile: RobotProfil
     where they start and then moved 20 cm forwards (0.44-0.54 m from the eyes). ``ideal``: the balls where the
     description puts them (``marker_offset_mm = 0``); ``calibrated``: the default gap's 1 mm mounting errors, the
     arms calibrated first (`dualservo calibrate arms`), so that the fit uses the balls where the calibration
-    found them. Issue 14's bounds: median <= 0.5 deg, max <= 1.5 deg; calibrated, the max holds and the median is
-    0.66 deg (1.35 deg uncalibrated): a turn of the balls about the last joint's axis is the same to the eyes as
-    that joint's offset, and only the priors tell them apart."""
+    found them. Issue 14's bounds: median <= 0.5 deg, max <= 1.5 deg; calibrated 0.38 / 1.01 deg (1.35 deg median
+    uncalibrated; 0.66 deg calibrated from the balls alone, until the wrist sensors' reading of the hand's weight
+    went into the calibration: a turn of the balls about the last joint's axis is to the eyes that joint's offset,
+    the weight turns with the joint)."""
     from dualservo.estimation.hand import fit_rigid
 
     errors, depths = [], []
@@ -516,5 +517,5 @@ def test_the_hands_orientation_from_its_balls_against_truth(profile: RobotProfil
     e = np.array(errors)
     print(f"\nhand orientation from its balls ({balls}), {e.size} views at {min(depths):.2f}-{max(depths):.2f} m: "
           f"median {np.median(e):.2f} deg, p90 {np.percentile(e, 90):.2f}, max {e.max():.2f}")
-    assert np.median(e) <= (0.5 if balls == "ideal" else 1.0)  # calibrated: the median bound is not met (README)
+    assert np.median(e) <= 0.5
     assert e.max() <= 1.5

@@ -256,23 +256,27 @@ def _arm_errors(backend: Any, truth: Any, nominal: Any, calibrated: Any, rng: An
 
     from dualservo.calibration.arms import near_configuration
     from dualservo.calibration.collect import move_arm
+    from dualservo.geometry import rotation_angle
     from dualservo.robot import SIDES
 
     profile = backend.profile
-    lines = ["true TCP against forward kinematics, in new configurations [mm]: median / max"]
+    lines = ["true TCP against forward kinematics, in new configurations: median / max [mm], median / max [deg]"]
     for side in SIDES:
         arm, columns = profile.arms[side], profile.index(profile.arms[side].joints)
         start = np.array(backend.read().q)[columns]
-        errors: dict[str, list[float]] = {"description": [], "calibrated": []}
+        errors: dict[str, list[tuple[float, float]]] = {"description": [], "calibrated": []}
         for _ in range(poses):
             if not move_arm(backend, side, near_configuration(nominal, side, start, rng), watch=(nominal, force)):
                 continue
-            q, true_tcp = backend.read().q, truth.T_platform(arm.tcp_frame)[:3, 3]
+            q, true_tcp = backend.read().q, truth.T_platform(arm.tcp_frame)
             for name, model in (("description", nominal), ("calibrated", calibrated)):
-                tcp = model.state(q).T(profile.base_frame, arm.tcp_frame)[:3, 3]
-                errors[name].append(float(np.linalg.norm(tcp - true_tcp)) * 1e3)
+                tcp = model.state(q).T(profile.base_frame, arm.tcp_frame)
+                errors[name].append((float(np.linalg.norm(tcp[:3, 3] - true_tcp[:3, 3])) * 1e3,
+                                     float(np.degrees(rotation_angle(tcp[:3, :3], true_tcp[:3, :3])))))
         move_arm(backend, side, start)
-        figures = ", ".join(f"{name} {np.median(e):.2f} / {max(e):.2f}" for name, e in errors.items() if e)
+        figures = ", ".join(f"{name} {np.median(e[:, 0]):.2f} / {e[:, 0].max():.2f} mm, {np.median(e[:, 1]):.2f} / "
+                            f"{e[:, 1].max():.2f} deg" for name, e in ((n, np.array(v)) for n, v in errors.items())
+                            if e.size)
         lines.append(f"  {side:>5} arm ({len(errors['calibrated'])} of {poses} reached untouched): {figures or '-'}")
     return "\n".join(lines)
 

@@ -25,7 +25,7 @@ import numpy as np
 import pinocchio as pin
 from scipy.optimize import least_squares
 
-from dualservo.calibration.collect import move_arm, move_head, still_frame
+from dualservo.calibration.collect import move_arm, move_head, still_view
 from dualservo.control.settings import ForceSettings
 from dualservo.errors import DualservoError
 from dualservo.estimation.settings import EstimationSettings
@@ -44,7 +44,9 @@ MARGIN_RAD = 0.1  # and never nearer its limits than this [rad]
 NOISE_M = 1e-3  # a triangulated ball's error per axis [m] (arm's length, one still frame pair)
 # [rad], [m], [m] per axis: what the arm's tolerances allow. These are the simulator's default gap (its draws'
 # standard deviations); a robot takes them from its datasheet, and under a larger gap they hold the fit back.
-PRIORS = {"joint": np.radians(1.0), "link": 3e-3, "ball": 1e-3}
+# the wrist sensor's own: the hand's weight, relative to the description's, and the sensor's bias per axis [N]
+PRIORS = {"joint": np.radians(1.0), "link": 3e-3, "ball": 1e-3, "weight": 0.3, "bias": 5.0}
+FORCE_NOISE_N = 0.05  # a still wrist sensor's mean force, per axis [N] (0.2 N a reading over 0.3 s of readings)
 REJECT_M = 5e-3  # a configuration whose balls the fit misses by more is out of the model [m]
 # the balls found as the estimator finds a hand never fixed: the wrist marker within this of where the description
 # puts it [m], the other balls within this of where the description's pattern puts them from the marker seen [m]
@@ -57,6 +59,7 @@ class BallView:
 
     q: np.ndarray  # (nq,) [rad, m]
     balls: np.ndarray  # (k, 3) wrist marker first, then the pose markers, in the platform (base) frame [m]
+    force: np.ndarray | None = None  # (3,) the wrist sensor's mean force, its axes [N]: the hand's weight
 
 
 class ArmModelFit:
@@ -78,33 +81,56 @@ class ArmModelFit:
         self.ball_local = [self.model.frames[f].placement.translation.copy() for f in self.balls]
         self.tcp = nominal.frame_id(arm.tcp_frame)
         self.base = nominal.frame_id(profile.base_frame)
+        self.sensor = nominal.frame_id(arm.ft_frame)
+        self.weight = _weight_below(self.model, self.sensor)  # the description's hand, below the wrist sensor [N]
         n, k = len(self.joints), len(self.balls)
-        self.sigma = np.r_[np.full(n, PRIORS["joint"]), np.full(3 * n, PRIORS["link"]), np.full(3 * k, PRIORS["ball"])]
+        self.sigma = np.r_[np.full(n, PRIORS["joint"]), np.full(3 * n, PRIORS["link"]), np.full(3 * k, PRIORS["ball"]),
+                           max(PRIORS["weight"] * self.weight, 1.0), np.full(3, PRIORS["bias"])]
 
     def _parts(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        n = len(self.joints)
-        return x[:n], x[n : 4 * n].reshape(n, 3), x[4 * n :].reshape(-1, 3)
+        n, k = len(self.joints), len(self.balls)
+        return x[:n], x[n : 4 * n].reshape(n, 3), x[4 * n : 4 * n + 3 * k].reshape(k, 3)
 
     def predict(self, x: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(balls (k, 3), TCP (3,)) relative to the platform for encoder readings ``q``."""
-        offsets, shifts, balls = self._parts(x)
+        self._forward(x, q)
+        return self._balls(x), self.data.oMf[self.base].actInv(self.data.oMf[self.tcp]).translation.copy()
+
+    def force(self, x: np.ndarray, q: np.ndarray) -> np.ndarray:
+        """(3,) what the wrist sensor reads, held still at ``q``: the hand's weight in its axes, and its bias [N]."""
+        self._forward(x, q)
+        return self._force(x)
+
+    def _forward(self, x: np.ndarray, q: np.ndarray) -> None:
+        offsets, shifts, _ = self._parts(x)
         for placement, joint, shift in zip(self.placements, self.joints, shifts, strict=True):
             self.model.jointPlacements[joint] = pin.SE3(placement.rotation, placement.translation + shift)
         moved = np.array(q, dtype=float)
         moved[self.columns] += offsets
         pin.forwardKinematics(self.model, self.data, moved)
         pin.updateFramePlacements(self.model, self.data)
+
+    def _balls(self, x: np.ndarray) -> np.ndarray:
         base = self.data.oMf[self.base]
-        seen = np.array([base.actInv(self.data.oMi[parent]).act(local + shift)
-                         for parent, local, shift in zip(self.ball_parents, self.ball_local, balls, strict=True)])
-        return seen, base.actInv(self.data.oMf[self.tcp]).translation.copy()
+        return np.array([base.actInv(self.data.oMi[parent]).act(local + shift)
+                         for parent, local, shift in zip(self.ball_parents, self.ball_local, self._parts(x)[2],
+                                                         strict=True)])
+
+    def _force(self, x: np.ndarray) -> np.ndarray:
+        up = self.data.oMf[self.sensor].rotation[2]  # the world's z in the sensor's axes (the platform is level)
+        return up * (self.weight + x[-4]) + x[-3:]
 
     def miss(self, x: np.ndarray, view: BallView) -> float:
         """[m] the farthest a seen ball lies from where the parameters put it."""
         return float(np.linalg.norm(self.predict(x, view.q)[0] - view.balls, axis=1).max())
 
     def _residuals(self, x: np.ndarray, views: list[BallView]) -> np.ndarray:
-        rows = [((self.predict(x, v.q)[0] - v.balls) / NOISE_M).ravel() for v in views]
+        rows = []
+        for view in views:
+            self._forward(x, view.q)
+            rows.append(((self._balls(x) - view.balls) / NOISE_M).ravel())
+            if view.force is not None:
+                rows.append((self._force(x) - view.force) / FORCE_NOISE_N)
         return np.concatenate([*rows, x / self.sigma])
 
     def fit(self, views: list[BallView]) -> tuple[np.ndarray, list[BallView]]:
@@ -132,6 +158,13 @@ class ArmModelFit:
                              {j: mm(s) for j, s in zip(self.arm.joints, shifts, strict=True)},
                              {f: mm(s) for f, s in zip(self.arm.marker_frames, balls, strict=True)},
                              len(views), rms(x), rms(np.zeros_like(x)))
+
+
+def _weight_below(model: pin.Model, frame: int) -> float:
+    """[N] the weight of what the description hangs below ``frame``: its joint's subtree (the hand, its fingers)."""
+    data = model.createData()
+    pin.computeSubtreeMasses(model, data)
+    return float(data.mass[model.frames[frame].parentJoint] * np.linalg.norm(model.gravity.linear))
 
 
 def fit_arms(nominal: NominalModel, views: dict[Side, list[BallView]], touched: dict[Side, int] | None = None,
@@ -172,7 +205,7 @@ def seen_balls(perception: Perception, nominal: NominalModel, side: Side, backen
     its colour nearest the description's prediction (within ``FIND_M``: an uncalibrated arm may be centimetres
     off), each other ball the one of its colour nearest where the description's pattern puts it from the marker
     seen (within ``PATTERN_M``); None unless all are seen."""
-    frame, q = still_frame(backend)
+    frame, q, forces = still_view(backend)
     # the eyes placed by the mean reading, as the arm is (until 2026-12-25 by the one reading the frame carries)
     percept = perception.perceive(frame.with_readings(q), [])
     state = nominal.state(q)
@@ -189,7 +222,7 @@ def seen_balls(perception: Perception, nominal: NominalModel, side: Side, backen
             return None
         found.append(min(near, key=lambda p: float(np.linalg.norm(p - where))))
     balls = np.array(found) @ base[:3, :3].T + base[:3, 3]
-    return BallView(q, balls)
+    return BallView(q, balls, forces[side])
 
 
 def calibrate_arms(backend: RobotBackend, nominal: NominalModel, head_eye: HeadEyeModel,

@@ -102,9 +102,18 @@ def still_frame(backend: RobotBackend, settle_s: float = 0.2, average_s: float =
     over ``average_s`` is a better reading of the capture configuration than the
     single one the frame carries.
     """
+    frame, q, _ = still_view(backend, settle_s, average_s)
+    return frame, q
+
+
+def still_view(backend: RobotBackend, settle_s: float = 0.2, average_s: float = 0.3,
+               ) -> tuple[StereoFrame, np.ndarray, dict[Side, np.ndarray]]:
+    """:func:`still_frame`, and each wrist sensor's mean force over the same readings [N], its own axes: held
+    still, what it reads is the hand's weight (and the sensor's bias)."""
     zero = Command.zero(backend.profile)
     start = backend.read().time
     readings: list[np.ndarray] = []
+    forces: dict[Side, list[np.ndarray]] = {side: [] for side in SIDES}
     frame: StereoFrame | None = None
     while frame is None or backend.read().time < start + settle_s + average_s:
         backend.send(zero)
@@ -112,9 +121,11 @@ def still_frame(backend: RobotBackend, settle_s: float = 0.2, average_s: float =
         reading = backend.read()
         if reading.time >= start + settle_s:
             readings.append(np.asarray(reading.q))
+            for side in SIDES:
+                forces[side].append(np.asarray(reading.wrenches[side].force))
             if frame is None and reading.stereo is not None and reading.stereo.capture_time >= start + settle_s:
                 frame = reading.stereo
-    return frame, np.mean(readings, axis=0)
+    return frame, np.mean(readings, axis=0), {side: np.mean(f, axis=0) for side, f in forces.items()}
 
 
 def gaze_configurations(backend: RobotBackend, nominal: NominalModel, target_world: np.ndarray, count: int,
