@@ -8,7 +8,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from dualservo.calibration.arms import ArmModelFit, BallView, collect_arm_views, fit_arms
+from dualservo.calibration.arm_fit import ArmModelFit, BallView, fit_arms
+from dualservo.calibration.arms import collect_arm_views
 from dualservo.errors import DualservoError, ModelError, SettingsError
 from dualservo.geometry import rotation_angle
 from dualservo.model import ArmCalibration, ArmKinematics, NominalModel
