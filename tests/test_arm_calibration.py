@@ -197,6 +197,32 @@ def test_the_hands_weight_on_the_wrist_sensor_pins_the_hands_orientation() -> No
     assert np.median(moved["weight"]) <= np.median(moved["balls"]) + 0.2
 
 
+def test_a_view_in_which_something_touches_the_hand_is_left_out() -> None:
+    """A finger resting on something lighter than the moves' guard feels (8 N) reads on the wrist sensor as a
+    force the hand's weight does not explain (robot 58381's left arm: 3.3 N in one of 26 views; with it the
+    fit's balls' RMS was 0.84 mm, without 0.41). Known arm as above, every view's force its weight, one with 3 N
+    more: exactly that one is left out, and the fit is the one without it (within 1e-6 of every parameter)."""
+    profile = load_profile("armar3")
+    plain = NominalModel(profile)
+    rng = np.random.default_rng(13)
+    truth = NominalModel(profile, _drawn(profile, rng))
+    arm, base = profile.arms["left"], profile.base_frame
+    weight = ArmModelFit(plain, "left").weight
+    views = []
+    for k in range(24):
+        q = _near(profile, plain, "left", rng)
+        state = truth.state(q)
+        balls = np.array([state.T(base, f)[:3, 3] for f in arm.marker_frames]) + rng.normal(0, 3e-4, (3, 3))
+        touch = np.array([-1.0, 2.0, 2.0]) if k == 7 else np.zeros(3)
+        views.append(BallView(q, balls, state.T_world(arm.ft_frame)[:3, :3][2] * weight + touch
+                              + rng.normal(0, 0.04, 3)))
+    fit = ArmModelFit(plain, "left")
+    x, kept = fit.fit(views)
+    assert [any(v is w for w in kept) for v in views] == [k != 7 for k in range(24)]
+    clean, _ = fit.fit(views[:7] + views[8:])
+    np.testing.assert_allclose(x, clean, atol=1e-6)
+
+
 def test_views_of_an_arm_pressed_against_something_do_not_pull_the_fit() -> None:
     """As above, the left arm, with 8 of 32 configurations in which it was pressed against something: a joint's
     link stands 8-15 deg from where its motor's encoder reads (the balls are the known robot's at that angle).

@@ -30,6 +30,7 @@ NOISE_M = 1e-3  # a triangulated ball's error per axis [m] (arm's length, one st
 PRIORS = {"joint": np.radians(1.0), "link": 3e-3, "ball": 1e-3, "weight": 0.3, "bias": 5.0}
 FORCE_NOISE_N = 0.05  # a still wrist sensor's mean force, per axis [N] (0.2 N a reading over 0.3 s of readings)
 REJECT_M = 5e-3  # a configuration whose balls the fit misses by more is out of the model [m]
+REJECT_N = 0.5  # or whose wrist force (ten times the noise: something touches the hand) [N]
 
 
 @dataclass(frozen=True, slots=True)
@@ -103,6 +104,10 @@ class ArmModelFit:
         """[m] the farthest a seen ball lies from where the parameters put it."""
         return float(np.linalg.norm(self.predict(x, view.q)[0] - view.balls, axis=1).max())
 
+    def force_miss(self, x: np.ndarray, view: BallView) -> float:
+        """[N] how far the wrist sensor's reading lies from the weight and bias the parameters give (0: none)."""
+        return 0.0 if view.force is None else float(np.linalg.norm(self.force(x, view.q) - view.force))
+
     def _residuals(self, x: np.ndarray, views: list[BallView]) -> np.ndarray:
         rows = []
         for view in views:
@@ -114,12 +119,13 @@ class ArmModelFit:
 
     def fit(self, views: list[BallView]) -> tuple[np.ndarray, list[BallView]]:
         """(the parameters, the views they explain): fitted, then refitted (plain MAP least squares) on the views
-        it misses by at most ``REJECT_M``. The first fit is robust (a Cauchy loss past ``REJECT_M`` per coordinate,
-        the priors' residuals included): a few views far out of the model, an arm pressed against something, would
-        otherwise pull it away from all the others."""
+        it misses by at most ``REJECT_M`` and whose wrist force by at most ``REJECT_N``. The first fit is robust (a
+        Cauchy loss past five standard deviations per coordinate, the priors' residuals included): a few views far
+        out of the model, an arm pressed against something, a finger resting on something lighter than the moves'
+        guard feels, would otherwise pull it away from all the others."""
         x = least_squares(self._residuals, np.zeros(self.sigma.size), args=(views,), x_scale=self.sigma,
                           loss="cauchy", f_scale=REJECT_M / NOISE_M).x
-        kept = [v for v in views if self.miss(x, v) <= REJECT_M]
+        kept = [v for v in views if self.miss(x, v) <= REJECT_M and self.force_miss(x, v) <= REJECT_N]
         return least_squares(self._residuals, x, args=(kept,), x_scale=self.sigma).x, kept
 
     def kinematics(self, x: np.ndarray, views: list[BallView]) -> ArmKinematics:
@@ -165,7 +171,8 @@ def fit_arms(nominal: NominalModel, views: dict[Side, list[BallView]], touched: 
         x, kept = fit.fit(views[side])
         if len(kept) < needed:  # the model does not explain this arm within its priors: no calibration
             raise DualservoError(f"{side} arm: only {len(kept)} of {len(views[side])} configurations fit the arm's "
-                                 f"model within {REJECT_M * 1e3:.0f} mm (at least {needed} needed); its errors may "
+                                 f"model within {REJECT_M * 1e3:.0f} mm and {REJECT_N:g} N (at least {needed} "
+                                 f"needed); its errors may "
                                  f"be larger than the priors allow{why}")
         arms[side] = fit.kinematics(x, kept)
     return ArmCalibration(nominal.profile.name, arms["left"], arms["right"])
