@@ -294,9 +294,10 @@ def test_a_calibration_file_reads_back(tmp_path: Path) -> None:
 @pytest.mark.slow
 def test_the_robot_calibrates_its_arms_with_its_own_eyes() -> None:
     """`calibrate arms`'s procedure on a drawn robot (the default gap, nothing on the counter), 24 configurations
-    of each arm: in 8 new ones the calibrated model puts the TCP within 2.5 mm of the true one (median), where the
-    description is off by four times that or more (about 10 mm; simulator truth). What is left is the eyes': the
-    balls are triangulated to about a millimetre."""
+    of each arm: in 8 new ones the calibrated model puts the TCP within 1.2 mm of the true one (median; 0.56 / 0.65
+    mm measured, 1.5 / 0.9 mm before the hand's weight went into the fit), where the description is off by four
+    times that or more (about 11 mm; simulator truth). What is left is the eyes': the balls are triangulated to about
+    a millimetre."""
     profile = load_profile("armar3")
     plain = NominalModel(profile)
     rng = np.random.default_rng(3)
@@ -320,7 +321,7 @@ def test_the_robot_calibrates_its_arms_with_its_own_eyes() -> None:
                 before.append(np.linalg.norm(plain.state(q).T(profile.base_frame, arm.tcp_frame)[:3, 3] - true))
             print(f"\n{side}: calibrated {np.median(errors) * 1e3:.2f} mm median, max {max(errors) * 1e3:.2f}; "
                   f"the description {np.median(before) * 1e3:.1f} mm")
-            assert np.median(errors) <= 2.5e-3
+            assert np.median(errors) <= 1.2e-3
             assert np.median(before) >= 4 * np.median(errors)
 
 

@@ -121,10 +121,10 @@ def test_a_hand_out_of_view_is_estimated_from_its_last_offset(profile: RobotProf
     hand's balls fitted (perception.hand_orientation = "vision") the offset is one on SE(3). The errors that grow
     with the motion are the arm's kinematics', which one offset cannot follow. With the arms calibrated first
     (`dualservo calibrate arms`, 24 configurations of each arm, nothing on the counter) forward kinematics alone
-    is off by about 1.3 mm (15 uncalibrated); the fused estimate's worst case after 10 cm falls from 8.5 to 2.2 mm,
-    within issue 14's bound of 3 mm (3.6 mm until the calibration triangulated its balls at the mean reading,
-    2026-12-25; 5.7 mm until the arms' stops sat where their encoders read the limits: two seeds' shoulders were
-    pressed on at a stop)."""
+    is off by about 0.8 mm (15 uncalibrated); the fused estimate's worst case after 10 cm falls from 8.5 to 2.0 mm,
+    within issue 14's bound of 3 mm (2.2 mm until the calibration fitted the hand's weight on the wrist sensor too;
+    3.6 mm until it triangulated its balls at the mean reading, 2026-12-25; 5.7 mm until the arms' stops sat where
+    their encoders read the limits: two seeds' shoulders were pressed on at a stop)."""
     rows: dict[int, list[float]] = {0: [], 5: [], 10: []}
     raw: dict[int, list[float]] = {0: [], 5: [], 10: []}
     turned: dict[int, list[float]] = {0: [], 5: [], 10: []}
@@ -166,7 +166,7 @@ def test_a_hand_out_of_view_is_estimated_from_its_last_offset(profile: RobotProf
               f"  max {a.max():4.2f}     median {np.median(r):5.1f}  max {r.max():5.1f}")
     assert np.median(rows[10]) <= 6.0
     if arms_calibrated:  # FK follows the arm now, to what its calibration saw; the fused estimate carries the
-        # fix's own view error along: issue 14's bound, at most 3 mm after 10 cm (2.21 mm measured)
+        # fix's own view error along: issue 14's bound, at most 3 mm after 10 cm (2.01 mm measured)
         assert max(np.median(raw[5]), np.median(raw[10])) <= 3.0
         assert max(rows[10]) <= 3.0
     else:
