@@ -223,6 +223,28 @@ def test_a_view_in_which_something_touches_the_hand_is_left_out() -> None:
     np.testing.assert_allclose(x, clean, atol=1e-6)
 
 
+def test_a_wrist_sensor_that_reads_nothing_or_nan_leaves_the_fit_to_the_balls() -> None:
+    """A robot whose wrist sensor reads zeros (none fitted) or NaN (a broken reading) in every still view: the arm's
+    kinematics are the balls' alone (oracle: the same views without forces; zeros fit a weightless hand, which tells
+    the fit nothing), every view kept, no error from deep inside."""
+    profile = load_profile("armar3")
+    plain = NominalModel(profile)
+    rng = np.random.default_rng(14)
+    truth = NominalModel(profile, _drawn(profile, rng))
+    arm, base = profile.arms["left"], profile.base_frame
+    views = []
+    for _ in range(16):
+        q = _near(profile, plain, "left", rng)
+        views.append(BallView(q, np.array([truth.state(q).T(base, f)[:3, 3] for f in arm.marker_frames])
+                              + rng.normal(0, 3e-4, (3, 3))))
+    fit = ArmModelFit(plain, "left")
+    alone, _ = fit.fit(views)
+    for reading in (np.zeros(3), np.full(3, np.nan)):
+        x, kept = fit.fit([BallView(v.q, v.balls, reading) for v in views])
+        assert len(kept) == len(views)
+        np.testing.assert_allclose(x[:-4], alone[:-4], atol=1e-6)  # the weight and the bias last
+
+
 def test_views_of_an_arm_pressed_against_something_do_not_pull_the_fit() -> None:
     """As above, the left arm, with 8 of 32 configurations in which it was pressed against something: a joint's
     link stands 8-15 deg from where its motor's encoder reads (the balls are the known robot's at that angle).

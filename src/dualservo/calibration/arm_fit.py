@@ -122,9 +122,15 @@ class ArmModelFit:
         it misses by at most ``REJECT_M`` and whose wrist force by at most ``REJECT_N``. The first fit is robust (a
         Cauchy loss past five standard deviations per coordinate, the priors' residuals included): a few views far
         out of the model, an arm pressed against something, a finger resting on something lighter than the moves'
-        guard feels, would otherwise pull it away from all the others."""
+        guard feels, would otherwise pull it away from all the others. A sensor whose readings are not finite, or
+        that the weight explains in fewer than half the views, is left out: the fit is then the balls' alone (one
+        that reads zeros, none fitted, is a weightless hand to the fit and tells it nothing)."""
+        views = [v if v.force is None or np.all(np.isfinite(v.force)) else BallView(v.q, v.balls) for v in views]
         x = least_squares(self._residuals, np.zeros(self.sigma.size), args=(views,), x_scale=self.sigma,
                           loss="cauchy", f_scale=REJECT_M / NOISE_M).x
+        felt = [v for v in views if v.force is not None]
+        if felt and sum(self.force_miss(x, v) <= REJECT_N for v in felt) < len(felt) / 2:
+            return self.fit([BallView(v.q, v.balls) for v in views])
         kept = [v for v in views if self.miss(x, v) <= REJECT_M and self.force_miss(x, v) <= REJECT_N]
         return least_squares(self._residuals, x, args=(kept,), x_scale=self.sigma).x, kept
 
